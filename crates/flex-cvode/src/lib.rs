@@ -1,0 +1,1 @@
+//! Safe CVODE integration over sundials-sys. (In progress.)

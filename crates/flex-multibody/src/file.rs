@@ -1,0 +1,1 @@
+//! Model files (TOML): parsing, validation and located error messages. (In progress.)

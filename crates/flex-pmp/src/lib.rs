@@ -1,0 +1,1 @@
+//! Point-to-point tasks, input splines, the objective and the PMP optimiser (thesis ch. 2–3).
