@@ -3,4 +3,12 @@
 //! Knows nothing of robots: a beam here is a straight, uniform, planar-bending beam clamped at
 //! its root. The multibody crate places such beams in moving frames.
 
+pub mod beam;
+pub mod cantilever;
+pub mod element;
+pub mod error;
 pub mod hermite;
+
+pub use beam::{Beam, Location};
+pub use cantilever::{cantilever_modes, generalized_eigen, mass_matrix_with_tip, Modes, TipBody};
+pub use error::FemError;
