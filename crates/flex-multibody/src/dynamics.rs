@@ -1,0 +1,218 @@
+//! Mass matrix, nonlinear terms and the equations of motion (thesis eq. 2.13–2.16).
+//!
+//! The equations are obtained by projecting every body's Newton–Euler equations on its partial
+//! velocities (Kane's method), which for a holonomic chain is Lagrange's equations:
+//!
+//! M(q) q̈ + h(q, q̇) + [0; K q_e] = [τ; 0],
+//! M = Σ m J_vᵀ J_v + J_ωᵀ I J_ω,  h = Σ m J_vᵀ (a_bias − g) + J_ωᵀ (I α_bias + ω × I ω).
+
+use crate::kinematics::{c, cv, frames, Data};
+use crate::model::Model;
+use nalgebra::{Cholesky, DMatrix, DVector, RealField, Vector3};
+
+/// A dynamics evaluation that cannot produce a finite result.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DynamicsError {
+    /// The elastic (or full) mass matrix is not positive definite at this configuration.
+    #[error("the mass matrix is not positive definite (a degenerate configuration or a massless elastic coordinate)")]
+    NotPositiveDefinite,
+    /// A non-finite value (NaN or infinity) appeared in the state, the input or the result.
+    #[error("non-finite value in the {0}")]
+    NonFinite(&'static str),
+    /// An argument of the wrong length.
+    #[error("{what} has length {got}, expected {expected}")]
+    Dimension {
+        what: &'static str,
+        got: usize,
+        expected: usize,
+    },
+}
+
+/// Checks a slice's length.
+pub(crate) fn check_len(what: &'static str, got: usize, expected: usize) -> Result<(), DynamicsError> {
+    if got == expected {
+        Ok(())
+    } else {
+        Err(DynamicsError::Dimension {
+            what,
+            got,
+            expected,
+        })
+    }
+}
+
+/// Fills `d.mass` and `d.h` from `d.q`, `d.qd` (the frames pass included).
+pub(crate) fn mass_and_bias<S: RealField + Copy>(model: &Model, d: &mut Data<S>) {
+    frames(model, d);
+    let n = d.n;
+    d.mass.fill(S::zero());
+    d.h.fill(S::zero());
+    let g = cv::<S>(&model.gravity);
+    let two: S = c(2.0);
+    for b in &model.bodies {
+        let k = b.frame;
+        let rho = d.rot[k] * cv::<S>(&b.com);
+        let (w, al) = (d.omega[k], d.alpha[k]);
+        let m: S = c(b.mass);
+        let iw = d.rot[k] * b.inertia.map(c::<S>) * d.rot[k].transpose();
+        let a_bias = d.acc[k] + al.cross(&rho) + w.cross(&w.cross(&rho)) - g;
+        let t_bias = iw * al + w.cross(&(iw * w));
+        for j in 0..n {
+            d.jv[j] = d.p_vel[k * n + j] + d.p_omega[k * n + j].cross(&rho);
+            d.jw[j] = d.p_omega[k * n + j];
+            d.iw_jw[j] = iw * d.jw[j];
+        }
+        for i in 0..n {
+            d.h[i] += d.jv[i].dot(&a_bias) * m + d.jw[i].dot(&t_bias);
+            for j in 0..=i {
+                let mij = d.jv[i].dot(&d.jv[j]) * m + d.jw[i].dot(&d.iw_jw[j]);
+                d.mass[(i, j)] += mij;
+            }
+        }
+    }
+    for p in &model.points {
+        let k = p.frame;
+        let mut wdef = S::zero();
+        let mut wdot = S::zero();
+        for &(idx, coef) in &p.shape[..p.nshape] {
+            wdef += d.q[idx] * c::<S>(coef);
+            wdot += d.qd[idx] * c::<S>(coef);
+        }
+        let bw = d.rot[k] * cv::<S>(&p.bend);
+        let rho = d.rot[k] * cv::<S>(&p.axial) + bw * wdef;
+        let (w, al) = (d.omega[k], d.alpha[k]);
+        let m: S = c(p.mass);
+        let a_bias = d.acc[k] + al.cross(&rho) + w.cross(&w.cross(&rho)) + w.cross(&bw) * (wdot * two) - g;
+        for j in 0..n {
+            d.jv[j] = d.p_vel[k * n + j] + d.p_omega[k * n + j].cross(&rho);
+        }
+        for &(idx, coef) in &p.shape[..p.nshape] {
+            d.jv[idx] += bw * c::<S>(coef);
+        }
+        for i in 0..n {
+            d.h[i] += d.jv[i].dot(&a_bias) * m;
+            for j in 0..=i {
+                d.mass[(i, j)] += d.jv[i].dot(&d.jv[j]) * m;
+            }
+        }
+    }
+    for i in 0..n {
+        for j in 0..i {
+            d.mass[(j, i)] = d.mass[(i, j)];
+        }
+    }
+}
+
+/// Elastic restoring force K q_e added to the elastic rows of `out` (length m + s).
+pub(crate) fn add_stiffness_force<S: RealField + Copy>(model: &Model, q: &[S], out: &mut DVector<S>) {
+    let (m, s) = (model.n_rigid(), model.n_elastic());
+    let k = model.stiffness();
+    for a in 0..s {
+        let mut f = S::zero();
+        for b in 0..s {
+            let kab = k[(a, b)];
+            if kab != 0.0 {
+                f += q[m + b] * c::<S>(kab);
+            }
+        }
+        out[m + a] += f;
+    }
+}
+
+/// Solves `a x = b` in place by Cholesky, moving `a` into the factorisation and back so that no
+/// memory is allocated. `a` is overwritten by its factor.
+pub(crate) fn cholesky_solve_in_place<S: RealField + Copy>(
+    a: &mut DMatrix<S>,
+    b: &mut DVector<S>,
+) -> Result<(), DynamicsError> {
+    let shape = a.shape();
+    let taken = std::mem::replace(a, DMatrix::zeros(0, 0));
+    let (r, ok) = match Cholesky::new(taken) {
+        Some(ch) => {
+            ch.solve_mut(b);
+            (ch.unpack_dirty(), true)
+        }
+        // Only the failure path allocates: the factorisation consumed the buffer.
+        None => (DMatrix::zeros(shape.0, shape.1), false),
+    };
+    *a = r;
+    if ok {
+        Ok(())
+    } else {
+        Err(DynamicsError::NotPositiveDefinite)
+    }
+}
+
+/// The state derivative ẋ = f(x, u) of eq. (2.16) into `d.xdot`, for x = (q_r, q_e, q̇_r, q̇_e)
+/// and u = q̈_r.
+pub(crate) fn state_derivative<S: RealField + Copy>(
+    model: &Model,
+    d: &mut Data<S>,
+    x: &[S],
+    u: &[S],
+) -> Result<(), DynamicsError> {
+    let (m, s) = (model.n_rigid(), model.n_elastic());
+    let n = m + s;
+    d.set_coords(&x[..n], &x[n..]);
+    mass_and_bias(model, d);
+    for i in 0..n {
+        d.xdot[i] = x[n + i];
+    }
+    for i in 0..m {
+        d.xdot[n + i] = u[i];
+    }
+    if s == 0 {
+        return Ok(());
+    }
+    // M_ee q̈_e = −(M_reᵀ u + h_e + K q_e)
+    let mut kq = std::mem::replace(&mut d.rhs_full, DVector::zeros(0));
+    kq.fill(S::zero());
+    add_stiffness_force(model, &x[..n], &mut kq);
+    for a in 0..s {
+        let mut r = d.h[m + a] + kq[m + a];
+        for i in 0..m {
+            r += d.mass[(m + a, i)] * u[i];
+        }
+        d.rhs_e[a] = -r;
+        for b in 0..s {
+            d.mee[(a, b)] = d.mass[(m + a, m + b)];
+        }
+    }
+    d.rhs_full = kq;
+    cholesky_solve_in_place(&mut d.mee, &mut d.rhs_e)?;
+    for a in 0..s {
+        d.xdot[n + m + a] = d.rhs_e[a];
+    }
+    Ok(())
+}
+
+/// Torque-driven accelerations q̈ = M⁻¹([τ; 0] − h − [0; K q_e]) into `d.rhs_full`.
+pub(crate) fn forward_dynamics<S: RealField + Copy>(
+    model: &Model,
+    d: &mut Data<S>,
+    q: &[S],
+    qd: &[S],
+    tau: &[S],
+) -> Result<(), DynamicsError> {
+    let m = model.n_rigid();
+    d.set_coords(q, qd);
+    mass_and_bias(model, d);
+    d.rhs_full.fill(S::zero());
+    let mut r = std::mem::replace(&mut d.rhs_full, DVector::zeros(0));
+    add_stiffness_force(model, q, &mut r);
+    for i in 0..r.len() {
+        r[i] = -(r[i] + d.h[i]);
+    }
+    for i in 0..m {
+        r[i] += tau[i];
+    }
+    d.full.copy_from(&d.mass);
+    let res = cholesky_solve_in_place(&mut d.full, &mut r);
+    d.rhs_full = r;
+    res
+}
+
+/// World position of a point given in frame `frame` (m), after a frames pass.
+pub(crate) fn point_in_frame<S: RealField + Copy>(d: &Data<S>, frame: usize, local: &Vector3<S>) -> Vector3<S> {
+    d.pos[frame] + d.rot[frame] * local
+}

@@ -1,0 +1,177 @@
+//! Recursive kinematics of the chain: frame poses, velocities, partial velocities and the
+//! velocity-product ("bias") accelerations, generic over the scalar so that the same code runs on
+//! `f64` and on dual numbers for exact Jacobians.
+//!
+//! For each frame k, with all vectors in the inertial frame:
+//! ω_k = Σ_j Ω_kj q̇_j, v_k = Σ_j V_kj q̇_j (partial velocities Ω, V), and the accelerations at
+//! q̈ = 0 (α_k, a_k), so that the true accelerations are Σ Ω q̈ + α and Σ V q̈ + a.
+
+use crate::model::{Model, Motion};
+use nalgebra::{DMatrix, DVector, Matrix3, RealField, Vector3};
+
+/// Converts a model constant to the evaluation scalar.
+#[inline]
+pub(crate) fn c<S: RealField + Copy>(v: f64) -> S {
+    nalgebra::convert(v)
+}
+
+#[inline]
+pub(crate) fn cv<S: RealField + Copy>(v: &Vector3<f64>) -> Vector3<S> {
+    Vector3::new(c(v.x), c(v.y), c(v.z))
+}
+
+/// Rotation by `angle` (rad) about the unit `axis` (Rodrigues' formula; exact, not linearised).
+pub(crate) fn rotation<S: RealField + Copy>(axis: &Vector3<f64>, angle: S) -> Matrix3<S> {
+    let (s, co) = angle.sin_cos();
+    let k = cv::<S>(axis).cross_matrix();
+    Matrix3::identity() + k * s + k * k * (S::one() - co)
+}
+
+/// Per-evaluation scratch space for one scalar type. Sized once for a model; evaluations
+/// allocate nothing.
+#[derive(Debug, Clone)]
+pub struct Data<S: RealField + Copy> {
+    pub(crate) n: usize,
+    pub(crate) rot: Vec<Matrix3<S>>,
+    pub(crate) pos: Vec<Vector3<S>>,
+    pub(crate) omega: Vec<Vector3<S>>,
+    pub(crate) vel: Vec<Vector3<S>>,
+    pub(crate) alpha: Vec<Vector3<S>>,
+    pub(crate) acc: Vec<Vector3<S>>,
+    /// Partial angular velocities, frame-major: index k·n + j.
+    pub(crate) p_omega: Vec<Vector3<S>>,
+    /// Partial linear velocities, frame-major.
+    pub(crate) p_vel: Vec<Vector3<S>>,
+    /// Scratch partial velocities of one body.
+    pub(crate) jv: Vec<Vector3<S>>,
+    pub(crate) jw: Vec<Vector3<S>>,
+    pub(crate) iw_jw: Vec<Vector3<S>>,
+    /// Generalised coordinates and rates of the current evaluation.
+    pub(crate) q: Vec<S>,
+    pub(crate) qd: Vec<S>,
+    /// Mass matrix M(q) (n × n) and nonlinear terms h(q, q̇) (inertial and gravity; not K q_e).
+    pub(crate) mass: DMatrix<S>,
+    pub(crate) h: DVector<S>,
+    /// M_ee block, moved into a Cholesky factorisation and back without allocating.
+    pub(crate) mee: DMatrix<S>,
+    pub(crate) rhs_e: DVector<S>,
+    pub(crate) full: DMatrix<S>,
+    pub(crate) rhs_full: DVector<S>,
+    pub(crate) xdot: Vec<S>,
+}
+
+impl<S: RealField + Copy> Data<S> {
+    pub(crate) fn new(model: &Model) -> Self {
+        let n = model.n_coords();
+        let s = model.n_elastic();
+        let nf = model.n_frames();
+        let z = Vector3::zeros();
+        Data {
+            n,
+            rot: vec![Matrix3::identity(); nf],
+            pos: vec![z; nf],
+            omega: vec![z; nf],
+            vel: vec![z; nf],
+            alpha: vec![z; nf],
+            acc: vec![z; nf],
+            p_omega: vec![z; nf * n],
+            p_vel: vec![z; nf * n],
+            jv: vec![z; n],
+            jw: vec![z; n],
+            iw_jw: vec![z; n],
+            q: vec![S::zero(); n],
+            qd: vec![S::zero(); n],
+            mass: DMatrix::zeros(n, n),
+            h: DVector::zeros(n),
+            mee: DMatrix::zeros(s, s),
+            rhs_e: DVector::zeros(s),
+            full: DMatrix::zeros(n, n),
+            rhs_full: DVector::zeros(n),
+            xdot: vec![S::zero(); 2 * n],
+        }
+    }
+
+    /// Sets q and q̇ (each of length m + s).
+    pub(crate) fn set_coords(&mut self, q: &[S], qd: &[S]) {
+        self.q.copy_from_slice(q);
+        self.qd.copy_from_slice(qd);
+    }
+}
+
+/// Computes every frame's pose, velocity, partial velocities and bias accelerations from
+/// `data.q`, `data.qd`.
+pub(crate) fn frames<S: RealField + Copy>(model: &Model, d: &mut Data<S>) {
+    let n = d.n;
+    let two: S = c(2.0);
+    for (k, fr) in model.frames.iter().enumerate() {
+        let (rp, pp, wp, vp, ap, aap) = match fr.parent {
+            Some(p) => (d.rot[p], d.pos[p], d.omega[p], d.vel[p], d.alpha[p], d.acc[p]),
+            None => {
+                let z = Vector3::zeros();
+                (Matrix3::identity(), z, z, z, z, z)
+            }
+        };
+        // Relative motion: local rotation, origin offset, and the relative angular and linear
+        // velocity contributed by this frame's own coordinate(s).
+        let (rl, local, rel_w, rel_v) = match fr.motion {
+            Motion::Revolute { axis, coord } => {
+                let a = rp * cv::<S>(&axis);
+                (
+                    rotation(&axis, d.q[coord]),
+                    cv::<S>(&fr.offset),
+                    a * d.qd[coord],
+                    Vector3::zeros(),
+                )
+            }
+            Motion::BeamTip {
+                dir,
+                bend,
+                normal,
+                length,
+                w,
+                theta,
+            } => {
+                let b = cv::<S>(&bend);
+                let local = cv::<S>(&fr.offset) + cv::<S>(&dir) * c::<S>(length) + b * d.q[w];
+                (
+                    rotation(&normal, d.q[theta]),
+                    local,
+                    rp * cv::<S>(&normal) * d.qd[theta],
+                    rp * b * d.qd[w],
+                )
+            }
+        };
+        let dvec = rp * local;
+        d.rot[k] = rp * rl;
+        d.pos[k] = pp + dvec;
+        d.omega[k] = wp + rel_w;
+        d.vel[k] = vp + wp.cross(&dvec) + rel_v;
+        d.alpha[k] = ap + wp.cross(&rel_w);
+        d.acc[k] = aap + ap.cross(&dvec) + wp.cross(&wp.cross(&dvec)) + wp.cross(&rel_v) * two;
+        // Partial velocities: inherited from the parent (the origin offset turns angular into
+        // linear ones), plus this frame's own coordinate.
+        for j in 0..n {
+            let (po, pv) = match fr.parent {
+                Some(p) => (d.p_omega[p * n + j], d.p_vel[p * n + j]),
+                None => (Vector3::zeros(), Vector3::zeros()),
+            };
+            d.p_omega[k * n + j] = po;
+            d.p_vel[k * n + j] = pv + po.cross(&dvec);
+        }
+        match fr.motion {
+            Motion::Revolute { axis, coord } => {
+                d.p_omega[k * n + coord] += rp * cv::<S>(&axis);
+            }
+            Motion::BeamTip {
+                bend,
+                normal,
+                w,
+                theta,
+                ..
+            } => {
+                d.p_omega[k * n + theta] += rp * cv::<S>(&normal);
+                d.p_vel[k * n + w] += rp * cv::<S>(&bend);
+            }
+        }
+    }
+}

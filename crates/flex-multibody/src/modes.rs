@@ -1,0 +1,82 @@
+//! Natural frequencies and mode shapes with the joints locked (thesis §4.2.2–4.2.3).
+
+use crate::dynamics::{check_len, mass_and_bias, DynamicsError};
+use crate::model::Model;
+use crate::workspace::Workspace;
+use nalgebra::DMatrix;
+use num_dual::Dual64;
+
+/// Small free vibration of the elastic coordinates about (q_r, q_e = 0) with the joints locked.
+#[derive(Debug, Clone)]
+pub struct Modes {
+    /// Natural frequencies, Hz, ascending.
+    pub frequencies_hz: Vec<f64>,
+    /// Mode shapes as columns over the elastic coordinates, M_ee-orthonormal.
+    pub shapes: DMatrix<f64>,
+}
+
+/// Whether the modes include gravity's linearised stiffness.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GravityStiffness {
+    /// K + ∂h_e/∂q_e at rest: the small-oscillation frequencies of the full nonlinear model
+    /// (a payload above a hinge softens it, as on the testbed).
+    Include,
+    /// K alone: the structural frequencies.
+    Exclude,
+}
+
+impl Model {
+    /// Natural frequencies and mode shapes at joint angles `q_r` (rad) with the joints locked,
+    /// from M_ee φ ω² = K_eff φ. With gravity on and [`GravityStiffness::Include`], K_eff adds
+    /// the exact (dual-number) derivative of the gravity terms of h_e with respect to q_e at
+    /// rest. Fails if the linearised system is not positive definite (e.g. a payload heavy
+    /// enough to buckle the arm).
+    pub fn natural_modes(
+        &self,
+        ws: &mut Workspace,
+        q_r: &[f64],
+        gravity: GravityStiffness,
+    ) -> Result<Modes, DynamicsError> {
+        check_len("joint angles", q_r.len(), self.n_rigid())?;
+        if q_r.iter().any(|v| !v.is_finite()) {
+            return Err(DynamicsError::NonFinite("joint angles"));
+        }
+        let (m, s) = (self.n_rigid(), self.n_elastic());
+        let n = m + s;
+        let mut k_eff = self.stiffness().clone();
+        let zero = Dual64::from(0.0);
+        let mut q = vec![zero; n];
+        let qd = vec![zero; n];
+        for i in 0..m {
+            q[i] = Dual64::from(q_r[i]);
+        }
+        if gravity == GravityStiffness::Include && self.gravity.norm() > 0.0 {
+            for b in 0..s {
+                q[m + b].eps = 1.0;
+                ws.ad.set_coords(&q, &qd);
+                mass_and_bias(self, &mut ws.ad);
+                for a in 0..s {
+                    k_eff[(a, b)] += ws.ad.h[m + a].eps;
+                }
+                q[m + b].eps = 0.0;
+            }
+        }
+        let qf: Vec<f64> = q.iter().map(|v| v.re).collect();
+        let zf = vec![0.0; n];
+        ws.f.set_coords(&qf, &zf);
+        mass_and_bias(self, &mut ws.f);
+        let mee = ws.f.mass.view((m, m), (s, s)).clone_owned();
+        let (w2, shapes) = flex_fem::cantilever::generalized_eigen(&k_eff, &mee)
+            .map_err(|_| DynamicsError::NotPositiveDefinite)?;
+        if w2.iter().any(|&v| !(v > 0.0)) {
+            return Err(DynamicsError::NotPositiveDefinite);
+        }
+        Ok(Modes {
+            frequencies_hz: w2
+                .iter()
+                .map(|v| v.sqrt() / (2.0 * std::f64::consts::PI))
+                .collect(),
+            shapes,
+        })
+    }
+}

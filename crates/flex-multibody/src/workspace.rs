@@ -1,0 +1,304 @@
+//! The public evaluation interface: a [`Workspace`] (per-thread scratch, Pinocchio's `Data`)
+//! and the dynamics queries on [`Model`].
+
+use crate::dynamics::{self, check_len, mass_and_bias, DynamicsError};
+use crate::kinematics::{frames, Data};
+use crate::model::Model;
+use nalgebra::{DMatrix, DVector, Vector3};
+use num_dual::Dual64;
+
+/// Scratch space for evaluating one [`Model`]: one `f64` workspace and one dual-number workspace
+/// for exact forward-mode Jacobians. Create it once per thread with [`Model::workspace`]; no
+/// evaluation allocates.
+#[derive(Debug, Clone)]
+pub struct Workspace {
+    pub(crate) f: Data<f64>,
+    pub(crate) ad: Data<Dual64>,
+    xd: Vec<Dual64>,
+    ud: Vec<Dual64>,
+}
+
+/// The energies of a configuration and motion, J.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Energy {
+    /// Kinetic energy ½ q̇ᵀ M(q) q̇.
+    pub kinetic: f64,
+    /// Strain energy of the beams ½ q_eᵀ K_s q_e (the vibration measure of the objective).
+    pub strain: f64,
+    /// Energy stored in virtual-hinge springs.
+    pub hinge: f64,
+    /// Gravitational potential −Σ m g·r (zero at the inertial origin).
+    pub gravity: f64,
+}
+
+impl Energy {
+    /// Kinetic + strain + hinge + gravity, J.
+    pub fn total(&self) -> f64 {
+        self.kinetic + self.strain + self.hinge + self.gravity
+    }
+}
+
+fn all_finite(v: &[f64]) -> bool {
+    v.iter().all(|x| x.is_finite())
+}
+
+impl Model {
+    /// A workspace sized for this model.
+    pub fn workspace(&self) -> Workspace {
+        Workspace {
+            f: Data::new(self),
+            ad: Data::new(self),
+            xd: vec![Dual64::from(0.0); self.n_state()],
+            ud: vec![Dual64::from(0.0); self.n_rigid()],
+        }
+    }
+
+    fn check_state(&self, x: &[f64], u: &[f64]) -> Result<(), DynamicsError> {
+        check_len("state", x.len(), self.n_state())?;
+        check_len("input", u.len(), self.n_rigid())?;
+        if !all_finite(x) {
+            return Err(DynamicsError::NonFinite("state"));
+        }
+        if !all_finite(u) {
+            return Err(DynamicsError::NonFinite("input"));
+        }
+        Ok(())
+    }
+
+    fn check_coords(&self, q: &[f64], qd: &[f64]) -> Result<(), DynamicsError> {
+        check_len("q", q.len(), self.n_coords())?;
+        check_len("q̇", qd.len(), self.n_coords())?;
+        if !all_finite(q) || !all_finite(qd) {
+            return Err(DynamicsError::NonFinite("coordinates"));
+        }
+        Ok(())
+    }
+
+    /// Mass matrix M(q) and nonlinear terms h(q, q̇) (Coriolis, centrifugal and gravity; the
+    /// elastic force K q_e is not part of h), partitioned as in eq. (2.13–2.14) with the m joint
+    /// coordinates first. Units: kg, kg·m, kg·m² entries; h in N, N·m.
+    pub fn mass_and_nonlinear<'w>(
+        &self,
+        ws: &'w mut Workspace,
+        q: &[f64],
+        qd: &[f64],
+    ) -> Result<(&'w DMatrix<f64>, &'w DVector<f64>), DynamicsError> {
+        self.check_coords(q, qd)?;
+        ws.f.set_coords(q, qd);
+        mass_and_bias(self, &mut ws.f);
+        Ok((&ws.f.mass, &ws.f.h))
+    }
+
+    /// The state derivative ẋ = f(x, u) of eq. (2.15–2.16): x = (q_r, q_e, q̇_r, q̇_e), u = q̈_r
+    /// (rad/s², one per joint; a locked joint has u = 0 and q̇ = 0).
+    pub fn state_derivative(
+        &self,
+        ws: &mut Workspace,
+        x: &[f64],
+        u: &[f64],
+        xdot: &mut [f64],
+    ) -> Result<(), DynamicsError> {
+        self.check_state(x, u)?;
+        check_len("ẋ", xdot.len(), self.n_state())?;
+        dynamics::state_derivative(self, &mut ws.f, x, u)?;
+        xdot.copy_from_slice(&ws.f.xdot);
+        if !all_finite(xdot) {
+            return Err(DynamicsError::NonFinite("state derivative"));
+        }
+        Ok(())
+    }
+
+    /// Exact Jacobians ∂f/∂x (n × n) and ∂f/∂u (n × m) by forward-mode automatic
+    /// differentiation (one dual-number pass per column), also writing f into `xdot`.
+    pub fn state_jacobians(
+        &self,
+        ws: &mut Workspace,
+        x: &[f64],
+        u: &[f64],
+        xdot: &mut [f64],
+        fx: &mut DMatrix<f64>,
+        fu: &mut DMatrix<f64>,
+    ) -> Result<(), DynamicsError> {
+        self.check_state(x, u)?;
+        let (n, m) = (self.n_state(), self.n_rigid());
+        check_len("ẋ", xdot.len(), n)?;
+        check_len("∂f/∂x rows", fx.nrows(), n)?;
+        check_len("∂f/∂x columns", fx.ncols(), n)?;
+        check_len("∂f/∂u rows", fu.nrows(), n)?;
+        check_len("∂f/∂u columns", fu.ncols(), m)?;
+        for i in 0..n {
+            ws.xd[i] = Dual64::from(x[i]);
+        }
+        for i in 0..m {
+            ws.ud[i] = Dual64::from(u[i]);
+        }
+        for col in 0..n + m {
+            if col < n {
+                ws.xd[col].eps = 1.0;
+            } else {
+                ws.ud[col - n].eps = 1.0;
+            }
+            dynamics::state_derivative(self, &mut ws.ad, &ws.xd, &ws.ud)?;
+            for r in 0..n {
+                let v = ws.ad.xdot[r];
+                if col < n {
+                    fx[(r, col)] = v.eps;
+                } else {
+                    fu[(r, col - n)] = v.eps;
+                }
+                if col == 0 {
+                    xdot[r] = v.re;
+                }
+            }
+            if col < n {
+                ws.xd[col].eps = 0.0;
+            } else {
+                ws.ud[col - n].eps = 0.0;
+            }
+        }
+        if !all_finite(xdot) || !fx.iter().all(|v| v.is_finite()) || !fu.iter().all(|v| v.is_finite())
+        {
+            return Err(DynamicsError::NonFinite("Jacobian"));
+        }
+        Ok(())
+    }
+
+    /// Torque-driven forward dynamics: q̈ (length m + s) from joint torques τ (N·m, length m),
+    /// solving the full system M q̈ = [τ; 0] − h − [0; K q_e] (for the experiment plant).
+    pub fn forward_dynamics(
+        &self,
+        ws: &mut Workspace,
+        q: &[f64],
+        qd: &[f64],
+        tau: &[f64],
+        qdd: &mut [f64],
+    ) -> Result<(), DynamicsError> {
+        self.check_coords(q, qd)?;
+        check_len("τ", tau.len(), self.n_rigid())?;
+        check_len("q̈", qdd.len(), self.n_coords())?;
+        if !all_finite(tau) {
+            return Err(DynamicsError::NonFinite("torque"));
+        }
+        dynamics::forward_dynamics(self, &mut ws.f, q, qd, tau)?;
+        qdd.copy_from_slice(ws.f.rhs_full.as_slice());
+        if !all_finite(qdd) {
+            return Err(DynamicsError::NonFinite("accelerations"));
+        }
+        Ok(())
+    }
+
+    /// Inverse dynamics, eq. (2.13): the joint torques τ = M_rr u + M_re q̈_e + h_r (N·m) that
+    /// produce joint accelerations u in state x, with q̈_e from eq. (2.16).
+    pub fn inverse_dynamics(
+        &self,
+        ws: &mut Workspace,
+        x: &[f64],
+        u: &[f64],
+        tau: &mut [f64],
+    ) -> Result<(), DynamicsError> {
+        self.check_state(x, u)?;
+        check_len("τ", tau.len(), self.n_rigid())?;
+        let (m, n) = (self.n_rigid(), self.n_coords());
+        dynamics::state_derivative(self, &mut ws.f, x, u)?;
+        let d = &ws.f;
+        for i in 0..m {
+            let mut t = d.h[i];
+            for j in 0..m {
+                t += d.mass[(i, j)] * u[j];
+            }
+            for a in m..n {
+                t += d.mass[(i, a)] * d.xdot[n + a];
+            }
+            tau[i] = t;
+        }
+        if !all_finite(tau) {
+            return Err(DynamicsError::NonFinite("torque"));
+        }
+        Ok(())
+    }
+
+    /// Kinetic, strain, hinge and gravitational energy at (q, q̇), J.
+    pub fn energy(&self, ws: &mut Workspace, q: &[f64], qd: &[f64]) -> Result<Energy, DynamicsError> {
+        self.check_coords(q, qd)?;
+        let n = self.n_coords();
+        let m = self.n_rigid();
+        ws.f.set_coords(q, qd);
+        mass_and_bias(self, &mut ws.f);
+        let d = &ws.f;
+        let mut kinetic = 0.0;
+        for i in 0..n {
+            for j in 0..n {
+                kinetic += 0.5 * qd[i] * d.mass[(i, j)] * qd[j];
+            }
+        }
+        let qe = &q[m..];
+        let quad = |k: &DMatrix<f64>| {
+            let mut e = 0.0;
+            for a in 0..qe.len() {
+                for b in 0..qe.len() {
+                    e += 0.5 * qe[a] * k[(a, b)] * qe[b];
+                }
+            }
+            e
+        };
+        let strain = quad(self.strain_stiffness());
+        let hinge = quad(self.stiffness()) - strain;
+        let g = self.gravity;
+        let mut gravity = 0.0;
+        if g.norm() > 0.0 {
+            for b in &self.bodies {
+                let p = d.pos[b.frame] + d.rot[b.frame] * b.com;
+                gravity -= b.mass * g.dot(&p);
+            }
+            for p in &self.points {
+                let w: f64 = p.shape[..p.nshape].iter().map(|&(i, cf)| q[i] * cf).sum();
+                let r = d.pos[p.frame] + d.rot[p.frame] * (p.axial + p.bend * w);
+                gravity -= p.mass * g.dot(&r);
+            }
+        }
+        Ok(Energy {
+            kinetic,
+            strain,
+            hinge,
+            gravity,
+        })
+    }
+
+    /// World position (m) of the tip of link `link` (the deflected beam tip for a flexible link).
+    pub fn link_tip_position(
+        &self,
+        ws: &mut Workspace,
+        q: &[f64],
+        link: usize,
+    ) -> Result<Vector3<f64>, DynamicsError> {
+        let zeros = vec![0.0; self.n_coords()];
+        self.check_coords(q, &zeros)?;
+        check_len("link index bound", link.min(self.n_rigid()), link)?;
+        ws.f.set_coords(q, &zeros);
+        frames(self, &mut ws.f);
+        let (frame, off) = self.link_tip[link];
+        Ok(dynamics::point_in_frame(&ws.f, frame, &off))
+    }
+
+    /// World position (m) of the point at distance `x` (m) along beam `beam`'s (deflected) axis.
+    pub fn beam_point_position(
+        &self,
+        ws: &mut Workspace,
+        q: &[f64],
+        beam: usize,
+        x: f64,
+    ) -> Result<Vector3<f64>, DynamicsError> {
+        let zeros = vec![0.0; self.n_coords()];
+        self.check_coords(q, &zeros)?;
+        let b = &self.beams[beam];
+        let first = b.first_coord;
+        let qb = nalgebra::DVector::from_column_slice(&q[first..first + b.fem.dofs()]);
+        let w = b
+            .fem
+            .deflection(x, &qb)
+            .map_err(|_| DynamicsError::NonFinite("beam position"))?;
+        ws.f.set_coords(q, &zeros);
+        frames(self, &mut ws.f);
+        Ok(dynamics::point_in_frame(&ws.f, b.root_frame, &(b.dir * x + b.bend * w)))
+    }
+}
