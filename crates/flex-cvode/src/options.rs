@@ -1,0 +1,119 @@
+//! Solver settings: method, tolerances and step limits.
+
+use crate::CvodeError;
+
+/// The linear multistep method and the nonlinear iteration that goes with it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Method {
+    /// BDF of orders 1–5 with Newton iteration, SUNDIALS' dense direct linear solver and the
+    /// system's exact Jacobian ([`crate::OdeSystem::jacobian`]). For stiff systems.
+    Bdf,
+    /// Adams–Moulton of orders 1–12 with fixed-point (functional) iteration; no Jacobian. For
+    /// non-stiff systems, where it needs fewer right-hand-side evaluations than BDF.
+    Adams,
+}
+
+/// The absolute tolerance: one value for all components or one per component.
+#[derive(Debug, Clone, PartialEq)]
+pub enum AbsTol {
+    /// The same absolute tolerance for every component, in the units of y.
+    Scalar(f64),
+    /// One absolute tolerance per component (length n), each in the units of its component.
+    PerComponent(Vec<f64>),
+}
+
+/// Settings for an [`crate::Integrator`].
+///
+/// # Tolerances
+///
+/// CVODE controls the *local* error of each step. With the error weights
+/// `w_i = 1 / (rtol·|y_i| + atol_i)` it accepts a step only if the weighted RMS norm of its
+/// local error estimate e satisfies `sqrt((1/n) Σ_i (w_i e_i)²) ≤ 1`: roughly, each component's
+/// local error is below `rtol·|y_i| + atol_i`. `rtol` is relative (dimensionless, e.g. 1e-6 asks
+/// for about six correct digits); `atol_i` is in the units of `y_i` and is the error accepted
+/// where `y_i` is near zero. The *global* error at the end of a long solve accumulates these
+/// local errors and may be larger by a factor that depends on the system's stability.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Options {
+    /// Method and nonlinear iteration.
+    pub method: Method,
+    /// Relative tolerance (dimensionless, > 0).
+    pub rtol: f64,
+    /// Absolute tolerance(s) in the units of y (each > 0: a zero would give an infinite error
+    /// weight when a component passes through 0).
+    pub atol: AbsTol,
+    /// The most internal steps one solve may take before failing with `CV_TOO_MUCH_WORK` (≥ 1).
+    pub max_steps: usize,
+    /// Upper bound on |h|, the step size, in time units (> 0); `None`: unbounded.
+    pub max_step: Option<f64>,
+    /// |h| of the first step, in time units (> 0; its sign follows the direction of the solve);
+    /// `None`: CVODE estimates it.
+    pub init_step: Option<f64>,
+}
+
+impl Default for Options {
+    /// BDF, rtol = 1e-6, atol = 1e-9, at most 100 000 steps, no step-size bounds.
+    fn default() -> Self {
+        Options {
+            method: Method::Bdf,
+            rtol: 1e-6,
+            atol: AbsTol::Scalar(1e-9),
+            max_steps: 100_000,
+            max_step: None,
+            init_step: None,
+        }
+    }
+}
+
+impl Options {
+    /// Default options (see [`Options::default`]) with the given method and tolerances.
+    pub fn new(method: Method, rtol: f64, atol: f64) -> Self {
+        Options {
+            method,
+            rtol,
+            atol: AbsTol::Scalar(atol),
+            ..Options::default()
+        }
+    }
+
+    /// Checks every field against a system of dimension `dim`.
+    pub(crate) fn validate(&self, dim: usize) -> Result<(), CvodeError> {
+        let bad = |m: String| Err(CvodeError::InvalidInput(m));
+        if !(self.rtol.is_finite() && self.rtol > 0.0) {
+            return bad(format!("rtol must be finite and > 0, got {}", self.rtol));
+        }
+        match &self.atol {
+            AbsTol::Scalar(a) => {
+                if !(a.is_finite() && *a > 0.0) {
+                    return bad(format!("atol must be finite and > 0, got {a}"));
+                }
+            }
+            AbsTol::PerComponent(v) => {
+                if v.len() != dim {
+                    return bad(format!(
+                        "per-component atol has length {}, the system has dimension {dim}",
+                        v.len()
+                    ));
+                }
+                if let Some((i, a)) = v
+                    .iter()
+                    .enumerate()
+                    .find(|(_, a)| !(a.is_finite() && **a > 0.0))
+                {
+                    return bad(format!("atol[{i}] must be finite and > 0, got {a}"));
+                }
+            }
+        }
+        if self.max_steps == 0 {
+            return bad("max_steps must be at least 1".to_string());
+        }
+        for (name, v) in [("max_step", self.max_step), ("init_step", self.init_step)] {
+            if let Some(h) = v {
+                if !(h.is_finite() && h > 0.0) {
+                    return bad(format!("{name} must be finite and > 0, got {h}"));
+                }
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,24 @@
+#!/usr/bin/env bash
+# Installs the system tools that building the project needs on a fresh Debian 12 machine, and nothing else.
+#
+# Why these: sundials-sys (used by flex-cvode) compiles its bundled SUNDIALS sources with CMake and runs
+# bindgen, which needs libclang *and* clang's built-in headers (stddef.h ...); the `clang` package provides
+# both. Debian's libsundials-dev is not used: it pulls ~146 packages (~500 MB) and still needs libclang.
+#
+# Idempotent: when cmake, clang and libclang are already present it installs nothing. Runs as root
+# (apt-get). Called by CI and by the README's fresh-machine command.
+set -euo pipefail
+
+missing=""
+command -v cmake >/dev/null 2>&1 || missing="$missing cmake"
+# bindgen loads libclang.so at build time; the clang binary alone is not enough, nor libclang alone.
+{ command -v clang >/dev/null 2>&1 && ldconfig -p | grep -qE 'libclang(-[0-9.]+)?\.so'; } || missing="$missing clang"
+
+if [ -n "$missing" ]; then
+    echo "setup.sh: installing:$missing"
+    apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $missing
+    echo "setup.sh: installed:$missing"
+else
+    echo "setup.sh: cmake and clang already present; nothing to install"
+fi
