@@ -1,1 +1,37 @@
-fn main() {}
+//! `flex`: minimum-vibration motion planning for flexible manipulators (after Pond, 1999).
+//!
+//! The binary is thin: it parses arguments, calls the library crates, and writes results. It is
+//! the only place that talks to the terminal.
+
+mod commands;
+mod error;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "flex", version, about = "Minimum-vibration motion planning for flexible manipulators")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Natural frequencies (Hz) of a model with its joints locked at a configuration.
+    Modes(commands::modes::Args),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Modes(args) => commands::modes::run(args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(e.exit_code())
+        }
+    }
+}

@@ -1,0 +1,257 @@
+//! Physical invariants of the benchmark models: a symmetric positive-definite mass matrix, exact
+//! Jacobians, energy conservation and the work–energy balance, and the decoupling the thesis
+//! relies on (REMSPATIAL at q2 = ±90°, the testbed at q2 = 90°).
+
+mod common;
+
+use common::{benchmark, random_state, rk4_step, Rng, BENCHMARKS};
+use flex_multibody::{GravityStiffness, Model};
+use nalgebra::DMatrix;
+
+#[test]
+fn mass_matrix_is_symmetric_positive_definite() {
+    let mut rng = Rng::new(1);
+    for name in BENCHMARKS {
+        let model = benchmark(name);
+        let mut ws = model.workspace();
+        let n = model.n_coords();
+        for _ in 0..20 {
+            let x = random_state(&model, &mut rng);
+            let (m, _) = model.mass_and_nonlinear(&mut ws, &x[..n], &x[n..]).unwrap();
+            let asym = (m - m.transpose()).abs().max();
+            assert!(asym <= 1e-14 * m.abs().max(), "{name}: asymmetry {asym}");
+            let eig = m.clone().symmetric_eigen().eigenvalues;
+            assert!(eig.min() > 0.0, "{name}: eigenvalues {eig}");
+        }
+    }
+}
+
+/// Central finite differences of f in every state and input direction.
+fn fd_jacobian(model: &Model, x: &[f64], u: &[f64]) -> (DMatrix<f64>, DMatrix<f64>) {
+    let (n, m) = (model.n_state(), model.n_rigid());
+    let mut ws = model.workspace();
+    let mut fx = DMatrix::zeros(n, n);
+    let mut fu = DMatrix::zeros(n, m);
+    let (mut fp, mut fm) = (vec![0.0; n], vec![0.0; n]);
+    for col in 0..n + m {
+        let (mut xp, mut xm, mut up, mut um) = (x.to_vec(), x.to_vec(), u.to_vec(), u.to_vec());
+        let base = if col < n { x[col] } else { u[col - n] };
+        // Step ~ ε^(1/3) · scale balances truncation (h²) and round-off (ε/h) errors.
+        let h = 1e-5 * base.abs().max(1e-2);
+        if col < n {
+            xp[col] += h;
+            xm[col] -= h;
+        } else {
+            up[col - n] += h;
+            um[col - n] -= h;
+        }
+        model.state_derivative(&mut ws, &xp, &up, &mut fp).unwrap();
+        model.state_derivative(&mut ws, &xm, &um, &mut fm).unwrap();
+        for r in 0..n {
+            let d = (fp[r] - fm[r]) / (2.0 * h);
+            if col < n {
+                fx[(r, col)] = d;
+            } else {
+                fu[(r, col - n)] = d;
+            }
+        }
+    }
+    (fx, fu)
+}
+
+#[test]
+fn jacobians_match_central_differences() {
+    let mut rng = Rng::new(2);
+    for name in BENCHMARKS {
+        let model = benchmark(name);
+        let mut ws = model.workspace();
+        let (n, m) = (model.n_state(), model.n_rigid());
+        for _ in 0..5 {
+            let x = random_state(&model, &mut rng);
+            let u: Vec<f64> = (0..m).map(|_| rng.uniform(-2.0, 2.0)).collect();
+            let mut xdot = vec![0.0; n];
+            let (mut fx, mut fu) = (DMatrix::zeros(n, n), DMatrix::zeros(n, m));
+            model
+                .state_jacobians(&mut ws, &x, &u, &mut xdot, &mut fx, &mut fu)
+                .unwrap();
+            let mut f0 = vec![0.0; n];
+            model.state_derivative(&mut ws, &x, &u, &mut f0).unwrap();
+            // The dual pass runs the same arithmetic on the real parts, but its sin/cos and
+            // Cholesky differ from f64's by round-off.
+            for (a, b) in xdot.iter().zip(&f0) {
+                assert!(
+                    (a - b).abs() <= 1e-12 * b.abs().max(1.0),
+                    "{name}: f {a} vs {b}"
+                );
+            }
+            let (fdx, fdu) = fd_jacobian(&model, &x, &u);
+            // Relative to the largest entry of the row: the elastic rows are ~1e4 larger than
+            // the kinematic ones, and an entry-wise relative test would divide by exact zeros.
+            for (ad, fd, what) in [(&fx, &fdx, "∂f/∂x"), (&fu, &fdu, "∂f/∂u")] {
+                for r in 0..n {
+                    let scale = fx.row(r).abs().max().max(fu.row(r).abs().max()).max(1e-300);
+                    for col in 0..ad.ncols() {
+                        let err = (ad[(r, col)] - fd[(r, col)]).abs() / scale;
+                        assert!(
+                            err <= 1e-6,
+                            "{name}: {what}[{r},{col}] AD {} vs FD {} (rel {err:.2e})",
+                            ad[(r, col)],
+                            fd[(r, col)]
+                        );
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Highest natural frequency (rad/s) at the zero configuration, for choosing an RK4 step.
+fn highest_frequency(model: &Model) -> f64 {
+    let mut ws = model.workspace();
+    let modes = model
+        .natural_modes(
+            &mut ws,
+            &vec![0.0; model.n_rigid()],
+            GravityStiffness::Exclude,
+        )
+        .unwrap();
+    2.0 * std::f64::consts::PI * modes.frequencies_hz.last().copied().unwrap_or(1.0)
+}
+
+#[test]
+fn torque_free_motion_conserves_energy() {
+    let mut rng = Rng::new(3);
+    for name in BENCHMARKS {
+        let model = benchmark(name);
+        let mut ws = model.workspace();
+        let nc = model.n_coords();
+        let mut y = random_state(&model, &mut rng);
+        let tau = vec![0.0; model.n_rigid()];
+        // ω_max·h = 0.01 keeps RK4's energy error per period ~ (ωh)⁴ far below the bound.
+        let h = 0.01 / highest_frequency(&model);
+        let steps = (0.2 / h).ceil() as usize;
+        let e0 = model.energy(&mut ws, &y[..nc], &y[nc..]).unwrap();
+        let mut f = |_t: f64, y: &[f64], dy: &mut [f64]| {
+            dy[..nc].copy_from_slice(&y[nc..]);
+            model
+                .forward_dynamics(&mut ws, &y[..nc], &y[nc..], &tau, &mut dy[nc..])
+                .unwrap();
+        };
+        for k in 0..steps {
+            rk4_step(&mut f, k as f64 * h, &mut y, h);
+        }
+        let mut ws = model.workspace();
+        let e1 = model.energy(&mut ws, &y[..nc], &y[nc..]).unwrap();
+        // Relative to the kinetic plus elastic energy: gravity's zero is arbitrary.
+        let scale = e0.kinetic + e0.strain + e0.hinge;
+        let drift = (e1.total() - e0.total()).abs() / scale;
+        assert!(
+            drift <= 1e-8,
+            "{name}: relative energy drift {drift:.2e} over {steps} steps"
+        );
+    }
+}
+
+#[test]
+fn joint_work_equals_energy_change_along_a_prescribed_motion() {
+    for name in BENCHMARKS {
+        let model = benchmark(name);
+        let (m, nc) = (model.n_rigid(), model.n_coords());
+        let n = 2 * nc;
+        let mut ws = model.workspace();
+        let mut ws2 = model.workspace();
+        // Smooth rest-to-rest joint accelerations u_i(t) = a_i sin(2π t/T) over T = 0.5 s.
+        let period = 0.5;
+        let amp: Vec<f64> = (0..m).map(|i| 2.0 + i as f64).collect();
+        let u_at = |t: f64, u: &mut [f64]| {
+            for i in 0..m {
+                u[i] = amp[i] * (2.0 * std::f64::consts::PI * t / period).sin();
+            }
+        };
+        // State augmented with the work W = ∫ τ·q̇_r dt.
+        let mut y = vec![0.0; n + 1];
+        let mut u = vec![0.0; m];
+        let mut tau = vec![0.0; m];
+        let mut f = |t: f64, y: &[f64], dy: &mut [f64]| {
+            u_at(t, &mut u);
+            model
+                .state_derivative(&mut ws, &y[..n], &u, &mut dy[..n])
+                .unwrap();
+            model
+                .inverse_dynamics(&mut ws2, &y[..n], &u, &mut tau)
+                .unwrap();
+            dy[n] = (0..m).map(|i| tau[i] * y[nc + i]).sum();
+        };
+        let h = 0.01 / highest_frequency(&model);
+        let steps = (period / h).ceil() as usize;
+        let h = period / steps as f64;
+        let mut ws3 = model.workspace();
+        let e0 = model.energy(&mut ws3, &y[..nc], &y[nc..n]).unwrap();
+        let mut e_max: f64 = 0.0;
+        for k in 0..steps {
+            rk4_step(&mut f, k as f64 * h, &mut y, h);
+            let e = model.energy(&mut ws3, &y[..nc], &y[nc..n]).unwrap();
+            e_max = e_max.max(e.kinetic + e.strain + e.hinge);
+        }
+        let e1 = model.energy(&mut ws3, &y[..nc], &y[nc..n]).unwrap();
+        let residual = (y[n] - (e1.total() - e0.total())).abs() / e_max;
+        assert!(
+            residual <= 1e-8,
+            "{name}: work {} vs energy change {} (rel {residual:.2e})",
+            y[n],
+            e1.total() - e0.total()
+        );
+    }
+}
+
+/// Elastic accelerations q̈_e from rest (q_e = 0) under joint accelerations u.
+fn elastic_response(model: &Model, q_r: &[f64], u: &[f64]) -> Vec<f64> {
+    let (m, s) = (model.n_rigid(), model.n_elastic());
+    let mut x = vec![0.0; model.n_state()];
+    x[..m].copy_from_slice(q_r);
+    let mut xdot = vec![0.0; model.n_state()];
+    let mut ws = model.workspace();
+    model.state_derivative(&mut ws, &x, u, &mut xdot).unwrap();
+    xdot[2 * m + s..].to_vec()
+}
+
+fn max_abs(v: &[f64]) -> f64 {
+    v.iter().fold(0.0, |a, b| a.max(b.abs()))
+}
+
+#[test]
+fn remspatial_shoulder_acceleration_bends_the_link_only_when_the_elbow_is_level() {
+    let model = benchmark("remspatial");
+    let level = max_abs(&elastic_response(&model, &[0.3, 0.0], &[1.0, 0.0]));
+    assert!(
+        level > 1.0,
+        "q2 = 0: elastic acceleration {level} should be O(1)"
+    );
+    for q2 in [std::f64::consts::FRAC_PI_2, -std::f64::consts::FRAC_PI_2] {
+        let rolled = max_abs(&elastic_response(&model, &[0.3, q2], &[1.0, 0.0]));
+        // Round-off relative to the level response: cos(π/2) ≈ 6e-17 leaks the rest.
+        assert!(
+            rolled <= 1e-12 * level,
+            "q2 = {q2}: elastic acceleration {rolled}"
+        );
+    }
+}
+
+#[test]
+fn testbed_tangential_acceleration_does_not_bend_a_radially_bending_link() {
+    let model = benchmark("testbed");
+    let tangential = max_abs(&elastic_response(&model, &[0.0, 0.0], &[1.0, 0.0]));
+    assert!(
+        tangential > 0.1,
+        "q2 = 0: elastic acceleration {tangential}"
+    );
+    let radial = max_abs(&elastic_response(
+        &model,
+        &[0.0, std::f64::consts::FRAC_PI_2],
+        &[1.0, 0.0],
+    ));
+    assert!(
+        radial <= 1e-12 * tangential,
+        "q2 = 90°: elastic acceleration {radial}"
+    );
+}

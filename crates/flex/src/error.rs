@@ -1,0 +1,38 @@
+//! Command errors and their exit codes: 2 for bad input (a broken file, an impossible request),
+//! 1 for a failure of the computation itself.
+
+use std::fmt;
+
+/// An error ending a command.
+#[derive(Debug)]
+pub enum CliError {
+    /// The user's input is wrong: exit code 2.
+    Input(String),
+    /// The computation failed: exit code 1.
+    Failed(String),
+}
+
+impl CliError {
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            CliError::Input(_) => 2,
+            CliError::Failed(_) => 1,
+        }
+    }
+}
+
+impl fmt::Display for CliError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            CliError::Input(m) | CliError::Failed(m) => f.write_str(m),
+        }
+    }
+}
+
+impl From<flex_multibody::file::FileError> for CliError {
+    fn from(e: flex_multibody::file::FileError) -> Self {
+        CliError::Input(e.to_string())
+    }
+}
+
+pub type CliResult<T = ()> = Result<T, CliError>;
