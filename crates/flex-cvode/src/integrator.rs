@@ -286,14 +286,16 @@ impl Integrator {
         let mut t_reached = t0;
         loop {
             if steps == self.options.max_steps {
+                let mut message = format!(
+                    "max_steps = {} internal steps taken before reaching t_end = {t_end}",
+                    self.options.max_steps
+                );
+                append_recoverable(&mut message, data);
                 return Err(CvodeError::Solver {
                     name: flag_name(sun::CV_TOO_MUCH_WORK),
                     flag: sun::CV_TOO_MUCH_WORK,
                     t: t_reached,
-                    message: format!(
-                        "max_steps = {} internal steps taken before reaching t_end = {t_end}",
-                        self.options.max_steps
-                    ),
+                    message,
                 });
             }
             let mut tret = t_reached;
@@ -336,7 +338,11 @@ impl Integrator {
             let y = std::slice::from_raw_parts(sun::N_VGetArrayPointer(self.y), n);
             let ydot = std::slice::from_raw_parts(sun::N_VGetArrayPointer(self.dky), n);
             let yddot = std::slice::from_raw_parts(sun::N_VGetArrayPointer(self.ddky), n);
-            solution.push(tret, y, ydot, has_second.then_some(yddot));
+            // A step below the roundoff of t (t + h == t) leaves t unchanged; storing it would
+            // give the dense output a zero-length interval.
+            if tret != t_reached {
+                solution.push(tret, y, ydot, has_second.then_some(yddot));
+            }
             t_reached = tret;
             if flag == sun::CV_TSTOP_RETURN || tret == t_end {
                 break;
@@ -357,15 +363,7 @@ impl Integrator {
         let mut t = f64::NAN;
         sun::CVodeGetCurrentTime(self.mem, &mut t);
         let mut message = std::mem::take(&mut *self.errors.borrow_mut());
-        if let Some(r) = data.last_recoverable.take() {
-            if !message.is_empty() {
-                message.push_str("; ");
-            }
-            message.push_str(&format!(
-                "last recoverable callback error at t = {}: {}",
-                r.t, r.message
-            ));
-        }
+        append_recoverable(&mut message, data);
         CvodeError::Solver {
             name: flag_name(flag),
             flag,
@@ -396,10 +394,7 @@ impl Integrator {
             rhs_evals: get(sun::CVodeGetNumRhsEvals, "CVodeGetNumRhsEvals")?,
             jac_evals,
             error_test_failures: get(sun::CVodeGetNumErrTestFails, "CVodeGetNumErrTestFails")?,
-            nonlinear_failures: get(
-                sun::CVodeGetNumNonlinSolvConvFails,
-                "CVodeGetNumNonlinSolvConvFails",
-            )?,
+            nonlinear_failures: get(sun::CVodeGetNumStepSolveFails, "CVodeGetNumStepSolveFails")?,
         })
     }
 
@@ -457,6 +452,20 @@ impl Integrator {
             ));
         }
         Ok(p)
+    }
+}
+
+/// Adds the last recoverable callback error, if any, to a failure message: recoverable errors
+/// that CVODE could not step around are usually the cause of the failure.
+fn append_recoverable(message: &mut String, data: &CallbackData) {
+    if let Some(r) = &data.last_recoverable {
+        if !message.is_empty() {
+            message.push_str("; ");
+        }
+        message.push_str(&format!(
+            "last recoverable callback error at t = {}: {}",
+            r.t, r.message
+        ));
     }
 }
 

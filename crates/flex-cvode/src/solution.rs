@@ -12,7 +12,8 @@ pub struct Stats {
     pub jac_evals: usize,
     /// Steps rejected by the local error test.
     pub error_test_failures: usize,
-    /// Nonlinear-iteration convergence failures (each causes a retry with a smaller step).
+    /// Step attempts whose nonlinear iteration failed, from non-convergence or a recoverable
+    /// callback error (each causes a retry with a smaller step).
     pub nonlinear_failures: usize,
 }
 
@@ -77,7 +78,7 @@ impl Solution {
         self.dim
     }
 
-    /// Number of stored points (internal steps + 1).
+    /// Number of stored points: internal steps + 1, less any steps too small to change t.
     pub fn len(&self) -> usize {
         self.times.len()
     }
