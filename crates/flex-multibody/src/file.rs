@@ -1,1 +1,75 @@
-//! Model files (TOML): parsing, validation and located error messages. (In progress.)
+//! Model files (TOML): parsing, validation and located error messages.
+//!
+//! A model file is deserialised into raw structs that reject unknown keys and wrong types, then
+//! checked value by value and converted to a [`ChainDesc`] (SI units, radians). Every error is a
+//! [`FileError`] naming the file, the line and the dotted key it concerns. The format is
+//! documented in `docs/model-format.md`.
+
+mod build;
+mod check;
+mod raw;
+pub mod source;
+
+use std::path::{Path, PathBuf};
+
+use crate::desc::ChainDesc;
+use source::Source;
+
+/// An error in a model or task file, displayed on one line as `<path>:<line>: <key>: <message>`
+/// (`:<line>` omitted when unknown, `<key>: ` omitted for errors not tied to a key, such as a
+/// syntax error or an unreadable file).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{}", self.render())]
+pub struct FileError {
+    /// The file the error is in.
+    pub path: PathBuf,
+    /// 1-based line of the offending key (or of the table that lacks it), when known.
+    pub line: Option<usize>,
+    /// Dotted key path, e.g. `joint[1].link.mass` (array indices 0-based); empty when the error
+    /// concerns no particular key.
+    pub key: String,
+    /// What is wrong and what was expected.
+    pub message: String,
+}
+
+impl FileError {
+    /// The one-line form used by `Display`.
+    pub fn render(&self) -> String {
+        let mut s = self.path.display().to_string();
+        if let Some(line) = self.line {
+            s.push_str(&format!(":{line}"));
+        }
+        s.push_str(": ");
+        if !self.key.is_empty() {
+            s.push_str(&self.key);
+            s.push_str(": ");
+        }
+        s.push_str(&self.message);
+        s
+    }
+
+    /// An error about the file as a whole (e.g. it cannot be read).
+    pub fn whole_file(path: &Path, message: impl Into<String>) -> Self {
+        Self {
+            path: path.to_owned(),
+            line: None,
+            key: String::new(),
+            message: message.into(),
+        }
+    }
+}
+
+/// Reads, parses and validates the model file at `path`.
+pub fn load_model(path: &Path) -> Result<ChainDesc, FileError> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| FileError::whole_file(path, format!("cannot read model file: {e}")))?;
+    parse_model(&text, path)
+}
+
+/// Parses and validates model-file text; `path` is used only in messages and, through its file
+/// stem, as the default model name.
+pub fn parse_model(text: &str, path: &Path) -> Result<ChainDesc, FileError> {
+    let src = Source::new(text, path);
+    let raw: raw::RawModel = src.deserialize_with_hint(build::allowed_keys)?;
+    build::chain(&src, raw)
+}
