@@ -1,1 +1,4 @@
 //! Point-to-point tasks, input splines, the objective and the PMP optimiser (thesis ch. 2–3).
+
+pub mod quintic;
+pub mod spline;
