@@ -2,3 +2,4 @@
 
 pub mod quintic;
 pub mod spline;
+pub mod task;

@@ -1,0 +1,292 @@
+//! Task files (TOML): a point-to-point maneuver of a model — start and goal joint angles,
+//! duration, spline knots, objective weights and integrator tolerances (thesis §2.4, §3.2).
+//!
+//! Angles are written in degrees and held in radians. Errors are
+//! [`FileError`]s naming the file, line and key; an error in the model file the task names
+//! passes through unchanged, naming the model file. The format is documented in
+//! `docs/model-format.md`.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use flex_multibody::desc::ChainDesc;
+use flex_multibody::file::source::{KeyPath, Source};
+use flex_multibody::file::{parse_model, FileError};
+use serde::Deserialize;
+
+/// Default relative tolerance of the integrator.
+pub const DEFAULT_RTOL: f64 = 1e-8;
+/// Default absolute tolerance of the integrator.
+pub const DEFAULT_ATOL: f64 = 1e-10;
+/// Default limit on integrator steps per integration.
+pub const DEFAULT_MAX_STEPS: usize = 200_000;
+
+/// A validated task.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Task {
+    /// Task name: the task file's stem.
+    pub name: String,
+    /// The task file.
+    pub path: PathBuf,
+    /// The model file, resolved relative to the task file's directory.
+    pub model_path: PathBuf,
+    /// The validated model.
+    pub model: ChainDesc,
+    /// Start joint angles, rad, one per joint in chain order.
+    pub start: Vec<f64>,
+    /// Goal joint angles, rad, one per joint in chain order.
+    pub goal: Vec<f64>,
+    /// `locked[i]`: joint i is held at its start angle (= its goal angle) throughout.
+    pub locked: Vec<bool>,
+    /// Maneuver duration T, s (> 0).
+    pub duration: f64,
+    /// Number N of interior spline knots (≥ 1).
+    pub knots: usize,
+    /// Weight α of the final rigid-position error in P (thesis eq. 2.26), dimensionless (> 0).
+    pub alpha: f64,
+    /// Weight β of the final-state penalty P, dimensionless (> 0).
+    pub beta: f64,
+    /// Weight γ of the input cost R = γ T³ I, dimensionless (> 0).
+    pub gamma: f64,
+    /// Integrator tolerances and step limit.
+    pub integrator: IntegratorSettings,
+}
+
+/// Integrator settings of a task.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IntegratorSettings {
+    /// Relative tolerance (> 0).
+    pub rtol: f64,
+    /// Absolute tolerance, in the units of each state component (> 0).
+    pub atol: f64,
+    /// Maximum number of internal steps per integration (≥ 1).
+    pub max_steps: usize,
+}
+
+impl Default for IntegratorSettings {
+    fn default() -> Self {
+        Self {
+            rtol: DEFAULT_RTOL,
+            atol: DEFAULT_ATOL,
+            max_steps: DEFAULT_MAX_STEPS,
+        }
+    }
+}
+
+impl Task {
+    /// Indices (chain order) of the joints that are not locked.
+    pub fn moving_joints(&self) -> Vec<usize> {
+        (0..self.locked.len())
+            .filter(|&i| !self.locked[i])
+            .collect()
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawTask {
+    model: Option<String>,
+    duration: Option<f64>,
+    knots: Option<usize>,
+    alpha: Option<f64>,
+    beta: Option<f64>,
+    gamma: Option<f64>,
+    locked: Option<Vec<String>>,
+    start: Option<BTreeMap<String, f64>>,
+    goal: Option<BTreeMap<String, f64>>,
+    integrator: Option<RawIntegrator>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawIntegrator {
+    rtol: Option<f64>,
+    atol: Option<f64>,
+    max_steps: Option<usize>,
+}
+
+/// Reads and validates the task file at `path` and the model file it names.
+pub fn load_task(path: &Path) -> Result<Task, FileError> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| FileError::whole_file(path, format!("cannot read task file: {e}")))?;
+    parse_task(&text, path)
+}
+
+/// Parses and validates task-file text; `path` locates the model file (relative paths are
+/// relative to its directory) and names the task.
+pub fn parse_task(text: &str, path: &Path) -> Result<Task, FileError> {
+    let src = Source::new(text, path);
+    let raw: RawTask = src.deserialize()?;
+    let root = KeyPath::root();
+
+    let positive = |name: &str, v: Option<f64>, what: &str| -> Result<f64, FileError> {
+        let k = root.key(name);
+        let v = src.required(v, &k, what)?;
+        src.positive(&k, v, "")
+    };
+    let duration = {
+        let k = root.key("duration");
+        let v = src.required(raw.duration, &k, "maneuver duration T, s > 0")?;
+        src.positive(&k, v, "s")?
+    };
+    let knots = src.required(
+        raw.knots,
+        &root.key("knots"),
+        "number of interior spline knots, integer ≥ 1",
+    )?;
+    if knots < 1 {
+        return Err(src.error(
+            &root.key("knots"),
+            format!("must be an integer ≥ 1 (interior spline knots), got {knots}"),
+        ));
+    }
+    let alpha = positive(
+        "alpha",
+        raw.alpha,
+        "weight α of the final position error, > 0",
+    )?;
+    let beta = positive("beta", raw.beta, "weight β of the final-state penalty, > 0")?;
+    let gamma = positive("gamma", raw.gamma, "weight γ of the input cost, > 0")?;
+    let integrator = match raw.integrator {
+        None => IntegratorSettings::default(),
+        Some(ri) => {
+            let k = root.key("integrator");
+            let rtol = src.positive(&k.key("rtol"), ri.rtol.unwrap_or(DEFAULT_RTOL), "")?;
+            let atol = src.positive(&k.key("atol"), ri.atol.unwrap_or(DEFAULT_ATOL), "")?;
+            let max_steps = ri.max_steps.unwrap_or(DEFAULT_MAX_STEPS);
+            if max_steps < 1 {
+                return Err(src.error(
+                    &k.key("max_steps"),
+                    format!("must be an integer ≥ 1, got {max_steps}"),
+                ));
+            }
+            IntegratorSettings {
+                rtol,
+                atol,
+                max_steps,
+            }
+        }
+    };
+
+    let model_key = root.key("model");
+    let model_name = src.required(
+        raw.model,
+        &model_key,
+        "path of the model file, relative to this task file",
+    )?;
+    let model_path = path
+        .parent()
+        .unwrap_or_else(|| Path::new(""))
+        .join(&model_name);
+    let model_text = std::fs::read_to_string(&model_path).map_err(|e| {
+        src.error(
+            &model_key,
+            format!("cannot read model file {}: {e}", model_path.display()),
+        )
+    })?;
+    let model = parse_model(&model_text, &model_path)?;
+
+    let names: Vec<&str> = model.joints.iter().map(|j| j.name.as_str()).collect();
+    let joint_index = |key: &KeyPath, name: &str| -> Result<usize, FileError> {
+        names.iter().position(|n| *n == name).ok_or_else(|| {
+            src.error(
+                key,
+                format!(
+                    "the model {} has no joint \"{name}\"; its joints are: {}",
+                    model_path.display(),
+                    names.join(", ")
+                ),
+            )
+        })
+    };
+
+    let n = names.len();
+    let mut locked = vec![false; n];
+    for (i, name) in raw.locked.unwrap_or_default().iter().enumerate() {
+        locked[joint_index(&root.key("locked").index(i), name)?] = true;
+    }
+    if locked.iter().all(|&l| l) {
+        return Err(src.error(
+            &root.key("locked"),
+            "every joint is locked; at least one joint must move",
+        ));
+    }
+
+    // Angles in degrees as written (0 for joints not named), to compare and report exactly.
+    let angles =
+        |table: &str, given: Option<BTreeMap<String, f64>>| -> Result<Vec<f64>, FileError> {
+            let tk = root.key(table);
+            let given = src.required(
+                given,
+                &tk,
+                "table of joint angles in degrees by joint name; joints not named are at 0",
+            )?;
+            let mut deg = vec![0.0; n];
+            for (name, &value) in &given {
+                let k = tk.key(name);
+                let i = joint_index(&k, name)?;
+                deg[i] = src.finite(&k, value, "degrees")?;
+                if let Some((lo, hi)) = model.joints[i].limits {
+                    let rad = deg[i].to_radians();
+                    if rad < lo || rad > hi {
+                        return Err(src.error(
+                            &k,
+                            format!(
+                                "{value}° is outside the limits [{}°, {}°] of joint \"{name}\"",
+                                tidy_degrees(lo),
+                                tidy_degrees(hi)
+                            ),
+                        ));
+                    }
+                }
+            }
+            Ok(deg)
+        };
+    let start_deg = angles("start", raw.start)?;
+    let goal_deg = angles("goal", raw.goal)?;
+
+    for i in (0..n).filter(|&i| locked[i]) {
+        if start_deg[i] != goal_deg[i] {
+            return Err(src.error(
+                &root.key("goal").key(names[i]),
+                format!(
+                    "joint \"{}\" is locked, so its goal must equal its start ({}°), got {}°",
+                    names[i], start_deg[i], goal_deg[i]
+                ),
+            ));
+        }
+    }
+    if (0..n)
+        .filter(|&i| !locked[i])
+        .all(|i| start_deg[i] == goal_deg[i])
+    {
+        return Err(src.error(
+            &root.key("goal"),
+            "the goal equals the start on every moving joint: there is no maneuver to plan",
+        ));
+    }
+
+    let name = path
+        .file_stem()
+        .map_or_else(|| "task".to_owned(), |s| s.to_string_lossy().into_owned());
+    Ok(Task {
+        name,
+        path: path.to_owned(),
+        model_path,
+        model,
+        start: start_deg.iter().map(|d| d.to_radians()).collect(),
+        goal: goal_deg.iter().map(|d| d.to_radians()).collect(),
+        locked,
+        duration,
+        knots,
+        alpha,
+        beta,
+        gamma,
+        integrator,
+    })
+}
+
+/// A limit, stored in radians, back in degrees without the round-off of the two conversions.
+fn tidy_degrees(rad: f64) -> f64 {
+    (rad.to_degrees() * 1e9).round() / 1e9
+}

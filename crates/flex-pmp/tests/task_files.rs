@@ -1,0 +1,220 @@
+//! Task files: the six benchmark tasks load with the angles, times and weights of
+//! `/work/shared/benchmarks.md` (in radians), and every broken file under `tests/broken/tasks`
+//! fails with the file, line and key its `.expected` sibling names.
+
+use std::f64::consts::PI;
+use std::path::{Path, PathBuf};
+
+use flex_multibody::file::{load_model, FileError};
+use flex_pmp::task::{load_task, parse_task, IntegratorSettings, Task};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn task(name: &str) -> Task {
+    load_task(&root().join("tasks").join(format!("{name}.toml"))).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Degrees to radians round-off: one ulp of π.
+const TOL: f64 = 1e-15;
+
+fn assert_angles(got: &[f64], want_deg: &[f64]) {
+    assert_eq!(got.len(), want_deg.len());
+    for (g, w) in got.iter().zip(want_deg) {
+        assert!(
+            (g - w * PI / 180.0).abs() <= TOL,
+            "{got:?} vs {want_deg:?}°"
+        );
+    }
+}
+
+/// (task, model, T s, N, α, β, γ, start°, goal°)
+type Spec = (
+    &'static str,
+    &'static str,
+    f64,
+    usize,
+    f64,
+    f64,
+    f64,
+    &'static [f64],
+    &'static [f64],
+);
+
+#[test]
+fn benchmark_tasks_match_benchmarks() {
+    let specs: [Spec; 5] = [
+        (
+            "remspatial",
+            "remspatial",
+            5.0,
+            500,
+            0.1,
+            10.0,
+            1e-10,
+            &[-90.0, 0.0],
+            &[90.0, 0.0],
+        ),
+        (
+            "remgravity-slow",
+            "remgravity",
+            5.0,
+            500,
+            0.1,
+            10.0,
+            1e-10,
+            &[-90.0, 0.0],
+            &[90.0, 0.0],
+        ),
+        (
+            "remgravity-fast",
+            "remgravity",
+            1.0,
+            250,
+            0.1,
+            10.0,
+            1e-10,
+            &[-90.0, 0.0],
+            &[90.0, 0.0],
+        ),
+        (
+            "testbed-task1",
+            "testbed",
+            4.0,
+            400,
+            0.1,
+            10.0,
+            1e-10,
+            &[0.0, 0.0],
+            &[120.0, 0.0],
+        ),
+        (
+            "testbed-task2",
+            "testbed",
+            4.0,
+            400,
+            0.1,
+            10.0,
+            1e-10,
+            &[0.0, 90.0],
+            &[120.0, 90.0],
+        ),
+    ];
+    for (name, model, t, n, a, b, g, start, goal) in specs {
+        let task = task(name);
+        assert_eq!(task.name, name);
+        assert_eq!((task.duration, task.knots), (t, n), "{name}");
+        assert_eq!((task.alpha, task.beta, task.gamma), (a, b, g), "{name}");
+        assert_angles(&task.start, start);
+        assert_angles(&task.goal, goal);
+        assert_eq!(task.locked, [false, false], "{name}");
+        assert_eq!(task.moving_joints(), [0, 1], "{name}");
+        assert_eq!(task.integrator, IntegratorSettings::default());
+        let expected_model =
+            load_model(&root().join("models").join(format!("{model}.toml"))).unwrap();
+        assert_eq!(task.model, expected_model, "{name}");
+        assert_eq!(
+            task.model_path.file_name().unwrap(),
+            format!("{model}.toml").as_str()
+        );
+    }
+}
+
+#[test]
+fn laura_sara_locks_laura_and_the_wrist() {
+    let t = task("laura-sara");
+    assert_eq!((t.duration, t.knots), (1.0, 250));
+    assert_eq!((t.alpha, t.beta, t.gamma), (0.1, 100.0, 1e-10));
+    assert_eq!(t.locked, [true, true, false, false, true]);
+    assert_eq!(t.moving_joints(), [2, 3]);
+    assert_angles(&t.start, &[0.0, 0.0, -180.0, 0.0, 0.0]);
+    assert_angles(&t.goal, &[0.0; 5]);
+    assert_eq!(t.start[2], -PI);
+}
+
+#[test]
+fn integrator_defaults_and_overrides() {
+    let d = IntegratorSettings::default();
+    assert_eq!((d.rtol, d.atol, d.max_steps), (1e-8, 1e-10, 200_000));
+    // parse_task resolves the model relative to the path it is given.
+    let path = root().join("tasks/inline.toml");
+    let text = r#"
+model = "../models/remspatial.toml"
+duration = 2
+knots = 10
+alpha = 1
+beta = 1
+gamma = 1
+[start]
+[goal]
+elbow = 45
+[integrator]
+atol = 1e-6
+"#;
+    let t = parse_task(text, &path).unwrap();
+    assert_eq!(t.name, "inline");
+    assert_eq!(t.integrator.atol, 1e-6);
+    assert_eq!((t.integrator.rtol, t.integrator.max_steps), (1e-8, 200_000));
+    // Joints a table does not name are at 0.
+    assert_angles(&t.start, &[0.0, 0.0]);
+    assert_angles(&t.goal, &[0.0, 45.0]);
+    assert_eq!(t.duration, 2.0);
+}
+
+/// Each non-empty line of `<name>.expected` must occur in the message; a first line starting
+/// with ':' must directly follow the task file's path (so it pins the line and the key). An
+/// expected text naming another file (an error in the model the task names) checks that file.
+fn assert_expected(err: &FileError, file: &Path, expected_file: &Path) {
+    let msg = err.to_string();
+    let expected = std::fs::read_to_string(expected_file)
+        .unwrap_or_else(|e| panic!("{}: {e}", expected_file.display()));
+    let lines: Vec<&str> = expected.lines().filter(|l| !l.trim().is_empty()).collect();
+    assert!(!lines.is_empty(), "{} is empty", expected_file.display());
+    for (i, line) in lines.iter().enumerate() {
+        let want = if i == 0 && line.starts_with(':') {
+            assert_eq!(err.path, file);
+            format!("{}{line}", file.display())
+        } else {
+            (*line).to_owned()
+        };
+        assert!(msg.contains(&want), "\n  got:  {msg}\n  want: {want}");
+    }
+    assert!(!msg.contains('\n'), "message spans lines: {msg}");
+}
+
+#[test]
+fn broken_tasks_name_file_line_and_key() {
+    let dir = root().join("tests/broken/tasks");
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    files.sort();
+    assert!(files.len() >= 15, "only {} broken tasks", files.len());
+    for file in &files {
+        let expected = file.with_extension("expected");
+        assert!(
+            expected.exists(),
+            "{} has no .expected sibling",
+            file.display()
+        );
+        match load_task(file) {
+            Ok(_) => panic!("{} loaded without error", file.display()),
+            Err(e) => assert_expected(&e, file, &expected),
+        }
+    }
+}
+
+#[test]
+fn the_model_of_the_broken_tasks_is_valid() {
+    // Otherwise every broken task would fail for the model's reason, not its own.
+    let t = load_task(&root().join("tests/broken/tasks/models/limited.toml"));
+    assert!(t.is_err(), "a model file is not a task file");
+    let m = load_model(&root().join("tests/broken/tasks/models/limited.toml")).unwrap();
+    assert_eq!(
+        m.joints[0].limits,
+        Some((-120f64.to_radians(), 120f64.to_radians()))
+    );
+}
