@@ -12,11 +12,14 @@ set -euo pipefail
 missing=""
 command -v cmake >/dev/null 2>&1 || missing="$missing cmake"
 # bindgen loads libclang.so at build time; the clang binary alone is not enough, nor libclang alone.
-{ command -v clang >/dev/null 2>&1 && ldconfig -p | grep -qE 'libclang(-[0-9.]+)?\.so'; } || missing="$missing clang"
+# (grep without -q reads all of ldconfig's output, so pipefail never sees a SIGPIPE'd ldconfig.)
+{ command -v clang >/dev/null 2>&1 && ldconfig -p | grep -E 'libclang(-[0-9.]+)?\.so' >/dev/null; } || missing="$missing clang"
 
 if [ -n "$missing" ]; then
     echo "setup.sh: installing:$missing"
     apt-get update -qq
+    # $missing is a space-separated package list: word splitting is intended.
+    # shellcheck disable=SC2086
     DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $missing
     echo "setup.sh: installed:$missing"
 else
