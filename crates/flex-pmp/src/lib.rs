@@ -3,3 +3,7 @@
 pub mod quintic;
 pub mod spline;
 pub mod task;
+pub mod input;
+pub mod problem;
+pub mod simulate;
+pub mod costate;

@@ -1,0 +1,98 @@
+//! Joint-acceleration histories u(t) that drive the state equation: the thesis's quintic
+//! (eq. 4.1) and the optimiser's cubic splines through knots (§3.2.1).
+
+use crate::problem::Problem;
+use crate::quintic::Quintic;
+use crate::spline::{InputSplines, SplineBasis, SplineError};
+
+/// A joint-acceleration history u(t) on [0, T] for every joint of a model.
+pub trait JointInput {
+    /// u(t), rad/s², one entry per joint in chain order (a locked joint's entry is 0).
+    fn accel(&self, t: f64, u: &mut [f64]);
+    /// Times (s) where u is not smooth (spline knots), so that quadratures can split there.
+    fn breakpoints(&self) -> Vec<f64> {
+        Vec::new()
+    }
+}
+
+/// The fifth-order polynomial of eq. (4.1) on every moving joint, rest to rest.
+#[derive(Debug, Clone)]
+pub struct QuinticInput {
+    profiles: Vec<Quintic>,
+}
+
+impl QuinticInput {
+    /// The quintic from the task's start to its goal on every joint (locked joints stay put).
+    pub fn new(problem: &Problem) -> Result<Self, SplineError> {
+        let t = problem.task.duration;
+        let profiles = problem
+            .task
+            .start
+            .iter()
+            .zip(&problem.task.goal)
+            .map(|(&a, &b)| Quintic::new(a, b, t))
+            .collect::<Result<_, _>>()?;
+        Ok(QuinticInput { profiles })
+    }
+}
+
+impl JointInput for QuinticInput {
+    fn accel(&self, t: f64, u: &mut [f64]) {
+        for (slot, p) in u.iter_mut().zip(&self.profiles) {
+            *slot = p.eval(t).qdd;
+        }
+    }
+}
+
+/// Clamped cubic splines through N uniform interior knots on the moving joints, zero on the
+/// locked ones.
+#[derive(Debug, Clone)]
+pub struct SplineInput {
+    splines: InputSplines,
+    moving: Vec<usize>,
+    joints: usize,
+}
+
+impl SplineInput {
+    /// Splines through knot-major `values` (`values[k·m + c]` = moving joint c at knot k+1,
+    /// rad/s²) for the moving joints of `problem`.
+    pub fn new(problem: &Problem, basis: SplineBasis, values: &[f64]) -> Result<Self, SplineError> {
+        Ok(SplineInput {
+            splines: InputSplines::from_values(basis, values)?,
+            moving: problem.moving.clone(),
+            joints: problem.model.n_rigid(),
+        })
+    }
+
+    /// Replaces the knot values (same layout as [`SplineInput::new`]) without allocating.
+    pub fn set_values(&mut self, values: &[f64]) -> Result<(), SplineError> {
+        self.splines.set_values(values)
+    }
+
+    /// The splines of the moving joints.
+    pub fn splines(&self) -> &InputSplines {
+        &self.splines
+    }
+
+    /// Indices of the joints the channels drive.
+    pub fn moving(&self) -> &[usize] {
+        &self.moving
+    }
+}
+
+impl JointInput for SplineInput {
+    fn accel(&self, t: f64, u: &mut [f64]) {
+        debug_assert_eq!(u.len(), self.joints);
+        u.fill(0.0);
+        for (c, &j) in self.moving.iter().enumerate() {
+            if let Some(s) = self.splines.channel(c) {
+                u[j] = s.eval(t).u;
+            }
+        }
+    }
+
+    fn breakpoints(&self) -> Vec<f64> {
+        let b = self.splines.basis();
+        (0..=b.knot_count() + 1).map(|k| b.knot_time(k)).collect()
+    }
+}

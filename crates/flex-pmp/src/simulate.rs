@@ -1,0 +1,229 @@
+//! Forward simulation of the state equation ẋ = f(x, u(t)) with CVODE (thesis §3.2.2), and the
+//! analysis of a simulated trajectory: the costs of J, joint torques, strain energy and the
+//! energy check of thesis §3.2.4 (work done by the joint torques = change of total energy).
+
+use crate::input::JointInput;
+use crate::problem::{Costs, Problem};
+use crate::spline::gauss_legendre;
+use flex_cvode::{CallbackError, CvodeError, Integrator, Method, OdeSystem, Options, Solution};
+use flex_multibody::{DynamicsError, Workspace};
+use nalgebra::DMatrix;
+
+/// A simulation or analysis that failed.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    #[error("integration failed: {0}")]
+    Cvode(#[from] CvodeError),
+    #[error("dynamics: {0}")]
+    Dynamics(#[from] DynamicsError),
+}
+
+/// CVODE settings for a problem: BDF with the exact Jacobian, the task's tolerances.
+pub fn integrator_options(problem: &Problem) -> Options {
+    let s = &problem.task.integrator;
+    let mut o = Options::new(Method::Bdf, s.rtol, s.atol);
+    o.max_steps = s.max_steps;
+    o
+}
+
+/// The state equation as an ODE for CVODE, with ∂f/∂x from the multibody crate's exact
+/// (dual-number) Jacobian for the Newton iteration.
+pub struct StateOde<'a, I: JointInput> {
+    problem: &'a Problem,
+    input: &'a I,
+    ws: Workspace,
+    u: Vec<f64>,
+    xdot: Vec<f64>,
+    fx: DMatrix<f64>,
+    fu: DMatrix<f64>,
+}
+
+impl<'a, I: JointInput> StateOde<'a, I> {
+    /// The state equation of `problem` driven by `input`.
+    pub fn new(problem: &'a Problem, input: &'a I) -> Self {
+        let (n, m) = (problem.model.n_state(), problem.model.n_rigid());
+        StateOde {
+            problem,
+            input,
+            ws: problem.workspace(),
+            u: vec![0.0; m],
+            xdot: vec![0.0; n],
+            fx: DMatrix::zeros(n, n),
+            fu: DMatrix::zeros(n, m),
+        }
+    }
+}
+
+/// A failed dynamics evaluation at a trial point is recoverable: CVODE retries with a smaller
+/// step, and gives up with a typed error if that keeps failing.
+fn recoverable(e: DynamicsError) -> CallbackError {
+    CallbackError::Recoverable(e.to_string())
+}
+
+impl<I: JointInput> OdeSystem for StateOde<'_, I> {
+    fn dim(&self) -> usize {
+        self.problem.model.n_state()
+    }
+
+    fn rhs(&mut self, t: f64, y: &[f64], ydot: &mut [f64]) -> Result<(), CallbackError> {
+        self.input.accel(t, &mut self.u);
+        self.problem
+            .model
+            .state_derivative(&mut self.ws, y, &self.u, ydot)
+            .map_err(recoverable)
+    }
+
+    fn jacobian(
+        &mut self,
+        t: f64,
+        y: &[f64],
+        _fy: &[f64],
+        jac: &mut [f64],
+    ) -> Result<(), CallbackError> {
+        self.input.accel(t, &mut self.u);
+        self.problem
+            .model
+            .state_jacobians(
+                &mut self.ws,
+                y,
+                &self.u,
+                &mut self.xdot,
+                &mut self.fx,
+                &mut self.fu,
+            )
+            .map_err(recoverable)?;
+        // Both are column-major.
+        jac.copy_from_slice(self.fx.as_slice());
+        Ok(())
+    }
+}
+
+/// Integrates the state from x(0) over [0, T] under `input`, with dense output.
+pub fn simulate<I: JointInput>(
+    problem: &Problem,
+    input: &I,
+    integrator: &mut Integrator,
+) -> Result<Solution, SimError> {
+    let mut ode = StateOde::new(problem, input);
+    Ok(integrator.solve(&mut ode, 0.0, &problem.x0, problem.task.duration)?)
+}
+
+/// One output row of a simulated trajectory.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sample {
+    /// Time, s.
+    pub t: f64,
+    /// State x = (q_r, q_e, q̇_r, q̇_e).
+    pub x: Vec<f64>,
+    /// Joint accelerations u, rad/s².
+    pub u: Vec<f64>,
+    /// Joint torques τ (eq. 2.13), N·m.
+    pub tau: Vec<f64>,
+    /// Strain energy of the beams ½ q_eᵀ K_s q_e, J.
+    pub strain_energy: f64,
+    /// |∫₀ᵗ τ·q̇_r dt − (E_total(t) − E_total(0))| relative to the trajectory's energy scale.
+    pub energy_residual: f64,
+}
+
+/// What a trajectory costs and how well its integration conserves energy.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Analysis {
+    /// Final, Strain, Inputs and Total of J.
+    pub costs: Costs,
+    /// Largest strain energy of the beams over the motion, J.
+    pub max_strain_energy: f64,
+    /// Largest relative energy-check residual (thesis §3.2.4) over the motion.
+    pub energy_check_max_rel_error: f64,
+    /// Rows at the requested sample times.
+    pub samples: Vec<Sample>,
+}
+
+/// Analyses a simulated trajectory: the integrals of J, the joint work, and rows at
+/// `sample_times` (s, ascending, within [0, T]).
+///
+/// The integrals use 4-point Gauss–Legendre quadrature on every interval between CVODE's steps,
+/// the input's breakpoints and the sample times; on each such interval the dense output is a
+/// cubic Hermite polynomial and u is smooth, so the quadrature adds an error far below the
+/// integration tolerance.
+pub fn analyse<I: JointInput>(
+    problem: &Problem,
+    solution: &Solution,
+    input: &I,
+    sample_times: &[f64],
+) -> Result<Analysis, SimError> {
+    let model = &problem.model;
+    let (m, nc) = (model.n_rigid(), model.n_coords());
+    let n = 2 * nc;
+    let t_end = problem.task.duration;
+    let mut breaks: Vec<f64> = solution.times().to_vec();
+    breaks.extend(input.breakpoints());
+    breaks.extend_from_slice(sample_times);
+    breaks.retain(|t| (0.0..=t_end).contains(t));
+    breaks.push(0.0);
+    breaks.push(t_end);
+    breaks.sort_by(|a, b| a.total_cmp(b));
+    breaks.dedup_by(|a, b| (*a - *b).abs() <= 1e-12 * t_end);
+
+    let rule = gauss_legendre(4).expect("4 points is a valid rule");
+    let mut ws = problem.workspace();
+    let mut x = vec![0.0; n];
+    let mut u = vec![0.0; m];
+    let mut tau = vec![0.0; m];
+    let power = |t: f64, x: &mut Vec<f64>, u: &mut Vec<f64>, tau: &mut Vec<f64>, ws: &mut Workspace| {
+        solution.eval(t, x);
+        input.accel(t, u);
+        model.inverse_dynamics(ws, x, u, tau)?;
+        Ok::<f64, SimError>((0..m).map(|i| tau[i] * x[nc + i]).sum())
+    };
+
+    let (mut strain, mut inputs, mut work) = (0.0, 0.0, 0.0);
+    let mut residuals = Vec::with_capacity(breaks.len());
+    let mut scale: f64 = 0.0;
+    let mut max_strain_energy: f64 = 0.0;
+    let e0 = model.energy(&mut ws, &problem.x0[..nc], &problem.x0[nc..])?;
+    let mut samples = Vec::with_capacity(sample_times.len());
+    let mut next_sample = 0;
+    for (k, &tb) in breaks.iter().enumerate() {
+        if k > 0 {
+            let ta = breaks[k - 1];
+            let half = 0.5 * (tb - ta);
+            for &(xi, w) in &rule {
+                let t = ta + half * (1.0 + xi);
+                let p = power(t, &mut x, &mut u, &mut tau, &mut ws)?;
+                work += half * w * p;
+                strain += half * w * problem.strain_rate(&x);
+                inputs += half * w * problem.input_rate(&u);
+            }
+        }
+        solution.eval(tb, &mut x);
+        let e = model.energy(&mut ws, &x[..nc], &x[nc..])?;
+        scale = scale.max(e.kinetic + e.strain + e.hinge + (e.gravity - e0.gravity).abs());
+        max_strain_energy = max_strain_energy.max(e.strain);
+        let residual = (work - (e.total() - e0.total())).abs();
+        residuals.push(residual);
+        while next_sample < sample_times.len() && (sample_times[next_sample] - tb).abs() <= 1e-12 * t_end {
+            power(tb, &mut x, &mut u, &mut tau, &mut ws)?;
+            samples.push(Sample {
+                t: tb,
+                x: x.clone(),
+                u: u.clone(),
+                tau: tau.clone(),
+                strain_energy: e.strain,
+                energy_residual: residual,
+            });
+            next_sample += 1;
+        }
+    }
+    let scale = if scale > 0.0 { scale } else { 1.0 };
+    for s in &mut samples {
+        s.energy_residual /= scale;
+    }
+    let energy_check_max_rel_error = residuals.iter().fold(0.0_f64, |a, r| a.max(r / scale));
+    let final_ = problem.final_cost(solution.final_state());
+    Ok(Analysis {
+        costs: Costs::new(final_, strain, inputs),
+        max_strain_energy,
+        energy_check_max_rel_error,
+        samples,
+    })
+}
