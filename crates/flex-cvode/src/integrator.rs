@@ -215,7 +215,7 @@ impl Integrator {
         };
         // SAFETY: `data` lives until after the user-data pointer is cleared below.
         let result = unsafe {
-            let result = self.run(&mut data, t0, y0, t_end);
+            let result = self.run(&mut data as *mut CallbackData, t0, y0, t_end);
             sun::CVodeSetUserData(self.mem, ptr::null_mut());
             result
         };
@@ -259,10 +259,13 @@ impl Integrator {
     }
 
     /// # Safety
-    /// `data` must stay alive until the caller clears CVODE's user-data pointer.
+    /// `data` must be valid and stay alive until the caller clears CVODE's user-data pointer.
+    /// It is a raw pointer, and is only dereferenced briefly between CVODE calls, because the
+    /// callbacks reach the same object through CVODE's copy of it: holding a `&mut` across
+    /// those calls would alias theirs.
     unsafe fn run(
         &mut self,
-        data: &mut CallbackData,
+        data: *mut CallbackData,
         t0: f64,
         y0: &[f64],
         t_end: f64,
@@ -277,7 +280,7 @@ impl Integrator {
         let hin = self.options.init_step.map_or(0.0, |h| direction * h);
         self.check(sun::CVodeSetInitStep(self.mem, hin), "CVodeSetInitStep")?;
         self.check(
-            sun::CVodeSetUserData(self.mem, data as *mut CallbackData as *mut c_void),
+            sun::CVodeSetUserData(self.mem, data as *mut c_void),
             "CVodeSetUserData",
         )?;
 
@@ -290,7 +293,7 @@ impl Integrator {
                     "max_steps = {} internal steps taken before reaching t_end = {t_end}",
                     self.options.max_steps
                 );
-                append_recoverable(&mut message, data);
+                append_recoverable(&mut message, &*data);
                 return Err(CvodeError::Solver {
                     name: flag_name(sun::CV_TOO_MUCH_WORK),
                     flag: sun::CV_TOO_MUCH_WORK,
@@ -306,14 +309,14 @@ impl Integrator {
             steps += 1;
             if steps == 1 {
                 // The first CVode call evaluated f(t0, y0) before stepping.
-                if !data.first_rhs_seen {
+                if !(*data).first_rhs_seen {
                     return Err(setup_error(
                         "CV_UNRECOGNIZED_ERR",
                         sun::CV_UNRECOGNIZED_ERR,
                         "CVODE took a step without evaluating f(t0, y0)".into(),
                     ));
                 }
-                solution.push(t0, y0, data.first_rhs, None);
+                solution.push(t0, y0, (*data).first_rhs, None);
             }
             self.check_at(
                 sun::CVodeGetDky(self.mem, tret, 1, self.dky),
@@ -353,8 +356,8 @@ impl Integrator {
     }
 
     /// The error for a negative flag from `CVode`: the callback's own error if one was fatal.
-    unsafe fn step_failure(&self, flag: c_int, data: &mut CallbackData) -> CvodeError {
-        if let Some(f) = data.fatal.take() {
+    unsafe fn step_failure(&self, flag: c_int, data: *mut CallbackData) -> CvodeError {
+        if let Some(f) = (*data).fatal.take() {
             return CvodeError::Callback {
                 t: f.t,
                 message: f.message,
@@ -363,7 +366,7 @@ impl Integrator {
         let mut t = f64::NAN;
         sun::CVodeGetCurrentTime(self.mem, &mut t);
         let mut message = std::mem::take(&mut *self.errors.borrow_mut());
-        append_recoverable(&mut message, data);
+        append_recoverable(&mut message, &*data);
         CvodeError::Solver {
             name: flag_name(flag),
             flag,
