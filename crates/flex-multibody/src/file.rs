@@ -12,6 +12,8 @@ pub mod source;
 
 use std::path::{Path, PathBuf};
 
+pub use build::STANDARD_GRAVITY;
+
 use crate::desc::ChainDesc;
 use source::Source;
 

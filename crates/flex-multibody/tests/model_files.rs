@@ -454,3 +454,27 @@ fn garbage_never_panics() {
         assert!(e.to_string().starts_with("garbage.toml"), "{e}");
     }
 }
+
+/// The `n`-th ```toml block of docs/model-format.md.
+fn doc_block(n: usize) -> String {
+    let doc = std::fs::read_to_string(root().join("docs/model-format.md")).unwrap();
+    doc.split("```toml\n")
+        .nth(n + 1)
+        .and_then(|b| b.split("```").next())
+        .expect("docs/model-format.md has the block")
+        .to_owned()
+}
+
+#[test]
+fn documented_full_example_loads() {
+    let c = parse_model(&doc_block(0), Path::new("docs/example.toml"))
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(c.name, "remspatial");
+    // remspatial (11.2 kg) plus the 0.1 kg camera of the example.
+    assert!(close(c.total_mass(), 11.3, TOL), "{}", c.total_mass());
+    assert_eq!(c.joints[0].limits, Some((-PI, PI)));
+    assert_vec(
+        flexible(&c, 1).hinge.as_ref().unwrap().axis,
+        [0.0, 0.0, 1.0],
+    );
+}

@@ -218,3 +218,18 @@ fn the_model_of_the_broken_tasks_is_valid() {
         Some((-120f64.to_radians(), 120f64.to_radians()))
     );
 }
+
+#[test]
+fn documented_task_example_loads() {
+    let doc = std::fs::read_to_string(root().join("docs/model-format.md")).unwrap();
+    // The task example is the second ```toml block of the document.
+    let block = doc
+        .split("```toml\n")
+        .nth(2)
+        .and_then(|b| b.split("```").next())
+        .unwrap();
+    let t = parse_task(block, &root().join("tasks/example.toml")).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(t.moving_joints(), [2, 3]);
+    assert_angles(&t.start, &[0.0, 0.0, -180.0, 0.0, 0.0]);
+    assert_eq!(t.integrator, IntegratorSettings::default());
+}
