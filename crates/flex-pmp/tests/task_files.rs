@@ -233,3 +233,23 @@ fn documented_task_example_loads() {
     assert_angles(&t.start, &[0.0, 0.0, -180.0, 0.0, 0.0]);
     assert_eq!(t.integrator, IntegratorSettings::default());
 }
+
+/// Every prefix of a real task file (cut mid-key, mid-string, mid-table) gives a one-line error
+/// naming the file, or a valid task — never a panic.
+#[test]
+fn truncated_task_files_never_panic() {
+    let path = root().join("tasks/laura-sara.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let mut errors = 0;
+    for cut in (0..text.len()).filter(|&i| text.is_char_boundary(i)) {
+        if let Err(e) = parse_task(&text[..cut], &path) {
+            errors += 1;
+            let msg = e.to_string();
+            assert!(msg.starts_with(&path.display().to_string()), "{msg}");
+            assert!(!msg.contains('\n'), "{msg}");
+        }
+    }
+    // Only prefixes that already hold every required key and table can load.
+    assert!(errors > text.len() / 2, "{errors} errors of {}", text.len());
+    assert!(parse_task(&text, &path).is_ok());
+}
