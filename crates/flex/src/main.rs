@@ -5,6 +5,8 @@
 
 mod commands;
 mod error;
+mod output;
+mod plot;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
