@@ -186,25 +186,23 @@ pub(crate) fn state_derivative<S: RealField + Copy>(
     Ok(())
 }
 
-/// Torque-driven accelerations q̈ = M⁻¹([τ; 0] − h − [0; K q_e]) into `d.rhs_full`.
+/// Force-driven accelerations q̈ = M⁻¹(Q − h − [0; K q_e]) into `d.rhs_full`, for generalised
+/// forces Q (length m + s: joint torques, then forces on the elastic coordinates such as
+/// damping).
 pub(crate) fn forward_dynamics<S: RealField + Copy>(
     model: &Model,
     d: &mut Data<S>,
     q: &[S],
     qd: &[S],
-    tau: &[S],
+    forces: &[S],
 ) -> Result<(), DynamicsError> {
-    let m = model.n_rigid();
     d.set_coords(q, qd);
     mass_and_bias(model, d);
     d.rhs_full.fill(S::zero());
     let mut r = std::mem::replace(&mut d.rhs_full, DVector::zeros(0));
     add_stiffness_force(model, q, &mut r);
     for i in 0..r.len() {
-        r[i] = -(r[i] + d.h[i]);
-    }
-    for i in 0..m {
-        r[i] += tau[i];
+        r[i] = forces[i] - (r[i] + d.h[i]);
     }
     d.full.copy_from(&d.mass);
     let res = cholesky_solve_in_place(&mut d.full, &mut r);

@@ -16,6 +16,7 @@ pub struct Workspace {
     pub(crate) ad: Data<Dual64>,
     xd: Vec<Dual64>,
     ud: Vec<Dual64>,
+    forces: Vec<f64>,
 }
 
 /// The energies of a configuration and motion, J.
@@ -50,6 +51,7 @@ impl Model {
             ad: Data::new(self),
             xd: vec![Dual64::from(0.0); self.n_state()],
             ud: vec![Dual64::from(0.0); self.n_rigid()],
+            forces: vec![0.0; self.n_coords()],
         }
     }
 
@@ -173,13 +175,33 @@ impl Model {
         tau: &[f64],
         qdd: &mut [f64],
     ) -> Result<(), DynamicsError> {
-        self.check_coords(q, qd)?;
         check_len("τ", tau.len(), self.n_rigid())?;
+        let mut forces = std::mem::take(&mut ws.forces);
+        forces.fill(0.0);
+        forces[..tau.len()].copy_from_slice(tau);
+        let r = self.forward_dynamics_with_forces(ws, q, qd, &forces, qdd);
+        ws.forces = forces;
+        r
+    }
+
+    /// Forward dynamics under generalised forces Q (length m + s): joint torques (N·m) first,
+    /// then forces on the elastic coordinates (N on deflections, N·m on slopes and hinges), e.g.
+    /// structural damping −C q̇_e. Solves M q̈ = Q − h − [0; K q_e].
+    pub fn forward_dynamics_with_forces(
+        &self,
+        ws: &mut Workspace,
+        q: &[f64],
+        qd: &[f64],
+        forces: &[f64],
+        qdd: &mut [f64],
+    ) -> Result<(), DynamicsError> {
+        self.check_coords(q, qd)?;
+        check_len("generalised forces", forces.len(), self.n_coords())?;
         check_len("q̈", qdd.len(), self.n_coords())?;
-        if !all_finite(tau) {
-            return Err(DynamicsError::NonFinite("torque"));
+        if !all_finite(forces) {
+            return Err(DynamicsError::NonFinite("forces"));
         }
-        dynamics::forward_dynamics(self, &mut ws.f, q, qd, tau)?;
+        dynamics::forward_dynamics(self, &mut ws.f, q, qd, forces)?;
         qdd.copy_from_slice(ws.f.rhs_full.as_slice());
         if !all_finite(qdd) {
             return Err(DynamicsError::NonFinite("accelerations"));
