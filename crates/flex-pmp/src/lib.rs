@@ -7,3 +7,4 @@ pub mod input;
 pub mod problem;
 pub mod simulate;
 pub mod costate;
+pub mod bfgs;

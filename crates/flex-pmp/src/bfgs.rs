@@ -1,0 +1,625 @@
+//! Quasi-Newton minimisation with a line search and restart (thesis fig. 3.1, §3.2.3).
+//!
+//! Hand-written rather than taken from argmin because (a) argmin 0.11's math backends stop at
+//! nalgebra 0.34 (we use 0.35) and (b) its line searches abort the whole run when a cost
+//! evaluation fails, whereas here a trial point whose simulation fails must simply be rejected
+//! (the step is shortened), and a failed line search must restart BFGS along −∇J before the
+//! method gives up, as the thesis prescribes. The line search is the strong-Wolfe bracketing
+//! and zoom of Nocedal & Wright (2006), Algorithms 3.5–3.6; the BFGS inverse update and the
+//! L-BFGS two-loop recursion are their eq. (6.17) and Algorithm 7.4. The tests check them on
+//! quadratics (closed-form minimiser, finite termination) and the Rosenbrock function.
+
+use std::collections::VecDeque;
+
+/// An objective for [`minimize`]. Evaluations may fail (a simulation that cannot be carried
+/// out); the optimiser then treats the trial point as rejected.
+pub trait Objective {
+    /// The number of unknowns.
+    fn dim(&self) -> usize;
+    /// J(x).
+    fn value(&mut self, x: &[f64]) -> Result<f64, String>;
+    /// J(x) and ∇J(x) into `grad`.
+    fn value_and_gradient(&mut self, x: &[f64], grad: &mut [f64]) -> Result<f64, String>;
+}
+
+/// Settings of [`minimize`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Settings {
+    /// Iteration limit (MAXITERS).
+    pub max_iters: usize,
+    /// Stop when an iteration lowers J by less than `tol·|J|` (relative decrease).
+    pub tol: f64,
+    /// Stop when ‖∇J‖ ≤ `gtol·‖∇J(x₀)‖` (relative gradient reduction).
+    pub gtol: f64,
+    /// `None`: dense BFGS; `Some(k)`: L-BFGS keeping k correction pairs.
+    pub memory: Option<usize>,
+    /// Size (max-norm, units of x) of the first step and of the step after a restart.
+    pub initial_step: f64,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Settings {
+            max_iters: 200,
+            tol: 1e-9,
+            gtol: 1e-6,
+            memory: None,
+            initial_step: 0.1,
+        }
+    }
+}
+
+/// Why [`minimize`] stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum Stop {
+    /// The relative decrease of J fell below `tol`.
+    FunctionTolerance,
+    /// The gradient norm fell below `gtol` relative to its start.
+    GradientTolerance,
+    /// `max_iters` iterations were done.
+    MaxIterations,
+    /// A line search failed right after a restart along −∇J.
+    LineSearchFailed,
+    /// The callback asked to stop.
+    Interrupted,
+}
+
+impl Stop {
+    /// Whether the stop is a convergence test being met.
+    pub fn converged(self) -> bool {
+        matches!(self, Stop::FunctionTolerance | Stop::GradientTolerance)
+    }
+}
+
+/// What the callback sees after each iteration.
+#[derive(Debug, Clone, Copy)]
+pub struct Report<'a> {
+    pub iteration: usize,
+    pub evaluations: usize,
+    pub value: f64,
+    pub gradient_norm: f64,
+    pub x: &'a [f64],
+    pub restarted: bool,
+}
+
+/// The outcome of [`minimize`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Outcome {
+    pub x: Vec<f64>,
+    pub value: f64,
+    pub gradient: Vec<f64>,
+    pub iterations: usize,
+    pub evaluations: usize,
+    pub stop: Stop,
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+fn norm(a: &[f64]) -> f64 {
+    dot(a, a).sqrt()
+}
+
+fn max_abs(a: &[f64]) -> f64 {
+    a.iter().fold(0.0, |m, v| m.max(v.abs()))
+}
+
+/// The inverse-Hessian approximation: dense or limited-memory.
+enum InverseHessian {
+    Dense { h: Vec<f64>, n: usize, fresh: bool },
+    Limited { pairs: VecDeque<(Vec<f64>, Vec<f64>, f64)>, memory: usize },
+}
+
+impl InverseHessian {
+    fn new(n: usize, memory: Option<usize>) -> Self {
+        match memory {
+            None => {
+                let mut h = vec![0.0; n * n];
+                for i in 0..n {
+                    h[i * n + i] = 1.0;
+                }
+                InverseHessian::Dense { h, n, fresh: true }
+            }
+            Some(k) => InverseHessian::Limited {
+                pairs: VecDeque::new(),
+                memory: k.max(1),
+            },
+        }
+    }
+
+    fn reset(&mut self) {
+        match self {
+            InverseHessian::Dense { h, n, fresh } => {
+                h.fill(0.0);
+                for i in 0..*n {
+                    h[i * *n + i] = 1.0;
+                }
+                *fresh = true;
+            }
+            InverseHessian::Limited { pairs, .. } => pairs.clear(),
+        }
+    }
+
+    fn is_identity(&self) -> bool {
+        match self {
+            InverseHessian::Dense { fresh, .. } => *fresh,
+            InverseHessian::Limited { pairs, .. } => pairs.is_empty(),
+        }
+    }
+
+    /// d = −H g.
+    fn direction(&self, g: &[f64], d: &mut [f64]) {
+        match self {
+            InverseHessian::Dense { h, n, .. } => {
+                for i in 0..*n {
+                    d[i] = -dot(&h[i * n..(i + 1) * n], g);
+                }
+            }
+            InverseHessian::Limited { pairs, .. } => {
+                let mut q: Vec<f64> = g.to_vec();
+                let mut alpha = Vec::with_capacity(pairs.len());
+                for (s, y, rho) in pairs.iter().rev() {
+                    let a = rho * dot(s, &q);
+                    for (qi, yi) in q.iter_mut().zip(y) {
+                        *qi -= a * yi;
+                    }
+                    alpha.push(a);
+                }
+                if let Some((s, y, _)) = pairs.back() {
+                    let gamma = dot(s, y) / dot(y, y);
+                    q.iter_mut().for_each(|v| *v *= gamma);
+                }
+                for ((s, y, rho), a) in pairs.iter().zip(alpha.iter().rev()) {
+                    let b = rho * dot(y, &q);
+                    for (qi, si) in q.iter_mut().zip(s) {
+                        *qi += (a - b) * si;
+                    }
+                }
+                for (di, qi) in d.iter_mut().zip(&q) {
+                    *di = -qi;
+                }
+            }
+        }
+    }
+
+    /// The BFGS update with step s and gradient change y (skipped unless yᵀs > 0, which keeps
+    /// H positive definite).
+    fn update(&mut self, s: &[f64], y: &[f64]) {
+        let ys = dot(y, s);
+        if !(ys > 1e-300 * norm(s) * norm(y)) {
+            return;
+        }
+        let rho = 1.0 / ys;
+        match self {
+            InverseHessian::Dense { h, n, fresh } => {
+                let n = *n;
+                if *fresh {
+                    // Scale the identity before the first update (N&W eq. 6.20) so that the
+                    // next step has the right length.
+                    let gamma = ys / dot(y, y);
+                    h.iter_mut().for_each(|v| *v *= gamma);
+                    *fresh = false;
+                }
+                // H⁺ = (I − ρ s yᵀ) H (I − ρ y sᵀ) + ρ s sᵀ, expanded with hy = H y.
+                let hy: Vec<f64> = (0..n).map(|i| dot(&h[i * n..(i + 1) * n], y)).collect();
+                let yhy = dot(y, &hy);
+                let c = rho * rho * yhy + rho;
+                for i in 0..n {
+                    for j in 0..n {
+                        h[i * n + j] += c * s[i] * s[j] - rho * (hy[i] * s[j] + s[i] * hy[j]);
+                    }
+                }
+            }
+            InverseHessian::Limited { pairs, memory } => {
+                if pairs.len() == *memory {
+                    pairs.pop_front();
+                }
+                pairs.push_back((s.to_vec(), y.to_vec(), rho));
+            }
+        }
+    }
+}
+
+/// Strong-Wolfe constants: sufficient decrease c₁ and curvature c₂ (the usual quasi-Newton
+/// values, N&W §3.1).
+const C1: f64 = 1e-4;
+const C2: f64 = 0.9;
+/// Trial points per line search before it is declared failed.
+const MAX_TRIALS: usize = 25;
+
+struct Trial {
+    alpha: f64,
+    value: f64,
+    slope: f64,
+}
+
+/// Evaluates φ(α) = J(x + α d) and, if it passes the sufficient-decrease test, φ'(α).
+struct Line<'a, O: Objective> {
+    obj: &'a mut O,
+    x: &'a [f64],
+    d: &'a [f64],
+    f0: f64,
+    slope0: f64,
+    xt: Vec<f64>,
+    gt: Vec<f64>,
+    evaluations: usize,
+}
+
+impl<O: Objective> Line<'_, O> {
+    fn point(&mut self, alpha: f64) {
+        for i in 0..self.x.len() {
+            self.xt[i] = self.x[i] + alpha * self.d[i];
+        }
+    }
+
+    /// φ(α), +∞ when the evaluation fails (a rejected trial point).
+    fn value(&mut self, alpha: f64) -> f64 {
+        self.point(alpha);
+        self.evaluations += 1;
+        match self.obj.value(&self.xt) {
+            Ok(v) if v.is_finite() => v,
+            _ => f64::INFINITY,
+        }
+    }
+
+    fn slope(&mut self, alpha: f64) -> Option<(f64, f64)> {
+        self.point(alpha);
+        self.evaluations += 1;
+        match self.obj.value_and_gradient(&self.xt, &mut self.gt) {
+            Ok(v) if v.is_finite() && self.gt.iter().all(|g| g.is_finite()) => {
+                Some((v, dot(&self.gt, self.d)))
+            }
+            _ => None,
+        }
+    }
+
+    fn armijo(&self, alpha: f64, v: f64) -> bool {
+        v <= self.f0 + C1 * alpha * self.slope0
+    }
+
+    /// N&W Algorithm 3.5: a step satisfying the strong Wolfe conditions, or None.
+    fn search(&mut self, alpha0: f64) -> Option<Trial> {
+        let mut lo = Trial {
+            alpha: 0.0,
+            value: self.f0,
+            slope: self.slope0,
+        };
+        let mut alpha = alpha0;
+        for i in 0..MAX_TRIALS {
+            let v = self.value(alpha);
+            if !v.is_finite() {
+                // Rejected: the step went where the dynamics cannot be simulated; come back.
+                alpha = lo.alpha + 0.2 * (alpha - lo.alpha);
+                continue;
+            }
+            if !self.armijo(alpha, v) || (i > 0 && v >= lo.value) {
+                return self.zoom(lo, alpha, v, MAX_TRIALS - i);
+            }
+            let (v, s) = self.slope(alpha)?;
+            if s.abs() <= -C2 * self.slope0 {
+                return Some(Trial { alpha, value: v, slope: s });
+            }
+            let here = Trial { alpha, value: v, slope: s };
+            if s >= 0.0 {
+                return self.zoom_ordered(here, lo, MAX_TRIALS - i);
+            }
+            lo = here;
+            alpha *= 2.0;
+        }
+        None
+    }
+
+    /// Zoom between `lo` (Armijo holds) and a point `hi_alpha` where it fails.
+    fn zoom(&mut self, lo: Trial, hi_alpha: f64, hi_value: f64, budget: usize) -> Option<Trial> {
+        let hi = Trial {
+            alpha: hi_alpha,
+            value: hi_value,
+            slope: f64::NAN,
+        };
+        self.zoom_ordered(lo, hi, budget)
+    }
+
+    /// N&W Algorithm 3.6 with a safeguarded quadratic interpolation step.
+    fn zoom_ordered(&mut self, mut lo: Trial, mut hi: Trial, budget: usize) -> Option<Trial> {
+        for _ in 0..budget {
+            let (a, b) = (lo.alpha, hi.alpha);
+            // Minimiser of the quadratic through (a, φ_lo, φ'_lo) and (b, φ_hi), kept inside
+            // the middle 80 % of the bracket; bisection when it cannot be formed.
+            let width = b - a;
+            let mut alpha = 0.5 * (a + b);
+            if hi.value.is_finite() {
+                let denom = 2.0 * (hi.value - lo.value - lo.slope * width);
+                if denom > 0.0 {
+                    let step = -lo.slope * width * width / denom;
+                    alpha = a + step;
+                }
+            }
+            let (l, r) = (a + 0.1 * width, b - 0.1 * width);
+            let (l, r) = if l <= r { (l, r) } else { (r, l) };
+            alpha = alpha.clamp(l, r);
+            let v = self.value(alpha);
+            if !v.is_finite() || !self.armijo(alpha, v) || v >= lo.value {
+                hi = Trial {
+                    alpha,
+                    value: v,
+                    slope: f64::NAN,
+                };
+                continue;
+            }
+            let (v, s) = self.slope(alpha)?;
+            if s.abs() <= -C2 * self.slope0 {
+                return Some(Trial { alpha, value: v, slope: s });
+            }
+            let here = Trial { alpha, value: v, slope: s };
+            if s * (hi.alpha - lo.alpha) >= 0.0 {
+                hi = std::mem::replace(&mut lo, here);
+            } else {
+                lo = here;
+            }
+        }
+        // The bracket is exhausted: accept the best point with sufficient decrease, if any.
+        if lo.alpha > 0.0 {
+            Some(lo)
+        } else {
+            None
+        }
+    }
+}
+
+/// Minimises `obj` from `x0` by BFGS (or L-BFGS) with a strong-Wolfe line search, restarting
+/// along −∇J when a line search fails and stopping when a restart's line search fails too.
+/// `callback` runs after every iteration; returning `false` stops the run.
+pub fn minimize<O: Objective>(
+    obj: &mut O,
+    x0: &[f64],
+    settings: &Settings,
+    mut callback: impl FnMut(&Report) -> bool,
+) -> Result<Outcome, String> {
+    let n = obj.dim();
+    if x0.len() != n {
+        return Err(format!("initial point has {} entries, expected {n}", x0.len()));
+    }
+    let mut x = x0.to_vec();
+    let mut g = vec![0.0; n];
+    let mut f = obj
+        .value_and_gradient(&x, &mut g)
+        .map_err(|e| format!("the initial point cannot be evaluated: {e}"))?;
+    if !f.is_finite() || g.iter().any(|v| !v.is_finite()) {
+        return Err("the initial point gives a non-finite cost or gradient".into());
+    }
+    let mut evaluations = 1;
+    let g0 = norm(&g).max(1e-300);
+    let mut hinv = InverseHessian::new(n, settings.memory);
+    let mut d = vec![0.0; n];
+    let mut iterations = 0;
+    let mut restarted = false;
+    let stop = loop {
+        if norm(&g) <= settings.gtol * g0 {
+            break Stop::GradientTolerance;
+        }
+        if iterations >= settings.max_iters {
+            break Stop::MaxIterations;
+        }
+        hinv.direction(&g, &mut d);
+        let mut slope = dot(&g, &d);
+        if !(slope < 0.0) {
+            hinv.reset();
+            hinv.direction(&g, &mut d);
+            slope = dot(&g, &d);
+        }
+        let alpha0 = if hinv.is_identity() {
+            settings.initial_step / max_abs(&d).max(1e-300)
+        } else {
+            1.0
+        };
+        let mut line = Line {
+            obj: &mut *obj,
+            x: &x,
+            d: &d,
+            f0: f,
+            slope0: slope,
+            xt: vec![0.0; n],
+            gt: vec![0.0; n],
+            evaluations: 0,
+        };
+        let trial = line.search(alpha0);
+        evaluations += line.evaluations;
+        let (xt, gt) = (line.xt, line.gt);
+        let Some(trial) = trial else {
+            if hinv.is_identity() {
+                break Stop::LineSearchFailed;
+            }
+            hinv.reset();
+            restarted = true;
+            continue;
+        };
+        // The accepted point's gradient is in gt only if it was the last evaluated; recompute
+        // otherwise (zoom may have moved on to other trial points).
+        let mut s = vec![0.0; n];
+        for i in 0..n {
+            s[i] = trial.alpha * d[i];
+        }
+        let mut x_new = x.clone();
+        for i in 0..n {
+            x_new[i] += s[i];
+        }
+        let mut g_new = gt;
+        if xt != x_new {
+            g_new = vec![0.0; n];
+            obj.value_and_gradient(&x_new, &mut g_new)
+                .map_err(|e| format!("re-evaluating an accepted point failed: {e}"))?;
+            evaluations += 1;
+        }
+        let y: Vec<f64> = g_new.iter().zip(&g).map(|(a, b)| a - b).collect();
+        hinv.update(&s, &y);
+        let decrease = f - trial.value;
+        x = x_new;
+        g = g_new;
+        f = trial.value;
+        iterations += 1;
+        let report = Report {
+            iteration: iterations,
+            evaluations,
+            value: f,
+            gradient_norm: norm(&g),
+            x: &x,
+            restarted,
+        };
+        restarted = false;
+        if !callback(&report) {
+            break Stop::Interrupted;
+        }
+        if decrease <= settings.tol * f.abs() {
+            break Stop::FunctionTolerance;
+        }
+    };
+    Ok(Outcome {
+        x,
+        value: f,
+        gradient: g,
+        iterations,
+        evaluations,
+        stop,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// J = ½ xᵀ A x − bᵀ x with a known SPD A.
+    struct Quadratic {
+        a: Vec<f64>,
+        b: Vec<f64>,
+        n: usize,
+    }
+
+    impl Objective for Quadratic {
+        fn dim(&self) -> usize {
+            self.n
+        }
+        fn value(&mut self, x: &[f64]) -> Result<f64, String> {
+            let mut g = vec![0.0; self.n];
+            self.value_and_gradient(x, &mut g)
+        }
+        fn value_and_gradient(&mut self, x: &[f64], g: &mut [f64]) -> Result<f64, String> {
+            let n = self.n;
+            let mut f = 0.0;
+            for i in 0..n {
+                let ax: f64 = (0..n).map(|j| self.a[i * n + j] * x[j]).sum();
+                g[i] = ax - self.b[i];
+                f += 0.5 * x[i] * ax - self.b[i] * x[i];
+            }
+            Ok(f)
+        }
+    }
+
+    fn quadratic(n: usize) -> Quadratic {
+        // A = tridiag(−1, 2 + i/n, −1): SPD, condition number ~ n².
+        let mut a = vec![0.0; n * n];
+        for i in 0..n {
+            a[i * n + i] = 2.0 + i as f64 / n as f64;
+            if i + 1 < n {
+                a[i * n + i + 1] = -1.0;
+                a[(i + 1) * n + i] = -1.0;
+            }
+        }
+        let b = (0..n).map(|i| (i as f64 * 0.7).sin()).collect();
+        Quadratic { a, b, n }
+    }
+
+    fn solve_dense(q: &Quadratic) -> Vec<f64> {
+        let a = nalgebra::DMatrix::from_row_slice(q.n, q.n, &q.a);
+        let b = nalgebra::DVector::from_column_slice(&q.b);
+        a.lu().solve(&b).unwrap().as_slice().to_vec()
+    }
+
+    #[test]
+    fn bfgs_finds_the_minimiser_of_a_quadratic() {
+        for memory in [None, Some(8)] {
+            let mut q = quadratic(30);
+            let exact = solve_dense(&q);
+            let settings = Settings {
+                max_iters: 500,
+                tol: 0.0,
+                // Far enough above the round-off floor of J's line searches (|g|² ~ ε|J|).
+                gtol: 1e-7,
+                memory,
+                initial_step: 1.0,
+            };
+            let out = minimize(&mut q, &vec![0.0; 30], &settings, |_| true).unwrap();
+            // With tol = 0 the run may also end when J stops decreasing at round-off.
+            assert!(out.stop.converged(), "{memory:?}: {:?}", out.stop);
+            let err = out.x.iter().zip(&exact).fold(0.0_f64, |m, (a, b)| m.max((a - b).abs()));
+            // ‖x − x*‖ ≤ ‖A⁻¹‖·‖g‖ ≤ (1/λ_min ≈ 1e2)·1e-7·‖g₀‖ ≈ 4e-5.
+            assert!(err <= 4e-5, "{memory:?}: max error {err:.2e}");
+        }
+    }
+
+    #[test]
+    fn dense_bfgs_terminates_early_on_a_small_quadratic() {
+        // With (nearly) exact line searches BFGS needs at most n iterations on a quadratic;
+        // with Wolfe steps a few more.
+        let mut q = quadratic(6);
+        let settings = Settings {
+            max_iters: 100,
+            tol: 0.0,
+            gtol: 1e-12,
+            memory: None,
+            initial_step: 1.0,
+        };
+        let out = minimize(&mut q, &[0.0; 6], &settings, |_| true).unwrap();
+        assert!(out.iterations <= 15, "{} iterations", out.iterations);
+    }
+
+    struct Rosenbrock {
+        fail_beyond: f64,
+    }
+
+    impl Objective for Rosenbrock {
+        fn dim(&self) -> usize {
+            2
+        }
+        fn value(&mut self, x: &[f64]) -> Result<f64, String> {
+            let mut g = [0.0; 2];
+            self.value_and_gradient(x, &mut g)
+        }
+        fn value_and_gradient(&mut self, x: &[f64], g: &mut [f64]) -> Result<f64, String> {
+            if x[0].abs() > self.fail_beyond || x[1].abs() > self.fail_beyond {
+                return Err("outside the simulable region".into());
+            }
+            let (a, b) = (1.0 - x[0], x[1] - x[0] * x[0]);
+            g[0] = -2.0 * a - 400.0 * x[0] * b;
+            g[1] = 200.0 * b;
+            Ok(a * a + 100.0 * b * b)
+        }
+    }
+
+    #[test]
+    fn rosenbrock_converges_with_rejected_trial_points() {
+        // Evaluations fail beyond |x| = 1.6, and the first trial step (initial_step = 5) lands
+        // there: the search must shrink instead of aborting.
+        for memory in [None, Some(5)] {
+            let mut r = Rosenbrock { fail_beyond: 1.6 };
+            let settings = Settings {
+                max_iters: 500,
+                tol: 0.0,
+                gtol: 1e-10,
+                memory,
+                initial_step: 5.0,
+            };
+            let out = minimize(&mut r, &[-1.2, 1.0], &settings, |_| true).unwrap();
+            assert!(out.stop.converged(), "{memory:?}: {:?}", out.stop);
+            assert!((out.x[0] - 1.0).abs() < 1e-6 && (out.x[1] - 1.0).abs() < 1e-6, "{:?}", out.x);
+        }
+    }
+
+    #[test]
+    fn callback_can_interrupt() {
+        let mut q = quadratic(10);
+        let out = minimize(&mut q, &[0.0; 10], &Settings::default(), |r| r.iteration < 3).unwrap();
+        assert_eq!(out.stop, Stop::Interrupted);
+        assert_eq!(out.iterations, 3);
+    }
+}
