@@ -96,3 +96,56 @@ impl JointInput for SplineInput {
         (0..=b.knot_count() + 1).map(|k| b.knot_time(k)).collect()
     }
 }
+
+/// Motion along the straight joint-space line q_r(t) = q₀ + s(t)(q_d − q₀) (thesis §4.3.2,
+/// "Constrained"): one spline for the path acceleration s̈ (1/s²), u = s̈ (q_d − q₀).
+#[derive(Debug, Clone)]
+pub struct LineInput {
+    splines: InputSplines,
+    direction: Vec<f64>,
+}
+
+impl LineInput {
+    /// The line from the task's start to its goal with s̈ through knot `values` (length N).
+    pub fn new(problem: &Problem, basis: SplineBasis, values: &[f64]) -> Result<Self, SplineError> {
+        Ok(LineInput {
+            splines: InputSplines::from_values(basis, values)?,
+            direction: problem
+                .task
+                .goal
+                .iter()
+                .zip(&problem.task.start)
+                .map(|(g, s)| g - s)
+                .collect(),
+        })
+    }
+
+    /// Replaces the knot values of s̈ without allocating.
+    pub fn set_values(&mut self, values: &[f64]) -> Result<(), SplineError> {
+        self.splines.set_values(values)
+    }
+
+    /// q_d − q₀, rad per joint.
+    pub fn direction(&self) -> &[f64] {
+        &self.direction
+    }
+
+    /// The s̈ spline.
+    pub fn splines(&self) -> &InputSplines {
+        &self.splines
+    }
+}
+
+impl JointInput for LineInput {
+    fn accel(&self, t: f64, u: &mut [f64]) {
+        let s = self.splines.channel(0).map_or(0.0, |c| c.eval(t).u);
+        for (slot, d) in u.iter_mut().zip(&self.direction) {
+            *slot = s * d;
+        }
+    }
+
+    fn breakpoints(&self) -> Vec<f64> {
+        let b = self.splines.basis();
+        (0..=b.knot_count() + 1).map(|k| b.knot_time(k)).collect()
+    }
+}

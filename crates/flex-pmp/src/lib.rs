@@ -8,3 +8,4 @@ pub mod problem;
 pub mod simulate;
 pub mod costate;
 pub mod bfgs;
+pub mod optimize;

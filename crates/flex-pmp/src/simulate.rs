@@ -108,6 +108,42 @@ pub fn simulate<I: JointInput>(
     Ok(integrator.solve(&mut ode, 0.0, &problem.x0, problem.task.duration)?)
 }
 
+/// The sorted, de-duplicated interval ends for quadratures over a trajectory: CVODE's steps,
+/// the input's breakpoints, `extra` times, and 0 and T.
+fn quadrature_breaks<I: JointInput>(solution: &Solution, input: &I, extra: &[f64], t_end: f64) -> Vec<f64> {
+    let mut breaks: Vec<f64> = solution.times().to_vec();
+    breaks.extend(input.breakpoints());
+    breaks.extend_from_slice(extra);
+    breaks.retain(|t| (0.0..=t_end).contains(t));
+    breaks.push(0.0);
+    breaks.push(t_end);
+    breaks.sort_by(|a, b| a.total_cmp(b));
+    breaks.dedup_by(|a, b| (*a - *b).abs() <= 1e-12 * t_end);
+    breaks
+}
+
+/// The costs of J for a simulated trajectory (no torques or energies: the optimiser's inner
+/// loop). Same quadrature as [`analyse`].
+pub fn costs<I: JointInput>(problem: &Problem, solution: &Solution, input: &I) -> Costs {
+    let t_end = problem.task.duration;
+    let breaks = quadrature_breaks(solution, input, &[], t_end);
+    let rule = gauss_legendre(4).expect("4 points is a valid rule");
+    let mut x = vec![0.0; problem.model.n_state()];
+    let mut u = vec![0.0; problem.model.n_rigid()];
+    let (mut strain, mut inputs) = (0.0, 0.0);
+    for w in breaks.windows(2) {
+        let half = 0.5 * (w[1] - w[0]);
+        for &(xi, wt) in &rule {
+            let t = w[0] + half * (1.0 + xi);
+            solution.eval(t, &mut x);
+            input.accel(t, &mut u);
+            strain += half * wt * problem.strain_rate(&x);
+            inputs += half * wt * problem.input_rate(&u);
+        }
+    }
+    Costs::new(problem.final_cost(solution.final_state()), strain, inputs)
+}
+
 /// One output row of a simulated trajectory.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Sample {
@@ -155,15 +191,7 @@ pub fn analyse<I: JointInput>(
     let (m, nc) = (model.n_rigid(), model.n_coords());
     let n = 2 * nc;
     let t_end = problem.task.duration;
-    let mut breaks: Vec<f64> = solution.times().to_vec();
-    breaks.extend(input.breakpoints());
-    breaks.extend_from_slice(sample_times);
-    breaks.retain(|t| (0.0..=t_end).contains(t));
-    breaks.push(0.0);
-    breaks.push(t_end);
-    breaks.sort_by(|a, b| a.total_cmp(b));
-    breaks.dedup_by(|a, b| (*a - *b).abs() <= 1e-12 * t_end);
-
+    let breaks = quadrature_breaks(solution, input, sample_times, t_end);
     let rule = gauss_legendre(4).expect("4 points is a valid rule");
     let mut ws = problem.workspace();
     let mut x = vec![0.0; n];

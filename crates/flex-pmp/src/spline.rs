@@ -428,6 +428,61 @@ impl SplineBasis {
         self.finish_adjoint(&mut work, |k, v| out[k] = v)
     }
 
+    /// Composite Gauss–Legendre nodes (t in s, weight in s): every knot interval split into
+    /// `panels` equal panels with `points` nodes each, interval by interval, panel by panel, in
+    /// increasing t. For integrands that oscillate faster than the knot spacing (∂H/∂u on a
+    /// coarse grid), where one high-order rule per interval would need too many points.
+    pub fn composite_nodes(&self, panels: usize, points: usize) -> Result<Vec<(f64, f64)>, SplineError> {
+        let rule = gauss_legendre(points)?;
+        let panels = panels.max(1);
+        let width = self.h / panels as f64;
+        let mut nodes = Vec::with_capacity((self.n + 1) * panels * points);
+        for j in 0..=self.n {
+            let left = self.knot_time(j);
+            for p in 0..panels {
+                for &(x, w) in &rule {
+                    nodes.push((left + width * (p as f64 + 0.5 * (1.0 + x)), 0.5 * width * w));
+                }
+            }
+        }
+        Ok(nodes)
+    }
+
+    /// [`Self::adjoint_from_samples_multi`] for samples at [`Self::composite_nodes`] (same
+    /// `panels` and `points`): `samples[node * m + c]`; `out[k * m + c]` = ∫ g_c φ_{k+1} dt.
+    pub fn adjoint_from_composite_samples(
+        &self,
+        channels: usize,
+        panels: usize,
+        points: usize,
+        samples: &[f64],
+        out: &mut [f64],
+    ) -> Result<(), SplineError> {
+        let rule = gauss_legendre(points)?;
+        let panels = panels.max(1);
+        let per_interval = panels * points;
+        check_len("adjoint samples", (self.n + 1) * per_interval * channels, samples.len())?;
+        check_len("adjoint output", self.n * channels, out.len())?;
+        let width = self.h / panels as f64;
+        let mut work = AdjointWork::new(self.n);
+        for c in 0..channels {
+            work.clear();
+            for j in 0..=self.n {
+                let mut mu = [0.0; 4];
+                for p in 0..panels {
+                    for (q, &(x, w)) in rule.iter().enumerate() {
+                        let s = width * (p as f64 + 0.5 * (1.0 + x));
+                        let node = j * per_interval + p * points + q;
+                        accumulate_monomials(&mut mu, s, samples[node * channels + c] * 0.5 * width * w);
+                    }
+                }
+                work.add_interval(j, mu, self.h);
+            }
+            self.finish_adjoint(&mut work, |k, v| out[k * channels + c] = v)?;
+        }
+        Ok(())
+    }
+
     /// Pulls the moment adjoints back through the moment solve and the right-hand-side map onto
     /// the knot values, then hands the N interior ones to `store`.
     fn finish_adjoint(

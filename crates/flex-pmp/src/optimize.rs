@@ -1,0 +1,468 @@
+//! The PMP trajectory optimiser (thesis ch. 3): J(U) over the knot values of the input splines,
+//! its gradient from the costate and the Hamiltonian, BFGS with restart, and knot refinement.
+
+use crate::bfgs::{self, Objective, Stop};
+use crate::costate::{costate, Hamiltonian};
+use crate::input::{JointInput, LineInput, SplineInput};
+use crate::problem::{Costs, Problem};
+use crate::quintic::quintic_knot_accelerations;
+use crate::simulate::{costs, integrator_options, simulate, SimError};
+use crate::spline::{SplineBasis, SplineError};
+
+/// Gauss points per panel of the exact gradient's quadrature.
+const GAUSS_POINTS: usize = 4;
+use flex_cvode::{Integrator, Solution};
+use flex_multibody::GravityStiffness;
+
+/// What the optimiser varies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum Mode {
+    /// Path and speed: one spline per moving joint ("Optimal").
+    Free,
+    /// Speed along the straight joint-space line only ("Constrained", thesis §4.3.2).
+    Line,
+}
+
+/// How ∂J/∂U is computed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum GradientKind {
+    /// ∂J/∂U_k = ∫ ∂H/∂u φ_k dt by Gauss quadrature on every knot interval: the gradient of the
+    /// discretised objective, exact up to the integration tolerance.
+    Exact,
+    /// The thesis's approximation (eq. 3.24): ∂J/∂U_k ≈ Δt ∂H/∂u(t_k).
+    Thesis,
+}
+
+/// Settings of [`optimize`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Settings {
+    /// Interior knots of the final solution.
+    pub knots: usize,
+    pub mode: Mode,
+    pub gradient: GradientKind,
+    /// BFGS settings for each refinement level.
+    pub bfgs: bfgs::Settings,
+    /// Solve first with few knots and prolong (thesis §3.2.4); the levels are
+    /// `coarse_knots`, 2·N+1, … below `knots`, then `knots`.
+    pub refine: bool,
+    /// Knots of the first refinement level.
+    pub coarse_knots: usize,
+}
+
+impl Settings {
+    /// Defaults for a task: its knot count, free mode, the exact gradient, dense BFGS, refinement.
+    pub fn for_problem(problem: &Problem) -> Self {
+        Settings {
+            knots: problem.task.knots,
+            mode: Mode::Free,
+            gradient: GradientKind::Exact,
+            bfgs: bfgs::Settings::default(),
+            refine: true,
+            coarse_knots: 15,
+        }
+    }
+
+    /// The knot counts of the refinement levels, coarse to fine.
+    pub fn levels(&self) -> Vec<usize> {
+        let mut levels = Vec::new();
+        if self.refine {
+            let mut n = self.coarse_knots.max(1);
+            while n < self.knots {
+                levels.push(n);
+                n = 2 * n + 1;
+            }
+        }
+        levels.push(self.knots);
+        levels
+    }
+}
+
+/// A failure of the optimiser.
+#[derive(Debug, thiserror::Error)]
+pub enum OptimizeError {
+    #[error("{0}")]
+    Spline(#[from] SplineError),
+    #[error("{0}")]
+    Sim(#[from] SimError),
+    #[error("{0}")]
+    Bfgs(String),
+}
+
+/// The input parameterisation of a mode.
+#[derive(Debug, Clone)]
+enum Param {
+    Free(SplineInput),
+    Line(LineInput),
+}
+
+impl JointInput for Param {
+    fn accel(&self, t: f64, u: &mut [f64]) {
+        match self {
+            Param::Free(p) => p.accel(t, u),
+            Param::Line(p) => p.accel(t, u),
+        }
+    }
+    fn breakpoints(&self) -> Vec<f64> {
+        match self {
+            Param::Free(p) => p.breakpoints(),
+            Param::Line(p) => p.breakpoints(),
+        }
+    }
+}
+
+/// J(U) and ∂J/∂U for one knot grid: a forward solve, the cost quadrature, a backward costate
+/// solve and the projection of ∂H/∂u on the spline basis.
+pub struct Evaluator<'a> {
+    problem: &'a Problem,
+    basis: SplineBasis,
+    gradient: GradientKind,
+    param: Param,
+    channels: usize,
+    integrator: Integrator,
+    /// Gauss panels per knot interval for the exact gradient (4 points each).
+    panels: usize,
+    nodes: Vec<(f64, f64)>,
+    samples: Vec<f64>,
+    cached: Option<(Vec<f64>, Solution, Costs)>,
+    /// Forward solves done so far.
+    pub evaluations: usize,
+    /// Forward + backward solves with a gradient.
+    pub gradients: usize,
+}
+
+impl<'a> Evaluator<'a> {
+    /// An evaluator with `knots` interior knots.
+    pub fn new(
+        problem: &'a Problem,
+        knots: usize,
+        mode: Mode,
+        gradient: GradientKind,
+    ) -> Result<Self, OptimizeError> {
+        let basis = SplineBasis::new(problem.task.duration, knots)?;
+        let (param, channels) = match mode {
+            Mode::Free => {
+                let m = problem.moving.len();
+                let zeros = vec![0.0; knots * m];
+                (Param::Free(SplineInput::new(problem, basis.clone(), &zeros)?), m)
+            }
+            Mode::Line => {
+                let zeros = vec![0.0; knots];
+                (Param::Line(LineInput::new(problem, basis.clone(), &zeros)?), 1)
+            }
+        };
+        // ∂H/∂u oscillates with the arm's natural frequencies: panels of 4 Gauss points no
+        // longer than a third of the highest one's period keep the projection accurate to
+        // ~1e-7 even on coarse grids (4-point Gauss error ~ (ωh)⁸/10⁶ per panel).
+        let f_max = highest_frequency(problem);
+        let panels = (3.0 * basis.spacing() * f_max).ceil().max(1.0) as usize;
+        let nodes = basis.composite_nodes(panels, GAUSS_POINTS)?;
+        let integrator = Integrator::new(problem.model.n_state(), integrator_options(problem))
+            .map_err(SimError::from)?;
+        Ok(Evaluator {
+            problem,
+            samples: vec![0.0; nodes.len() * channels],
+            nodes,
+            basis,
+            gradient,
+            param,
+            channels,
+            integrator,
+            panels,
+            cached: None,
+            evaluations: 0,
+            gradients: 0,
+        })
+    }
+
+    /// The knot grid.
+    pub fn basis(&self) -> &SplineBasis {
+        &self.basis
+    }
+
+    fn set(&mut self, x: &[f64]) -> Result<(), OptimizeError> {
+        match &mut self.param {
+            Param::Free(p) => p.set_values(x)?,
+            Param::Line(p) => p.set_values(x)?,
+        }
+        Ok(())
+    }
+
+    /// Simulates at knot values `x` (cached), returning the costs.
+    pub fn costs_at(&mut self, x: &[f64]) -> Result<Costs, OptimizeError> {
+        if let Some((cx, _, c)) = &self.cached {
+            if cx == x {
+                return Ok(*c);
+            }
+        }
+        self.set(x)?;
+        let sol = simulate(self.problem, &self.param, &mut self.integrator)?;
+        self.evaluations += 1;
+        let c = costs(self.problem, &sol, &self.param);
+        self.cached = Some((x.to_vec(), sol, c));
+        Ok(c)
+    }
+
+    /// J and ∂J/∂U at `x` into `grad` (knot-major, N × channels).
+    pub fn gradient_at(&mut self, x: &[f64], grad: &mut [f64]) -> Result<Costs, OptimizeError> {
+        let c = self.costs_at(x)?;
+        self.set(x)?;
+        let (_, fwd, _) = self.cached.as_ref().expect("costs_at caches the solution");
+        let bwd = costate(self.problem, &self.param, fwd, &mut self.integrator)?;
+        self.gradients += 1;
+        let mut ham = Hamiltonian::new(self.problem, &self.param, fwd, &bwd);
+        let m = self.problem.model.n_rigid();
+        let mut dh = vec![0.0; m];
+        let project = |dh: &[f64], out: &mut [f64], param: &Param, moving: &[usize]| match param {
+            Param::Free(_) => {
+                for (c, &j) in moving.iter().enumerate() {
+                    out[c] = dh[j];
+                }
+            }
+            Param::Line(p) => {
+                out[0] = dh.iter().zip(p.direction()).map(|(a, b)| a * b).sum();
+            }
+        };
+        let ch = self.channels;
+        match self.gradient {
+            GradientKind::Exact => {
+                for (k, &(t, _)) in self.nodes.iter().enumerate() {
+                    ham.input_gradient(t, &mut dh)?;
+                    project(&dh, &mut self.samples[k * ch..(k + 1) * ch], &self.param, &self.problem.moving);
+                }
+                self.basis.adjoint_from_composite_samples(
+                    ch,
+                    self.panels,
+                    GAUSS_POINTS,
+                    &self.samples,
+                    grad,
+                )?;
+            }
+            GradientKind::Thesis => {
+                let dt = self.basis.spacing();
+                for k in 0..self.basis.knot_count() {
+                    let t = self.basis.knot_time(k + 1);
+                    ham.input_gradient(t, &mut dh)?;
+                    project(&dh, &mut grad[k * ch..(k + 1) * ch], &self.param, &self.problem.moving);
+                    grad[k * ch..(k + 1) * ch].iter_mut().for_each(|g| *g *= dt);
+                }
+            }
+        }
+        Ok(c)
+    }
+
+    /// The forward solution at the last evaluated point.
+    pub fn last_solution(&self) -> Option<&Solution> {
+        self.cached.as_ref().map(|(_, s, _)| s)
+    }
+}
+
+impl Objective for Evaluator<'_> {
+    fn dim(&self) -> usize {
+        self.basis.knot_count() * self.channels
+    }
+    fn value(&mut self, x: &[f64]) -> Result<f64, String> {
+        self.costs_at(x).map(|c| c.total).map_err(|e| e.to_string())
+    }
+    fn value_and_gradient(&mut self, x: &[f64], grad: &mut [f64]) -> Result<f64, String> {
+        self.gradient_at(x, grad).map(|c| c.total).map_err(|e| e.to_string())
+    }
+}
+
+/// Highest natural frequency (Hz) at the start configuration with the joints locked; 1 Hz if
+/// the model has no elastic coordinates.
+fn highest_frequency(problem: &Problem) -> f64 {
+    let mut ws = problem.workspace();
+    problem
+        .model
+        .natural_modes(&mut ws, &problem.task.start, GravityStiffness::Exclude)
+        .ok()
+        .and_then(|m| m.frequencies_hz.last().copied())
+        .unwrap_or(1.0)
+}
+
+/// The initial guess at `knots` knots: the quintic's accelerations on the moving joints (or
+/// s̈ of the quintic from 0 to 1 on the line), plus, on every moving joint whose start equals
+/// its goal, a small acceleration 0.02·a_max·sin(2πt/T) (a_max the largest quintic
+/// acceleration) that breaks the symmetry which would otherwise keep such a joint still
+/// (shared/benchmarks.md, REMSPATIAL note).
+pub fn initial_guess(problem: &Problem, knots: usize, mode: Mode) -> Result<Vec<f64>, OptimizeError> {
+    let basis = SplineBasis::new(problem.task.duration, knots)?;
+    match mode {
+        Mode::Line => Ok(quintic_knot_accelerations(&basis, &[0.0], &[1.0])?),
+        Mode::Free => {
+            let q0: Vec<f64> = problem.moving.iter().map(|&j| problem.task.start[j]).collect();
+            let qd: Vec<f64> = problem.moving.iter().map(|&j| problem.task.goal[j]).collect();
+            let mut values = quintic_knot_accelerations(&basis, &q0, &qd)?;
+            let m = q0.len();
+            let a_max = values.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+            let t_final = problem.task.duration;
+            for c in 0..m {
+                if q0[c] == qd[c] {
+                    for k in 0..knots {
+                        let t = basis.knot_time(k + 1);
+                        values[k * m + c] = 0.02 * a_max * (2.0 * std::f64::consts::PI * t / t_final).sin();
+                    }
+                }
+            }
+            Ok(values)
+        }
+    }
+}
+
+/// Progress of [`optimize`], passed to its callback after every iteration.
+#[derive(Debug, Clone, Copy)]
+pub struct Progress<'a> {
+    /// Refinement level (0-based) and its knot count.
+    pub level: usize,
+    pub knots: usize,
+    pub levels: usize,
+    /// Iteration within the level, and across all levels.
+    pub iteration: usize,
+    pub total_iterations: usize,
+    /// Forward solves across all levels.
+    pub evaluations: usize,
+    pub value: f64,
+    pub gradient_norm: f64,
+    /// Current knot values (knot-major).
+    pub x: &'a [f64],
+}
+
+/// One refinement level's result.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct LevelResult {
+    pub knots: usize,
+    pub cost: Costs,
+    pub iterations: usize,
+    pub evaluations: usize,
+    pub stop: Stop,
+    pub gradient_norm: f64,
+}
+
+/// The optimiser's result.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OptimizeResult {
+    /// Final knot values (knot-major, N × channels), rad/s² (1/s² for the line mode).
+    pub values: Vec<f64>,
+    pub knots: usize,
+    pub mode: Mode,
+    pub cost: Costs,
+    pub levels: Vec<LevelResult>,
+    pub iterations: usize,
+    pub evaluations: usize,
+    pub gradient_norm: f64,
+    pub converged: bool,
+}
+
+/// Where to start [`optimize`]: a level's knot count and knot values (a checkpoint, or a
+/// user's initial guess).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Start {
+    pub knots: usize,
+    pub values: Vec<f64>,
+}
+
+/// Minimises J for `problem`: for each refinement level, BFGS from the previous level's
+/// solution prolonged to the new knots (the first level from `start` or [`initial_guess`]).
+/// `callback` sees every iteration and may stop the run by returning `false`; the result then
+/// holds the current point with `converged = false`.
+pub fn optimize(
+    problem: &Problem,
+    settings: &Settings,
+    start: Option<Start>,
+    mut callback: impl FnMut(&Progress) -> bool,
+) -> Result<OptimizeResult, OptimizeError> {
+    let mut levels = settings.levels();
+    let (mut x, first) = match start {
+        Some(s) => {
+            levels.retain(|&n| n >= s.knots);
+            if levels.first() != Some(&s.knots) {
+                levels.insert(0, s.knots);
+            }
+            (s.values, s.knots)
+        }
+        None => (initial_guess(problem, levels[0], settings.mode)?, levels[0]),
+    };
+    let mut current_knots = first;
+    let mut results = Vec::new();
+    let (mut total_iters, mut total_evals) = (0, 0);
+    let channels = match settings.mode {
+        Mode::Free => problem.moving.len(),
+        Mode::Line => 1,
+    };
+    let nlevels = levels.len();
+    for (li, &knots) in levels.iter().enumerate() {
+        if knots != current_knots {
+            x = prolong(problem, current_knots, &x, channels, knots)?;
+            current_knots = knots;
+        }
+        let mut ev = Evaluator::new(problem, knots, settings.mode, settings.gradient)?;
+        let mut stopped = false;
+        let outcome = bfgs::minimize(&mut ev, &x, &settings.bfgs, |r| {
+            let go = callback(&Progress {
+                level: li,
+                knots,
+                levels: nlevels,
+                iteration: r.iteration,
+                total_iterations: total_iters + r.iteration,
+                evaluations: total_evals + r.evaluations,
+                value: r.value,
+                gradient_norm: r.gradient_norm,
+                x: r.x,
+            });
+            stopped |= !go;
+            go
+        })
+        .map_err(OptimizeError::Bfgs)?;
+        total_iters += outcome.iterations;
+        total_evals += ev.evaluations;
+        let cost = ev.costs_at(&outcome.x)?;
+        let gnorm = outcome.gradient.iter().map(|g| g * g).sum::<f64>().sqrt();
+        results.push(LevelResult {
+            knots,
+            cost,
+            iterations: outcome.iterations,
+            evaluations: ev.evaluations,
+            stop: outcome.stop,
+            gradient_norm: gnorm,
+        });
+        x = outcome.x;
+        if stopped {
+            break;
+        }
+    }
+    let last = results.last().expect("at least one level ran").clone();
+    Ok(OptimizeResult {
+        values: x,
+        knots: current_knots,
+        mode: settings.mode,
+        cost: last.cost,
+        converged: last.stop.converged() && current_knots == settings.knots,
+        gradient_norm: last.gradient_norm,
+        levels: results,
+        iterations: total_iters,
+        evaluations: total_evals,
+    })
+}
+
+/// Knot values of the splines through `values` (at `from` knots) evaluated at `to` knots.
+fn prolong(
+    problem: &Problem,
+    from: usize,
+    values: &[f64],
+    channels: usize,
+    to: usize,
+) -> Result<Vec<f64>, OptimizeError> {
+    let basis = SplineBasis::new(problem.task.duration, from)?;
+    let mut out = vec![0.0; to * channels];
+    let mut channel = vec![0.0; from];
+    for c in 0..channels {
+        for k in 0..from {
+            channel[k] = values[k * channels + c];
+        }
+        let p = basis.prolong(&channel, to)?;
+        for k in 0..to {
+            out[k * channels + c] = p[k];
+        }
+    }
+    Ok(out)
+}
