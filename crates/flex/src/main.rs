@@ -7,6 +7,7 @@ mod commands;
 mod error;
 mod output;
 mod plot;
+mod trajectory_csv;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -22,12 +23,15 @@ struct Cli {
 enum Command {
     /// Natural frequencies (Hz) of a model with its joints locked at a configuration.
     Modes(commands::modes::Args),
+    /// Simulate a task along the quintic or a knot file; write trajectory, costs and figures.
+    Simulate(commands::simulate::Args),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Modes(args) => commands::modes::run(args),
+        Command::Simulate(args) => commands::simulate::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -10,7 +10,8 @@ pub struct Args {
     /// Model file (TOML).
     pub model: PathBuf,
     /// Joint angles in degrees, comma-separated, one per joint (default: all zero).
-    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    // Hyphen values, not just negative numbers: clap tests the whole `-90,0` as one number.
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     pub at: Option<Vec<f64>>,
     /// Leave out gravity's linearised stiffness (structural frequencies of K and M_ee alone).
     #[arg(long)]
@@ -28,13 +29,20 @@ pub fn run(args: Args) -> CliResult {
         return Err(CliError::Input(format!(
             "--at: {} has {m} joints ({}), got {} angles",
             args.model.display(),
-            desc.joints.iter().map(|j| j.name.as_str()).collect::<Vec<_>>().join(", "),
+            desc.joints
+                .iter()
+                .map(|j| j.name.as_str())
+                .collect::<Vec<_>>()
+                .join(", "),
             at.len()
         )));
     }
     for (j, &deg) in desc.joints.iter().zip(&at) {
         if !deg.is_finite() {
-            return Err(CliError::Input(format!("--at: angle of joint {} is not finite", j.name)));
+            return Err(CliError::Input(format!(
+                "--at: angle of joint {} is not finite",
+                j.name
+            )));
         }
         if let Some((lo, hi)) = j.limits {
             let rad = deg.to_radians();
@@ -63,7 +71,14 @@ pub fn run(args: Args) -> CliResult {
         let out = serde_json::json!({ "frequencies_hz": modes.frequencies_hz });
         println!("{out}");
     } else {
-        println!("# {} at ({}) deg", model.desc().name, at.iter().map(|a| a.to_string()).collect::<Vec<_>>().join(", "));
+        println!(
+            "# {} at ({}) deg",
+            model.desc().name,
+            at.iter()
+                .map(|a| a.to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
         println!("mode  frequency_hz");
         for (i, f) in modes.frequencies_hz.iter().enumerate() {
             println!("{:>4}  {f:.6}", i + 1);

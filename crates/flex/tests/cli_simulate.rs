@@ -1,0 +1,484 @@
+//! `flex simulate` as a user runs it: the built binary on `testbed-task1` along the quintic and
+//! along a knot file, and on malformed knot files and failing integrations.
+
+use flex_multibody::file::load_model;
+use flex_multibody::Model;
+use flex_pmp::quintic::{quintic, quintic_knot_accelerations};
+use flex_pmp::spline::SplineBasis;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+const TASK: &str = "tasks/testbed-task1.toml";
+/// testbed-task1: T = 4 s, N = 400 knots, shoulder 0° → 120°, elbow at 0°, γ = 1e-10.
+const T: f64 = 4.0;
+const KNOTS: usize = 400;
+const GAMMA: f64 = 1e-10;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn flex(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_flex"))
+        .args(args)
+        .current_dir(root())
+        .output()
+        .expect("run flex")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// A fresh directory of its own under the system temp dir.
+fn temp_dir(tag: &str) -> PathBuf {
+    static NEXT: AtomicUsize = AtomicUsize::new(0);
+    let d = std::env::temp_dir().join(format!(
+        "flex-cli-simulate-{tag}-{}-{}",
+        std::process::id(),
+        NEXT.fetch_add(1, Ordering::Relaxed)
+    ));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn simulate(trajectory: &str, out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec![
+        "simulate",
+        TASK,
+        "--trajectory",
+        trajectory,
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    flex(&args)
+}
+
+struct Csv {
+    header: Vec<String>,
+    rows: Vec<Vec<f64>>,
+}
+
+impl Csv {
+    fn read(path: &Path) -> Csv {
+        let mut r = csv::Reader::from_path(path).unwrap();
+        let header = r.headers().unwrap().iter().map(str::to_owned).collect();
+        let rows = r
+            .records()
+            .map(|rec| rec.unwrap().iter().map(|f| f.parse().unwrap()).collect())
+            .collect();
+        Csv { header, rows }
+    }
+
+    fn col(&self, name: &str) -> Vec<f64> {
+        let i = self
+            .header
+            .iter()
+            .position(|h| h == name)
+            .unwrap_or_else(|| panic!("no column {name} in {:?}", self.header));
+        self.rows.iter().map(|r| r[i]).collect()
+    }
+}
+
+fn summary(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+}
+
+fn costs(dir: &Path) -> BTreeMap<String, f64> {
+    let s = summary(dir);
+    s["cost"]
+        .as_object()
+        .unwrap()
+        .iter()
+        .map(|(k, v)| (k.clone(), v.as_f64().unwrap()))
+        .collect()
+}
+
+fn goal() -> f64 {
+    120f64.to_radians()
+}
+
+/// The knot file of the quintic's accelerations at the task's knots, in the documented format.
+fn quintic_knots_csv() -> String {
+    let basis = SplineBasis::new(T, KNOTS).unwrap();
+    let values = quintic_knot_accelerations(&basis, &[0.0, 0.0], &[goal(), 0.0]).unwrap();
+    let mut text = String::from("t,shoulder,elbow\n");
+    for k in 0..KNOTS {
+        text.push_str(&format!(
+            "{},{},{}\n",
+            basis.knot_time(k + 1),
+            values[2 * k],
+            values[2 * k + 1]
+        ));
+    }
+    text
+}
+
+#[test]
+fn polynomial_writes_trajectory_summary_and_figures() {
+    let dir = temp_dir("poly").join("nested/out");
+    let o = simulate("polynomial", &dir, &[]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(stderr(&o).contains("total"), "{}", stderr(&o));
+    for f in [
+        "trajectory.csv",
+        "summary.json",
+        "strain_energy.svg",
+        "joints.svg",
+    ] {
+        assert!(dir.join(f).is_file(), "{f} missing");
+    }
+    let svg = std::fs::read_to_string(dir.join("joints.svg")).unwrap();
+    assert!(
+        svg.starts_with("<svg") && svg.contains("shoulder"),
+        "joints.svg"
+    );
+    let leftovers: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.contains(".tmp."))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+
+    let csv = Csv::read(&dir.join("trajectory.csv"));
+    let expected_header = [
+        "t",
+        "q_shoulder",
+        "q_elbow",
+        "qd_shoulder",
+        "qd_elbow",
+        "u_shoulder",
+        "u_elbow",
+        "qe_elbow_hinge",
+        "qe_elbow_w1",
+        "qe_elbow_theta1",
+        "qed_elbow_hinge",
+        "qed_elbow_w1",
+        "qed_elbow_theta1",
+        "strain_energy",
+        "tau_shoulder",
+        "tau_elbow",
+        "energy_residual",
+    ];
+    assert_eq!(csv.header, expected_header);
+    assert_eq!(csv.rows.len(), 1001);
+    assert!(csv.rows.iter().flatten().all(|v| v.is_finite()));
+    let t = csv.col("t");
+    assert_eq!(t[0], 0.0);
+    assert_eq!(t[1000], T);
+    // Uniform to the 13 significant digits the file keeps.
+    for (k, tk) in t.iter().enumerate() {
+        assert!(
+            (tk - T * k as f64 / 1000.0).abs() <= 1e-12,
+            "row {k}: t = {tk}"
+        );
+    }
+
+    // The joints follow the quintic. The state q_r is integrated by CVODE (u = q̈_r), so it
+    // carries the integration error: rtol = 1e-8 relative to |q| ≈ 2.1 rad allows ~2e-8 rad per
+    // step; the task's settings give 1.3e-9 rad at T. u is evaluated in closed form, so it
+    // matches eq. (4.1) to the 13 digits printed.
+    let q = csv.col("q_shoulder");
+    let qd = csv.col("qd_shoulder");
+    let u = csv.col("u_shoulder");
+    assert_eq!(q[0], 0.0);
+    assert!((q[1000] - goal()).abs() <= 1e-8, "q(T) = {}", q[1000]);
+    assert!(qd[1000].abs() <= 1e-8, "q̇(T) = {}", qd[1000]);
+    for k in 0..=1000 {
+        let (qe, qde, ue) = quintic(0.0, goal(), T, t[k]);
+        assert!((q[k] - qe).abs() <= 2e-8, "row {k}: q {} vs {qe}", q[k]);
+        assert!((qd[k] - qde).abs() <= 2e-8, "row {k}: q̇ {} vs {qde}", qd[k]);
+        assert!(
+            (u[k] - ue).abs() <= 1e-12 * (1.0 + ue.abs()),
+            "row {k}: u {} vs {ue}",
+            u[k]
+        );
+    }
+    assert!(csv.col("q_elbow").iter().all(|&v| v.abs() <= 1e-12));
+
+    // strain_energy = ½ q_eᵀ K_s q_e from the q_e columns: pins the column layout. 1e-10
+    // relative: the file's 13 digits, squared.
+    let model = Model::new(load_model(&root().join("models/testbed.toml")).unwrap());
+    let ks = model.strain_stiffness();
+    let qe: Vec<Vec<f64>> = ["qe_elbow_hinge", "qe_elbow_w1", "qe_elbow_theta1"]
+        .iter()
+        .map(|c| csv.col(c))
+        .collect();
+    let se = csv.col("strain_energy");
+    for k in (0..=1000).step_by(50) {
+        let e: f64 = (0..3)
+            .flat_map(|a| (0..3).map(move |b| (a, b)))
+            .map(|(a, b)| 0.5 * qe[a][k] * ks[(a, b)] * qe[b][k])
+            .sum();
+        assert!(
+            (se[k] - e).abs() <= 1e-10 * e.abs() + 1e-300,
+            "row {k}: {} vs {e}",
+            se[k]
+        );
+    }
+
+    let s = summary(&dir);
+    let c = costs(&dir);
+    let keys: Vec<&str> = c.keys().map(String::as_str).collect();
+    assert_eq!(keys, ["final", "inputs", "strain", "total"]);
+    assert!(c.values().all(|v| v.is_finite() && *v >= 0.0), "{c:?}");
+    assert!((c["total"] - (c["final"] + c["strain"] + c["inputs"])).abs() <= 1e-15 * c["total"]);
+    // Inputs = ½ γ T³ ∫ q̈² dt = ½ γ Δ² ∫₀¹ σ''² dτ = ½ γ Δ² · 120/7 for the quintic, ≈ 3.76e-9
+    // (benchmarks.md). The quadrature integrates u², a polynomial of degree 6 per interval,
+    // exactly, so only rounding remains.
+    let inputs = 0.5 * GAMMA * goal().powi(2) * 120.0 / 7.0;
+    assert!(
+        (c["inputs"] - inputs).abs() <= 1e-10 * inputs,
+        "{} vs {inputs}",
+        c["inputs"]
+    );
+    assert!((c["inputs"] - 3.76e-9).abs() <= 0.005e-9);
+    let check = s["energy_check_max_rel_error"].as_f64().unwrap();
+    assert!((0.0..=1e-6).contains(&check), "energy check {check}");
+    // The sampled peak cannot exceed the peak over CVODE's finer steps, and at 4 ms spacing it
+    // comes within a few % of it (the fastest mode has a 43 ms period).
+    let max_se = s["max_strain_energy"].as_f64().unwrap();
+    let sampled = se.iter().copied().fold(0.0, f64::max);
+    assert!(
+        sampled <= max_se * (1.0 + 1e-12) && sampled >= 0.9 * max_se,
+        "{sampled} vs {max_se}"
+    );
+    let residual = csv.col("energy_residual");
+    assert!(residual
+        .iter()
+        .all(|r| (0.0..=check * (1.0 + 1e-12)).contains(r)));
+    let _ = std::fs::remove_dir_all(dir.parent().unwrap().parent().unwrap());
+}
+
+#[test]
+fn samples_option_sets_the_row_count_and_needs_two() {
+    let dir = temp_dir("samples");
+    let o = simulate("polynomial", &dir, &["--samples", "5"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let csv = Csv::read(&dir.join("trajectory.csv"));
+    assert_eq!(csv.col("t"), [0.0, 1.0, 2.0, 3.0, 4.0]);
+
+    let fresh = dir.join("one");
+    let o = simulate("polynomial", &fresh, &["--samples", "1"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--samples"), "{}", stderr(&o));
+    assert!(!fresh.exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The spline through the quintic's accelerations at the 400 knots drives the same motion up to
+/// O(h²), h = 10 ms: its costs agree with the polynomial's to well within 1 %.
+#[test]
+fn knot_file_of_the_quintic_costs_what_the_polynomial_costs() {
+    let dir = temp_dir("knots");
+    let knots = dir.join("knots.csv");
+    std::fs::write(&knots, quintic_knots_csv()).unwrap();
+    let poly = dir.join("poly");
+    let spline = dir.join("spline");
+    let o = simulate("polynomial", &poly, &[]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let o = simulate(knots.to_str().unwrap(), &spline, &[]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let (p, s) = (costs(&poly), costs(&spline));
+    eprintln!("polynomial {p:?}\nspline     {s:?}");
+    for key in ["strain", "inputs", "total"] {
+        let rel = (s[key] - p[key]).abs() / p[key];
+        assert!(rel <= 0.01, "{key}: {} vs {} ({rel:.2e})", s[key], p[key]);
+    }
+    let q = Csv::read(&spline.join("trajectory.csv")).col("q_shoulder");
+    assert!((q[1000] - goal()).abs() <= 1e-3, "q(T) = {}", q[1000]);
+    let check = summary(&spline)["energy_check_max_rel_error"]
+        .as_f64()
+        .unwrap();
+    assert!(check <= 1e-6, "energy check {check}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A malformed knot file exits 2 naming the file and the problem, and writes nothing.
+#[test]
+fn malformed_knot_files_exit_2_and_write_nothing() {
+    let good = quintic_knots_csv();
+    let lines: Vec<&str> = good.lines().collect();
+    let with_line = |i: usize, new: &str| {
+        let mut l = lines.clone();
+        l[i] = new;
+        l.join("\n") + "\n"
+    };
+    let swapped = {
+        let mut l = lines.clone();
+        l.swap(10, 11);
+        l.join("\n") + "\n"
+    };
+    let nan_row = format!("{},NaN,0", SplineBasis::new(T, KNOTS).unwrap().knot_time(5));
+    // Times of a 5 s task with the same N: a knot file made for another duration.
+    let other_grid = {
+        let b = SplineBasis::new(5.0, KNOTS).unwrap();
+        let mut text = String::from("t,shoulder,elbow\n");
+        for k in 1..=KNOTS {
+            text.push_str(&format!("{},0,0\n", b.knot_time(k)));
+        }
+        text
+    };
+    // The shoulder column alone: the elbow (moving, though at rest) has no column.
+    let shoulder_only: String = lines
+        .iter()
+        .map(|l| l.rsplit_once(',').unwrap().0.to_owned() + "\n")
+        .collect();
+    let cases: Vec<(&str, String, Vec<&str>)> = vec![
+        (
+            "missing-column",
+            shoulder_only,
+            vec![":1: no column for moving joint \"elbow\""],
+        ),
+        (
+            "unknown-joint",
+            with_line(0, "t,shoulder,elbow,wrist"),
+            vec![":1: column 4 `wrist`: joint \"wrist\" is not a joint of the model"],
+        ),
+        (
+            "non-monotonic",
+            swapped,
+            vec![":12: column 1 `t`: knot times must increase strictly"],
+        ),
+        (
+            "nan",
+            with_line(5, &nan_row),
+            vec![":6: column 2 `shoulder`: `NaN` is not a finite number"],
+        ),
+        (
+            "wrong-grid",
+            other_grid,
+            vec![
+                ":2: column 1 `t`: knot 1 is at 0.01246882793",
+                "expected t_1 = 1·T/(N+1) = 0.00997506234",
+                "T = 4 s, N = 400 knots",
+            ],
+        ),
+        (
+            "too-few-rows",
+            lines[..KNOTS].join("\n"),
+            vec!["399 knot rows, but the task", "expected 400 rows"],
+        ),
+        ("empty", String::new(), vec![": empty knot file"]),
+        (
+            "header-only",
+            "t,shoulder,elbow\n".to_owned(),
+            vec!["0 knot rows"],
+        ),
+        (
+            "not-a-number",
+            with_line(3, "0.03,1e,0"),
+            vec![":4: column 2 `shoulder`: `1e` is not a number"],
+        ),
+    ];
+    let dir = temp_dir("malformed");
+    for (name, text, want) in &cases {
+        let file = dir.join(format!("{name}.csv"));
+        std::fs::write(&file, text).unwrap();
+        let out = dir.join(format!("out-{name}"));
+        let o = simulate(file.to_str().unwrap(), &out, &[]);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{name}: {err}");
+        for (i, piece) in want.iter().enumerate() {
+            // A first piece starting with ':' must directly follow the file's path.
+            let piece = if i == 0 && piece.starts_with(':') {
+                format!("{}{piece}", file.display())
+            } else {
+                piece.to_string()
+            };
+            assert!(
+                err.contains(&piece),
+                "{name}:\n  got:  {err}\n  want: {piece}"
+            );
+        }
+        assert!(err.contains(&*file.to_string_lossy()), "{name}: {err}");
+        assert_eq!(err.trim_end().lines().count(), 1, "{name}: {err}");
+        assert!(!out.exists(), "{name}: {} was created", out.display());
+    }
+    let o = simulate(
+        dir.join("absent.csv").to_str().unwrap(),
+        &dir.join("o"),
+        &[],
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("absent.csv: cannot read knot file"),
+        "{}",
+        stderr(&o)
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// An existing output directory keeps its old results when a later run fails.
+#[test]
+fn failed_run_leaves_an_existing_directory_untouched() {
+    let dir = temp_dir("keep");
+    std::fs::write(dir.join("summary.json"), "old").unwrap();
+    let bad = dir.join("bad.csv");
+    std::fs::write(&bad, "t,shoulder\n").unwrap();
+    let o = simulate(bad.to_str().unwrap(), &dir, &[]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert_eq!(
+        std::fs::read_to_string(dir.join("summary.json")).unwrap(),
+        "old"
+    );
+    assert!(!dir.join("trajectory.csv").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A task whose integrator may take only 10 steps fails in CVODE: exit 1, the solver's message,
+/// no output.
+#[test]
+fn integration_failure_exits_1_and_writes_nothing() {
+    let dir = temp_dir("cvode");
+    let text = std::fs::read_to_string(root().join(TASK)).unwrap();
+    let model = root().join("models/testbed.toml");
+    let text = text.replace(
+        "model = \"../models/testbed.toml\"",
+        &format!("model = {:?}", model.to_str().unwrap()),
+    ) + "\n[integrator]\nmax_steps = 10\n";
+    let task = dir.join("short.toml");
+    std::fs::write(&task, text).unwrap();
+    let out = dir.join("out");
+    let o = flex(&[
+        "simulate",
+        task.to_str().unwrap(),
+        "--trajectory",
+        "polynomial",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("integration failed") && err.contains("CV_TOO_MUCH_WORK"),
+        "{err}"
+    );
+    assert!(!out.exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn broken_task_exits_2() {
+    let dir = temp_dir("task");
+    let o = flex(&[
+        "simulate",
+        "tasks/no-such-task.toml",
+        "--trajectory",
+        "polynomial",
+        "--out",
+        dir.join("o").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("tasks/no-such-task.toml"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!dir.join("o").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
