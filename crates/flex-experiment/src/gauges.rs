@@ -1,0 +1,188 @@
+//! The beam's elastic coordinates and strain energy estimated from two strain gauges (thesis
+//! §4.3.4, eq. 4.2–4.5).
+//!
+//! The deflection is taken as a cubic y(x) clamped at the root, y(0) = y'(0) = 0, so the
+//! curvature is linear: EI y''(x_k) = M_k at the two gauge positions fixes it. Evaluating the
+//! cubic gives every node's deflection and slope of the planning beam; for gauges at L/3 and 2L/3
+//! the tip values reduce to eq. 4.3 (y(L) = L² M₁/2EI) and eq. 4.4 (y'(L) = L (M₁ + M₂)/2EI).
+//! The strain energy is then ½ q̃ᵀ K q̃ with the planning beam's stiffness (eq. 4.5).
+
+use crate::error::{input, Result};
+use flex_fem::beam::Beam;
+use nalgebra::{DMatrix, DVector};
+
+/// The estimator for one beam of the planning model and its two gauges.
+#[derive(Debug, Clone)]
+pub struct GaugeEstimator {
+    beam: Beam,
+    x1: f64,
+    x2: f64,
+    stiffness: DMatrix<f64>,
+    /// Node positions (m) of the beam's coordinates, root excluded.
+    nodes: Vec<f64>,
+}
+
+impl GaugeEstimator {
+    /// The estimator for `beam` (the planning model's, whose coordinates are estimated) with
+    /// gauges at `x1` and `x2` (m from the clamped root; distinct, within (0, L]).
+    pub fn new(beam: Beam, x1: f64, x2: f64) -> Result<Self> {
+        beam.validate()
+            .map_err(|e| input(format!("gauge estimator: {e}")))?;
+        let l = beam.length;
+        let inside = |x: f64| x.is_finite() && x > 0.0 && x <= l;
+        if !inside(x1) || !inside(x2) {
+            return Err(input(format!(
+                "gauge positions must lie within (0, {l}] m, got {x1} m and {x2} m"
+            )));
+        }
+        if (x2 - x1).abs() < 1e-6 * l {
+            return Err(input(format!(
+                "the two gauges must be at different positions, got {x1} m and {x2} m"
+            )));
+        }
+        let le = beam.element_length();
+        let nodes = (1..=beam.elements).map(|k| k as f64 * le).collect();
+        Ok(GaugeEstimator {
+            stiffness: beam.stiffness_matrix(),
+            beam,
+            x1,
+            x2,
+            nodes,
+        })
+    }
+
+    /// The thesis's gauges at L/3 and 2L/3 of `beam`.
+    pub fn thirds(beam: Beam) -> Result<Self> {
+        let l = beam.length;
+        Self::new(beam, l / 3.0, 2.0 * l / 3.0)
+    }
+
+    /// The planning beam.
+    pub fn beam(&self) -> &Beam {
+        &self.beam
+    }
+
+    /// Gauge positions (m from the root).
+    pub fn positions(&self) -> (f64, f64) {
+        (self.x1, self.x2)
+    }
+
+    /// Curvature y''(x) = a + b x of the estimated cubic: (a in 1/m, b in 1/m²) from the
+    /// moments `m1`, `m2` (N·m) at the two gauges.
+    pub fn curvature_line(&self, m1: f64, m2: f64) -> (f64, f64) {
+        let ei = self.beam.ei;
+        let b = (m2 - m1) / (ei * (self.x2 - self.x1));
+        let a = m1 / ei - b * self.x1;
+        (a, b)
+    }
+
+    /// Deflection y(x) (m) and slope y'(x) (rad) of the estimated cubic at `x` (m).
+    pub fn deflection_and_slope(&self, x: f64, m1: f64, m2: f64) -> (f64, f64) {
+        let (a, b) = self.curvature_line(m1, m2);
+        (
+            a * x * x / 2.0 + b * x * x * x / 6.0,
+            a * x + b * x * x / 2.0,
+        )
+    }
+
+    /// Tip deflection y(L) (m) and slope y'(L) (rad): eq. 4.3–4.4 for gauges at the thirds.
+    pub fn tip(&self, m1: f64, m2: f64) -> (f64, f64) {
+        self.deflection_and_slope(self.beam.length, m1, m2)
+    }
+
+    /// The planning beam's coordinates (deflection m, slope rad at each node, root to tip) of
+    /// the estimated cubic, into `out` (length 2·elements).
+    pub fn coordinates(&self, m1: f64, m2: f64, out: &mut [f64]) {
+        for (k, &x) in self.nodes.iter().enumerate() {
+            let (w, th) = self.deflection_and_slope(x, m1, m2);
+            out[2 * k] = w;
+            out[2 * k + 1] = th;
+        }
+    }
+
+    /// Estimated strain energy ½ q̃ᵀ K q̃ (J), eq. 4.5.
+    pub fn strain_energy(&self, m1: f64, m2: f64) -> f64 {
+        let mut q = DVector::zeros(self.nodes.len() * 2);
+        self.coordinates(m1, m2, q.as_mut_slice());
+        0.5 * q.dot(&(&self.stiffness * &q))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+
+    fn testbed_beam(elements: usize) -> Beam {
+        // The testbed's aluminium link: EI = 69e9·0.0508·0.00635³/12, ρA = 2700·0.0508·0.00635.
+        let ei = 69e9 * 0.0508 * 0.00635_f64.powi(3) / 12.0;
+        Beam::new(0.5, ei, 2700.0 * 0.0508 * 0.00635, elements).unwrap()
+    }
+
+    /// A static cubic deflection y = c₂x² + c₃x³ has the linear moment EI(2c₂ + 6c₃x): the
+    /// estimator must return its node values exactly (to round-off, 1e-12 relative) for a
+    /// planning beam of any number of elements, and eq. 4.3–4.4 at the thirds.
+    #[test]
+    fn exact_for_static_cubic() {
+        let (c2, c3) = (0.031, -0.017);
+        for elements in [1, 2, 5] {
+            let beam = testbed_beam(elements);
+            let (l, ei) = (beam.length, beam.ei);
+            let est = GaugeEstimator::thirds(beam).unwrap();
+            let moment = |x: f64| ei * (2.0 * c2 + 6.0 * c3 * x);
+            let (m1, m2) = (moment(l / 3.0), moment(2.0 * l / 3.0));
+            let mut q = vec![0.0; 2 * elements];
+            est.coordinates(m1, m2, &mut q);
+            for k in 1..=elements {
+                let x = k as f64 * l / elements as f64;
+                assert_relative_eq!(
+                    q[2 * k - 2],
+                    c2 * x * x + c3 * x.powi(3),
+                    max_relative = 1e-12
+                );
+                assert_relative_eq!(
+                    q[2 * k - 1],
+                    2.0 * c2 * x + 3.0 * c3 * x * x,
+                    max_relative = 1e-12
+                );
+            }
+            let (y, th) = est.tip(m1, m2);
+            assert_relative_eq!(y, l * l * m1 / (2.0 * ei), max_relative = 1e-12);
+            assert_relative_eq!(th, l * (m1 + m2) / (2.0 * ei), max_relative = 1e-12);
+            // The cubic's strain energy ½∫EI y''² dx, in closed form.
+            let exact = 0.5
+                * ei
+                * (4.0 * c2 * c2 * l + 12.0 * c2 * c3 * l * l + 12.0 * c3 * c3 * l.powi(3));
+            assert_relative_eq!(est.strain_energy(m1, m2), exact, max_relative = 1e-10);
+        }
+    }
+
+    /// On a one-element beam every deflection is such a cubic, so the estimator inverts the
+    /// beam's own bending moments for arbitrary coordinates and gauge positions.
+    #[test]
+    fn inverts_single_element_moments() {
+        let beam = testbed_beam(1);
+        let q = DVector::from_vec(vec![0.012, -0.03]);
+        let (x1, x2) = (0.11, 0.42);
+        let m1 = beam.bending_moment(x1, &q).unwrap();
+        let m2 = beam.bending_moment(x2, &q).unwrap();
+        let est = GaugeEstimator::new(beam, x1, x2).unwrap();
+        let mut got = [0.0; 2];
+        est.coordinates(m1, m2, &mut got);
+        assert_relative_eq!(got[0], q[0], max_relative = 1e-12);
+        assert_relative_eq!(got[1], q[1], max_relative = 1e-12);
+        assert_relative_eq!(
+            est.strain_energy(m1, m2),
+            beam.strain_energy(&q).unwrap(),
+            max_relative = 1e-12
+        );
+    }
+
+    #[test]
+    fn rejects_bad_positions() {
+        let beam = testbed_beam(1);
+        assert!(GaugeEstimator::new(beam, 0.2, 0.2).is_err());
+        assert!(GaugeEstimator::new(beam, 0.0, 0.3).is_err());
+        assert!(GaugeEstimator::new(beam, 0.2, 0.6).is_err());
+    }
+}

@@ -1,0 +1,170 @@
+//! Free-vibration tests of the emulated plant (thesis §4.2.3): motors and air bearings off, so
+//! the joints stand still and only the flexible link vibrates; the gauges are recorded.
+//!
+//! The three excitations act on the last flexible link of the chain (the testbed's only one):
+//!
+//! - **pluck**: released from rest from the static shape under a tip force, tip displaced
+//!   10 mm along the bending direction (mostly the first mode, with hinge rocking);
+//! - **strike**: at rest and undeformed, struck at mid-length: an impulse giving the
+//!   mid-point 0.2 m/s (several modes);
+//! - **slap**: a moment impulse on the virtual hinge giving it 0.5 rad/s (on the tip slope
+//!   without a hinge) — the rocking of the elbow motor that a slap on the rigid link excites.
+//!   (The torsion the thesis saw is not in the planar model.)
+
+use crate::emulated::{EmulatedConfig, EmulatedPlant, JointMode};
+use crate::error::{input, ExperimentError, Result};
+use crate::plant::Plant;
+use crate::records::GaugeRecord;
+use flex_multibody::desc::LinkDesc;
+use nalgebra::{DMatrix, DVector};
+
+/// How the link is set vibrating.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Excitation {
+    /// Released from a static tip deflection.
+    Pluck,
+    /// An impulse at mid-length.
+    Strike,
+    /// A moment impulse on the hinge.
+    Slap,
+}
+
+impl std::str::FromStr for Excitation {
+    type Err = ExperimentError;
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "pluck" => Ok(Excitation::Pluck),
+            "strike" => Ok(Excitation::Strike),
+            "slap" => Ok(Excitation::Slap),
+            _ => Err(input(format!(
+                "unknown vibration test `{s}`; use pluck, strike or slap"
+            ))),
+        }
+    }
+}
+
+/// Tip displacement of the pluck, m.
+pub const PLUCK_TIP: f64 = 0.01;
+/// Mid-point velocity after the strike, m/s.
+pub const STRIKE_VELOCITY: f64 = 0.2;
+/// Hinge rate after the slap, rad/s.
+pub const SLAP_RATE: f64 = 0.5;
+
+/// Records `duration` s of free vibration at `sample_rate` Hz after `excitation`, with the
+/// joints at `q_r` (rad). The record starts at the release (t = 0).
+pub fn vibration_test(
+    config: &EmulatedConfig,
+    q_r: &[f64],
+    excitation: Excitation,
+    duration: f64,
+    sample_rate: f64,
+) -> Result<GaugeRecord> {
+    if !(sample_rate.is_finite() && sample_rate > 0.0 && duration.is_finite() && duration > 0.0) {
+        return Err(input(format!(
+            "vibration test: duration ({duration} s) and sample rate ({sample_rate} Hz) must be positive"
+        )));
+    }
+    if config.gauges.is_empty() {
+        return Err(input("vibration test: the plant has no strain gauges"));
+    }
+    let mut cfg = config.clone();
+    cfg.period = 1.0 / sample_rate;
+    let mut plant = EmulatedPlant::new(cfg, q_r, JointMode::Locked)?;
+    let model = plant.model().clone();
+    let (m, s) = (model.n_rigid(), model.n_elastic());
+    let beam = model
+        .beams()
+        .last()
+        .ok_or_else(|| input("vibration test: the model has no flexible link"))?
+        .clone();
+    let has_hinge =
+        matches!(&model.desc().joints[beam.link].link, LinkDesc::Flexible(f) if f.hinge.is_some());
+    let b0 = beam.first_coord - m;
+    let hinge = has_hinge.then(|| b0 - 1);
+    let l = beam.fem.length;
+    // Generalised force (on the elastic coordinates) of a unit force along the bending
+    // direction at x on the beam: the hinge sees its moment arm x, the beam its shape functions.
+    let point_force = |x: f64| -> Result<DVector<f64>> {
+        let mut f = DVector::zeros(s);
+        if let Some(h) = hinge {
+            f[h] = x;
+        }
+        let loc = beam
+            .fem
+            .locate(x)
+            .map_err(|e| ExperimentError::Numerical(e.to_string()))?;
+        let n = flex_fem::hermite::shape(loc.xi, beam.fem.element_length());
+        for (d, na) in loc.dofs.iter().zip(n) {
+            if let Some(i) = d {
+                f[b0 + i] += na;
+            }
+        }
+        Ok(f)
+    };
+    let mut ws = model.workspace();
+    let mut q0 = vec![0.0; m + s];
+    q0[..m].copy_from_slice(q_r);
+    let zeros = vec![0.0; m + s];
+    let (mass, _) = model.mass_and_nonlinear(&mut ws, &q0, &zeros)?;
+    let mee: DMatrix<f64> = mass.view((m, m), (s, s)).clone_owned();
+    let singular = || ExperimentError::Numerical("vibration test: singular elastic matrix".into());
+    let (qe, qde) = match excitation {
+        Excitation::Pluck => {
+            let f = point_force(l)?;
+            let shape = model
+                .stiffness()
+                .clone()
+                .cholesky()
+                .ok_or_else(singular)?
+                .solve(&f);
+            // f·q is the tip displacement along the bending direction (to first order).
+            let scale = PLUCK_TIP / f.dot(&shape);
+            (shape * scale, DVector::zeros(s))
+        }
+        Excitation::Strike | Excitation::Slap => {
+            let (f, target) = match (excitation, hinge) {
+                (Excitation::Strike, _) => (point_force(l / 2.0)?, STRIKE_VELOCITY),
+                (_, Some(h)) => (
+                    DVector::from_fn(s, |i, _| if i == h { 1.0 } else { 0.0 }),
+                    SLAP_RATE,
+                ),
+                (_, None) => (
+                    DVector::from_fn(s, |i, _| {
+                        if i == b0 + 2 * beam.fem.elements - 1 {
+                            1.0
+                        } else {
+                            0.0
+                        }
+                    }),
+                    SLAP_RATE,
+                ),
+            };
+            let v = mee.clone().cholesky().ok_or_else(singular)?.solve(&f);
+            let scale = target / f.dot(&v);
+            (DVector::zeros(s), v * scale)
+        }
+    };
+    plant.set_elastic(qe.as_slice(), qde.as_slice())?;
+    let samples = (duration * sample_rate).round() as usize + 1;
+    let g = plant.gauges().len();
+    let mut t = Vec::with_capacity(samples);
+    let mut moments = vec![Vec::with_capacity(samples); g];
+    let zeros_tau = vec![0.0; m];
+    for k in 0..samples {
+        let meas = if k == 0 {
+            plant.measurement()
+        } else {
+            plant.step(&zeros_tau)?
+        };
+        t.push(meas.t);
+        for (col, &v) in moments.iter_mut().zip(&meas.moments) {
+            col.push(v);
+        }
+    }
+    Ok(GaugeRecord {
+        t,
+        dt: 1.0 / sample_rate,
+        names: (1..=g).map(|i| format!("M{i}")).collect(),
+        moments,
+    })
+}
