@@ -60,6 +60,9 @@ pub struct EmulatedConfig {
     pub gauges: Vec<GaugeSite>,
     /// Torque limit per joint, N·m (> 0; `f64::INFINITY` for none).
     pub torque_limits: Vec<f64>,
+    /// The testbed's PD gains, when the plant file gives them (a task's `[controller]` table
+    /// takes precedence).
+    pub gains: Option<crate::controller::PdGains>,
 }
 
 /// How the joints move.

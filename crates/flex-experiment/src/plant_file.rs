@@ -24,6 +24,14 @@ struct RawPlant {
     sensors: Option<RawSensors>,
     gauge: Option<Vec<RawGauge>>,
     torque_limits: Option<BTreeMap<String, f64>>,
+    controller: Option<RawGains>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawGains {
+    kp: Option<BTreeMap<String, f64>>,
+    kd: Option<BTreeMap<String, f64>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -73,6 +81,7 @@ pub fn ideal_plant(desc: &ChainDesc) -> EmulatedConfig {
         period: 1.0 / DEFAULT_CONTROL_RATE,
         damping_ratio: 0.0,
         sensors: SensorConfig::default(),
+        gains: None,
     }
 }
 
@@ -219,7 +228,47 @@ pub fn parse_plant(text: &str, path: &Path) -> Result<EmulatedConfig, FileError>
         torque_limits[joint(&k, name)?] = src.positive(&k, v, "N·m")?;
     }
 
+    // Same shape and rules as a task's [controller] table: every joint in both tables.
+    let gains = match raw.controller {
+        None => None,
+        Some(rc) => {
+            let ck = root.key("controller");
+            let table = |name: &str,
+                         given: Option<BTreeMap<String, f64>>,
+                         unit: &str|
+             -> Result<Vec<f64>, FileError> {
+                let tk = ck.key(name);
+                let given = src.required(
+                    given,
+                    &tk,
+                    &format!("table of gains in {unit} by joint name"),
+                )?;
+                let mut out = vec![f64::NAN; names.len()];
+                for (j, &v) in &given {
+                    let k = tk.key(j);
+                    out[joint(&k, j)?] = if name == "kp" {
+                        src.positive(&k, v, unit)?
+                    } else {
+                        src.non_negative(&k, v, unit)?
+                    };
+                }
+                match out.iter().position(|v| v.is_nan()) {
+                    Some(i) => Err(src.missing(
+                        &tk.key(names[i]),
+                        &format!("gain of joint \"{}\" in {unit}", names[i]),
+                    )),
+                    None => Ok(out),
+                }
+            };
+            Some(crate::controller::PdGains {
+                kp: table("kp", rc.kp, "N·m/rad")?,
+                kd: table("kd", rc.kd, "N·m·s/rad")?,
+            })
+        }
+    };
+
     Ok(EmulatedConfig {
+        gains,
         truth,
         period: 1.0 / rate,
         damping_ratio,
@@ -245,6 +294,7 @@ mod tests {
         assert_eq!(c.gauges.len(), 2);
         assert!((c.gauges[0].x - 0.5 / 3.0).abs() < 1e-12);
         assert!(c.torque_limits.iter().all(|l| l.is_finite()));
+        assert_eq!(c.gains, Some(crate::controller::PdGains::testbed()));
     }
 
     #[test]
@@ -258,6 +308,7 @@ mod tests {
             ("model = \"../models/testbed.toml\"\n[[gauge]]\nlink = \"shoulder\"\nposition = 0.5\n", "gauge[0].link"),
             ("model = \"../models/testbed.toml\"\n[sensors]\nrate_noise = -1.0\n", "sensors.rate_noise"),
             ("model = \"../models/testbed.toml\"\nbogus = 1\n", "bogus"),
+            ("model = \"../models/testbed.toml\"\n[controller]\nkp = { shoulder = 1.0, elbow = 1.0 }\nkd = { shoulder = 1.0 }\n", "controller.kd.elbow"),
         ];
         for (text, key) in cases {
             let e = parse_plant(text, &path).unwrap_err();

@@ -291,3 +291,29 @@ fn identification_against_testbed_plant() {
         top(&two.model_frequencies_hz_after) <= top(&one.model_frequencies_hz_after) * (1.0 + 1e-9)
     );
 }
+
+/// A task's optional `[controller]` table: gains in chain order; every joint in both tables;
+/// kp > 0, kd ≥ 0; unknown joints and keys are errors naming the key.
+#[test]
+fn task_controller_table() {
+    let path = root().join("tasks/inline-controller.toml");
+    let base = "model = \"../models/testbed.toml\"\nduration = 4.0\nknots = 10\nalpha = 0.1\nbeta = 10.0\ngamma = 1e-10\n[start]\nshoulder = 0.0\n[goal]\nshoulder = 120.0\n";
+    let ok = format!("{base}[controller]\nkp = {{ elbow = 500.0, shoulder = 6400.0 }}\nkd = {{ shoulder = 150.0, elbow = 12.0 }}\n");
+    let t = flex_pmp::task::parse_task(&ok, &path).unwrap();
+    let g = t.controller.unwrap();
+    assert_eq!((g.kp, g.kd), (PdGains::testbed().kp, PdGains::testbed().kd));
+    assert!(flex_pmp::task::parse_task(base, &path)
+        .unwrap()
+        .controller
+        .is_none());
+    for (tail, key) in [
+        ("[controller]\nkp = { shoulder = 1.0, elbow = 1.0 }\n", "controller.kd"),
+        ("[controller]\nkp = { shoulder = 1.0 }\nkd = { shoulder = 1.0, elbow = 1.0 }\n", "controller.kp.elbow"),
+        ("[controller]\nkp = { shoulder = -1.0, elbow = 1.0 }\nkd = { shoulder = 1.0, elbow = 1.0 }\n", "controller.kp.shoulder"),
+        ("[controller]\nkp = { shoulder = 1.0, elbow = 1.0, wrist = 1.0 }\nkd = { shoulder = 1.0, elbow = 1.0 }\n", "controller.kp.wrist"),
+        ("[controller]\nki = {}\n", "ki"),
+    ] {
+        let e = flex_pmp::task::parse_task(&format!("{base}{tail}"), &path).unwrap_err().to_string();
+        assert!(e.contains(key), "{tail:?}: {e}");
+    }
+}

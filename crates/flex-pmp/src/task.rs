@@ -50,6 +50,17 @@ pub struct Task {
     pub gamma: f64,
     /// Integrator tolerances and step limit.
     pub integrator: IntegratorSettings,
+    /// PD joint-controller gains for experiments (optional `[controller]` table).
+    pub controller: Option<ControllerGains>,
+}
+
+/// PD gains of the joint controller (thesis §4.2.4, table 4.3), one per joint in chain order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControllerGains {
+    /// Proportional gains, N·m/rad (> 0).
+    pub kp: Vec<f64>,
+    /// Derivative gains, N·m·s/rad (≥ 0).
+    pub kd: Vec<f64>,
 }
 
 /// Integrator settings of a task.
@@ -95,6 +106,14 @@ struct RawTask {
     start: Option<BTreeMap<String, f64>>,
     goal: Option<BTreeMap<String, f64>>,
     integrator: Option<RawIntegrator>,
+    controller: Option<RawController>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawController {
+    kp: Option<BTreeMap<String, f64>>,
+    kd: Option<BTreeMap<String, f64>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -266,6 +285,42 @@ pub fn parse_task(text: &str, path: &Path) -> Result<Task, FileError> {
         ));
     }
 
+    // Every joint needs both gains: on a real arm a locked joint is still held by its servo.
+    let controller = match raw.controller {
+        None => None,
+        Some(rc) => {
+            let ck = root.key("controller");
+            let gains = |table: &str, given: Option<BTreeMap<String, f64>>, unit: &str| {
+                let tk = ck.key(table);
+                let given = src.required(
+                    given,
+                    &tk,
+                    &format!("table of gains in {unit} by joint name"),
+                )?;
+                let mut out = vec![f64::NAN; n];
+                for (name, &value) in &given {
+                    let k = tk.key(name);
+                    let i = joint_index(&k, name)?;
+                    out[i] = if table == "kp" {
+                        src.positive(&k, value, unit)?
+                    } else {
+                        src.non_negative(&k, value, unit)?
+                    };
+                }
+                match out.iter().position(|v| v.is_nan()) {
+                    Some(i) => Err(src.missing(
+                        &tk.key(names[i]),
+                        &format!("gain of joint \"{}\" in {unit}", names[i]),
+                    )),
+                    None => Ok(out),
+                }
+            };
+            let kp = gains("kp", rc.kp, "N·m/rad")?;
+            let kd = gains("kd", rc.kd, "N·m·s/rad")?;
+            Some(ControllerGains { kp, kd })
+        }
+    };
+
     let name = path
         .file_stem()
         .map_or_else(|| "task".to_owned(), |s| s.to_string_lossy().into_owned());
@@ -283,6 +338,7 @@ pub fn parse_task(text: &str, path: &Path) -> Result<Task, FileError> {
         beta,
         gamma,
         integrator,
+        controller,
     })
 }
 
