@@ -30,9 +30,10 @@ fn median(v: &mut [f64]) -> f64 {
     }
 }
 
-/// Median seconds per call of `f` over `reps` batches of `calls` calls each.
+/// Seconds per call of `f`: the fastest of `reps` batches of `calls` calls each (on a shared
+/// machine the fastest batch is the best estimate of the uncontended cost).
 fn per_call(reps: usize, calls: usize, mut f: impl FnMut()) -> f64 {
-    let mut times: Vec<f64> = (0..reps)
+    let times: Vec<f64> = (0..reps)
         .map(|_| {
             let start = Instant::now();
             for _ in 0..calls {
@@ -41,7 +42,7 @@ fn per_call(reps: usize, calls: usize, mut f: impl FnMut()) -> f64 {
             start.elapsed().as_secs_f64() / calls as f64
         })
         .collect();
-    median(&mut times)
+    minimum(&times)
 }
 
 struct Run {
@@ -173,7 +174,7 @@ fn main() {
         problem.task.name, problem.task.integrator.rtol, problem.task.integrator.atol
     );
     println!();
-    println!("| method | simulate, median (ms) | sim s / wall s | simulate, fastest (ms) | sim s / wall s | + analyse, 1001 rows (ms) | sim s / wall s | steps | rhs evals | jac evals | rhs + jac est. (ms) | total cost | energy check |");
+    println!("| method | simulate, median (ms) | sim s / wall s | simulate, fastest (ms) | sim s / wall s | + analyse, 1001 rows (ms) | sim s / wall s | steps | rhs evals | jac evals | rhs + jac est. (ms, % of fastest) | total cost | energy check |");
     println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for r in &runs {
         let est = r.stats.rhs_evals as f64 * rhs_s + r.stats.jac_evals as f64 * jac_s;
@@ -190,7 +191,7 @@ fn main() {
             r.stats.rhs_evals,
             r.stats.jac_evals,
             1e3 * est,
-            100.0 * est / r.simulate_s,
+            100.0 * est / r.simulate_min_s,
             r.total_cost,
             r.energy_check
         );
