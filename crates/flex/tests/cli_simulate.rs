@@ -254,6 +254,50 @@ fn polynomial_writes_trajectory_summary_and_figures() {
     let _ = std::fs::remove_dir_all(dir.parent().unwrap().parent().unwrap());
 }
 
+/// LAURA-SARA locks LAURA's joints and SARA's wrist: their angle, rate and acceleration stay
+/// exactly 0 (the quintic of a zero span), while SARA's shoulder reaches its goal.
+#[test]
+fn locked_joints_are_held() {
+    let dir = temp_dir("locked");
+    let o = flex(&[
+        "simulate",
+        "tasks/laura-sara.toml",
+        "--trajectory",
+        "polynomial",
+        "--out",
+        dir.to_str().unwrap(),
+        "--samples",
+        "11",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let csv = Csv::read(&dir.join("trajectory.csv"));
+    for joint in ["laura1", "laura2", "sara_wrist"] {
+        for prefix in ["q", "qd", "u"] {
+            let col = csv.col(&format!("{prefix}_{joint}"));
+            assert!(col.iter().all(|&v| v == 0.0), "{prefix}_{joint}: {col:?}");
+        }
+    }
+    let text = std::fs::read_to_string(dir.join("trajectory.csv")).unwrap();
+    assert!(
+        !text.contains("-0.000000000000e0"),
+        "negative zeros written"
+    );
+    let shoulder = csv.col("q_sara_shoulder");
+    // The file keeps 13 significant digits.
+    assert!(
+        (shoulder[0] + std::f64::consts::PI).abs() <= 1e-11,
+        "{}",
+        shoulder[0]
+    );
+    // Integration error, as for the testbed: rtol 1e-8 of |q| ≈ 3 rad.
+    assert!(shoulder[10].abs() <= 1e-8, "q(T) = {}", shoulder[10]);
+    assert_eq!(
+        csv.header.iter().filter(|h| h.starts_with("qe_")).count(),
+        4
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn samples_option_sets_the_row_count_and_needs_two() {
     let dir = temp_dir("samples");

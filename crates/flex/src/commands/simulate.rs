@@ -198,7 +198,8 @@ fn trajectory_table(problem: &Problem, analysis: &Analysis) -> CliResult<Table> 
         row.push(sample.strain_energy);
         row.extend_from_slice(&sample.tau);
         row.push(sample.energy_residual);
-        table.push(row);
+        // Adding +0 turns −0 (a locked joint's quintic, 0·(−1)) into 0, which reads better.
+        table.push(row.into_iter().map(|v| v + 0.0).collect());
     }
     Ok(table)
 }
