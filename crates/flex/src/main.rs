@@ -21,6 +21,10 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Run a trajectory (or a vibration test) on the emulated testbed under the PD controller.
+    RunExperiment(commands::run_experiment::Args),
+    /// Natural frequencies and damping from vibration records; fit a model's free parameters.
+    Identify(commands::identify::Args),
     /// Natural frequencies (Hz) of a model with its joints locked at a configuration.
     Modes(commands::modes::Args),
     /// Simulate a task along the quintic or a knot file; write trajectory, costs and figures.
@@ -30,6 +34,8 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::RunExperiment(args) => commands::run_experiment::run(args),
+        Command::Identify(args) => commands::identify::run(args),
         Command::Modes(args) => commands::modes::run(args),
         Command::Simulate(args) => commands::simulate::run(args),
     };

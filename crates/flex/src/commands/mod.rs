@@ -2,3 +2,5 @@
 
 pub mod modes;
 pub mod simulate;
+pub mod run_experiment;
+pub mod identify;
