@@ -5,6 +5,7 @@ use flex_multibody::file::load_model;
 use flex_multibody::{GravityStiffness, Model};
 use std::path::PathBuf;
 
+/// The options of `flex modes`.
 #[derive(clap::Args)]
 pub struct Args {
     /// Model file (TOML).
@@ -21,6 +22,8 @@ pub struct Args {
     pub json: bool,
 }
 
+/// Runs `flex modes`: exit 2 ([`CliError::Input`]) for a broken model or a bad `--at`, exit 1
+/// ([`CliError::Failed`]) if the eigenproblem fails (e.g. the linearised arm buckles).
 pub fn run(args: Args) -> CliResult {
     let desc = load_model(&args.model)?;
     let m = desc.joints.len();

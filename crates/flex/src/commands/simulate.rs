@@ -10,7 +10,7 @@ use flex_cvode::Integrator;
 use flex_multibody::desc::{ChainDesc, LinkDesc};
 use flex_pmp::input::{JointInput, QuinticInput, SplineInput};
 use flex_pmp::problem::Problem;
-use flex_pmp::simulate::{analyse, integrator_options, simulate, Analysis, SimError};
+use flex_pmp::simulate::{analyse, integrator_options, simulate, Analysis};
 use flex_pmp::spline::SplineBasis;
 use flex_pmp::task::load_task;
 use std::path::{Path, PathBuf};
@@ -19,6 +19,7 @@ use std::time::Instant;
 /// The keyword of `--trajectory` for the quintic of eq. (4.1).
 const POLYNOMIAL: &str = "polynomial";
 
+/// The options of `flex simulate`.
 #[derive(clap::Args)]
 pub struct Args {
     /// Task file (TOML).
@@ -35,6 +36,8 @@ pub struct Args {
     pub samples: usize,
 }
 
+/// Runs `flex simulate`: exit 2 ([`CliError::Input`]) for a bad task, knot file or option, exit 1
+/// ([`CliError::Failed`]) if the integration fails; nothing is written unless everything worked.
 pub fn run(args: Args) -> CliResult {
     if args.samples < 2 {
         return Err(CliError::Input(format!(
@@ -100,11 +103,9 @@ fn compute<I: JointInput>(problem: &Problem, input: &I, samples: usize) -> CliRe
     let task_path = &problem.task.path;
     let mut integrator = Integrator::new(problem.model.n_state(), integrator_options(problem))
         .map_err(|e| failed(task_path, e))?;
-    let solution =
-        simulate(problem, input, &mut integrator).map_err(|e| sim_failed(task_path, e))?;
+    let solution = simulate(problem, input, &mut integrator).map_err(|e| failed(task_path, e))?;
     let times = sample_times(t_end, samples);
-    let analysis =
-        analyse(problem, &solution, input, &times).map_err(|e| sim_failed(task_path, e))?;
+    let analysis = analyse(problem, &solution, input, &times).map_err(|e| failed(task_path, e))?;
     if analysis.samples.len() != samples {
         return Err(CliError::Failed(format!(
             "{}: the analysis returned {} of {samples} sample rows",
@@ -116,10 +117,6 @@ fn compute<I: JointInput>(problem: &Problem, input: &I, samples: usize) -> CliRe
         analysis,
         stats: *solution.stats(),
     })
-}
-
-fn sim_failed(path: &Path, e: SimError) -> CliError {
-    failed(path, e)
 }
 
 /// `samples` times spaced uniformly over [0, T], the last exactly T.
