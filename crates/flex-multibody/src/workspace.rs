@@ -165,6 +165,47 @@ impl Model {
         Ok(())
     }
 
+    /// (∂f/∂u)ᵀ p for a costate p (length n) at state x, into `out` (length m), analytically:
+    /// f's joint-acceleration rows are u itself and its elastic rows are
+    /// −M_ee⁻¹(M_reᵀ u + h_e + K q_e), so (∂f/∂u)ᵀ p = p_q̇r − M_re M_ee⁻¹ p_q̇e. One mass-matrix
+    /// evaluation instead of m dual-number passes.
+    pub fn input_jacobian_transpose_product(
+        &self,
+        ws: &mut Workspace,
+        x: &[f64],
+        p: &[f64],
+        out: &mut [f64],
+    ) -> Result<(), DynamicsError> {
+        let (m, s) = (self.n_rigid(), self.n_elastic());
+        let nc = m + s;
+        check_len("state", x.len(), 2 * nc)?;
+        check_len("costate", p.len(), 2 * nc)?;
+        check_len("output", out.len(), m)?;
+        if !all_finite(x) || !all_finite(p) {
+            return Err(DynamicsError::NonFinite("state or costate"));
+        }
+        let d = &mut ws.f;
+        d.set_coords(&x[..nc], &x[nc..]);
+        mass_and_bias(self, d);
+        for a in 0..s {
+            d.rhs_e[a] = p[nc + m + a];
+            for b in 0..s {
+                d.mee[(a, b)] = d.mass[(m + a, m + b)];
+            }
+        }
+        if s > 0 {
+            dynamics::cholesky_solve_in_place(&mut d.mee, &mut d.rhs_e)?;
+        }
+        for j in 0..m {
+            let mut v = p[nc + j];
+            for a in 0..s {
+                v -= d.mass[(j, m + a)] * d.rhs_e[a];
+            }
+            out[j] = v;
+        }
+        Ok(())
+    }
+
     /// Torque-driven forward dynamics: q̈ (length m + s) from joint torques τ (N·m, length m),
     /// solving the full system M q̈ = [τ; 0] − h − [0; K q_e] (for the experiment plant).
     pub fn forward_dynamics(

@@ -123,9 +123,6 @@ pub struct Hamiltonian<'a, I: JointInput> {
     x: Vec<f64>,
     p: Vec<f64>,
     u: Vec<f64>,
-    xdot: Vec<f64>,
-    fx: DMatrix<f64>,
-    fu: DMatrix<f64>,
 }
 
 impl<'a, I: JointInput> Hamiltonian<'a, I> {
@@ -146,9 +143,6 @@ impl<'a, I: JointInput> Hamiltonian<'a, I> {
             x: vec![0.0; n],
             p: vec![0.0; n],
             u: vec![0.0; m],
-            xdot: vec![0.0; n],
-            fx: DMatrix::zeros(n, n),
-            fu: DMatrix::zeros(n, m),
         }
     }
 
@@ -158,17 +152,11 @@ impl<'a, I: JointInput> Hamiltonian<'a, I> {
         self.forward.eval(t, &mut self.x);
         self.backward.eval(t, &mut self.p);
         self.input.accel(t, &mut self.u);
-        self.problem.model.state_jacobians(
-            &mut self.ws,
-            &self.x,
-            &self.u,
-            &mut self.xdot,
-            &mut self.fx,
-            &mut self.fu,
-        )?;
-        for (j, o) in out.iter_mut().enumerate() {
-            let fu_p: f64 = self.fu.column(j).iter().zip(&self.p).map(|(a, b)| a * b).sum();
-            *o = self.problem.r_weight * self.u[j] + fu_p;
+        self.problem
+            .model
+            .input_jacobian_transpose_product(&mut self.ws, &self.x, &self.p, out)?;
+        for (o, u) in out.iter_mut().zip(&self.u) {
+            *o += self.problem.r_weight * u;
         }
         Ok(())
     }

@@ -47,6 +47,9 @@ pub struct Settings {
     pub refine: bool,
     /// Knots of the first refinement level.
     pub coarse_knots: usize,
+    /// Iteration limit of every level but the last: a coarse level only has to bring the
+    /// solution near the optimum for the next one.
+    pub coarse_max_iters: usize,
 }
 
 impl Settings {
@@ -59,6 +62,7 @@ impl Settings {
             bfgs: bfgs::Settings::default(),
             refine: true,
             coarse_knots: 15,
+            coarse_max_iters: 40,
         }
     }
 
@@ -119,6 +123,7 @@ pub struct Evaluator<'a> {
     param: Param,
     channels: usize,
     integrator: Integrator,
+    costate_integrator: Integrator,
     /// Gauss panels per knot interval for the exact gradient (4 points each).
     panels: usize,
     nodes: Vec<(f64, f64)>,
@@ -158,6 +163,8 @@ impl<'a> Evaluator<'a> {
         let nodes = basis.composite_nodes(panels, GAUSS_POINTS)?;
         let integrator = Integrator::new(problem.model.n_state(), integrator_options(problem))
             .map_err(SimError::from)?;
+        let costate_integrator =
+            Integrator::new(problem.model.n_state(), costate_options(problem)).map_err(SimError::from)?;
         Ok(Evaluator {
             problem,
             samples: vec![0.0; nodes.len() * channels],
@@ -167,6 +174,7 @@ impl<'a> Evaluator<'a> {
             param,
             channels,
             integrator,
+            costate_integrator,
             panels,
             cached: None,
             evaluations: 0,
@@ -207,7 +215,7 @@ impl<'a> Evaluator<'a> {
         let c = self.costs_at(x)?;
         self.set(x)?;
         let (_, fwd, _) = self.cached.as_ref().expect("costs_at caches the solution");
-        let bwd = costate(self.problem, &self.param, fwd, &mut self.integrator)?;
+        let bwd = costate(self.problem, &self.param, fwd, &mut self.costate_integrator)?;
         self.gradients += 1;
         let mut ham = Hamiltonian::new(self.problem, &self.param, fwd, &bwd);
         let m = self.problem.model.n_rigid();
@@ -266,6 +274,18 @@ impl Objective for Evaluator<'_> {
     fn value_and_gradient(&mut self, x: &[f64], grad: &mut [f64]) -> Result<f64, String> {
         self.gradient_at(x, grad).map(|c| c.total).map_err(|e| e.to_string())
     }
+}
+
+/// CVODE settings for the costate: BDF with the exact costate Jacobian, tolerances 100× looser
+/// than the state's. The gradient only steers the search (BFGS tolerates relative gradient
+/// errors far above 1e-6), while J itself, which decides acceptance, keeps the task's tolerance;
+/// the looser costate halves the cost of a gradient. With the default rtol 1e-8 the costate's
+/// 1e-6 still gives gradients that agree with finite differences of J to ~1e-6.
+pub fn costate_options(problem: &Problem) -> flex_cvode::Options {
+    let mut o = integrator_options(problem);
+    o.rtol *= 100.0;
+    o.atol = flex_cvode::AbsTol::Scalar(problem.task.integrator.atol * 100.0);
+    o
 }
 
 /// Highest natural frequency (Hz) at the start configuration with the joints locked; 1 Hz if
@@ -397,7 +417,11 @@ pub fn optimize(
         }
         let mut ev = Evaluator::new(problem, knots, settings.mode, settings.gradient)?;
         let mut stopped = false;
-        let outcome = bfgs::minimize(&mut ev, &x, &settings.bfgs, |r| {
+        let mut level_settings = settings.bfgs.clone();
+        if li + 1 < nlevels {
+            level_settings.max_iters = level_settings.max_iters.min(settings.coarse_max_iters);
+        }
+        let outcome = bfgs::minimize(&mut ev, &x, &level_settings, |r| {
             let go = callback(&Progress {
                 level: li,
                 knots,

@@ -1,0 +1,54 @@
+//! Times the parts of one optimiser evaluation (forward solve, costs, costate, gradient
+//! projection) for a task: `cargo run --release -p flex-pmp --example eval_timing -- TASK [KNOTS]`.
+
+use flex_pmp::optimize::{initial_guess, Evaluator, GradientKind, Mode};
+use flex_pmp::problem::Problem;
+use flex_pmp::task::load_task;
+use std::time::Instant;
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let task = load_task(std::path::Path::new(&args[1])).expect("task");
+    let p = Problem::new(task).expect("problem");
+    let knots = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(p.task.knots);
+    let x = initial_guess(&p, knots, Mode::Free).expect("guess");
+    let mut ev = Evaluator::new(&p, knots, Mode::Free, GradientKind::Exact).expect("evaluator");
+    let mut g = vec![0.0; x.len()];
+    let reps = 5;
+    let t0 = Instant::now();
+    for _ in 0..reps {
+        let mut xx = x.clone();
+        xx[0] += 1e-9 * t0.elapsed().as_nanos() as f64;
+        ev.costs_at(&xx).expect("costs");
+    }
+    let forward = t0.elapsed().as_secs_f64() / reps as f64;
+    let sol = ev.last_solution().expect("solution");
+    println!("forward + costs: {:.1} ms ({} steps, {:?})", forward * 1e3, sol.len(), sol.stats());
+    let t1 = Instant::now();
+    for _ in 0..reps {
+        let mut xx = x.clone();
+        xx[0] += 1e-9 * t1.elapsed().as_nanos() as f64;
+        ev.gradient_at(&xx, &mut g).expect("gradient");
+    }
+    let full = t1.elapsed().as_secs_f64() / reps as f64;
+    println!("forward + costs + costate + gradient: {:.1} ms", full * 1e3);
+    let mut ws = p.workspace();
+    let n = p.model.n_state();
+    let m = p.model.n_rigid();
+    let xs = p.x0.clone();
+    let u = vec![0.1; m];
+    let mut xd = vec![0.0; n];
+    let (mut fx, mut fu) = (nalgebra::DMatrix::zeros(n, n), nalgebra::DMatrix::zeros(n, m));
+    let k = 20000;
+    let t2 = Instant::now();
+    for _ in 0..k {
+        p.model.state_derivative(&mut ws, &xs, &u, &mut xd).unwrap();
+    }
+    let tf = t2.elapsed().as_secs_f64() / k as f64;
+    let t3 = Instant::now();
+    for _ in 0..k / 10 {
+        p.model.state_jacobians(&mut ws, &xs, &u, &mut xd, &mut fx, &mut fu).unwrap();
+    }
+    let tj = t3.elapsed().as_secs_f64() / (k / 10) as f64;
+    println!("f: {:.2} us, Jacobians: {:.2} us", tf * 1e6, tj * 1e6);
+}
