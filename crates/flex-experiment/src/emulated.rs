@@ -6,8 +6,9 @@
 //! piecewise constant (held between control ticks), so the right-hand side jumps at every tick:
 //! a variable-step method would restart 4000 times a second and gain nothing. The sub-step is
 //! chosen from the truth model's highest natural frequency ω_max so that ω_max·h ≤ 1, well
-//! inside RK4's stability interval (2.78 on the imaginary axis); the low modes that carry the
-//! strain energy (ω h ≲ 0.05) are then integrated to about 1e-7 relative error per period.
+//! inside RK4's stability interval (2√2 ≈ 2.83 on the imaginary axis). RK4 damps a mode at a
+//! ratio of about (ω h)⁵/144: at most 0.7 % for the stiffest mode, and below 1e-7 for the modes
+//! that carry the strain energy (ω h ≲ 0.1 at the testbed's 4000 Hz).
 
 use crate::error::{input, Result};
 use crate::plant::{GaugeSite, Measurement, Plant};

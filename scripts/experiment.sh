@@ -1,0 +1,129 @@
+#!/usr/bin/env bash
+# Thesis chapter 4 on the emulated testbed, end to end:
+#   1. vibration tests (pluck, strike, slap) on plants/testbed.toml and identification of the
+#      virtual hinge's stiffness (§4.2.3);
+#   2. for testbed-task1 and testbed-task2, the three trajectories of §4.3.2 — Polynomial
+#      (flex simulate), Constrained (flex optimize with the elbow locked) and Optimal
+#      (flex optimize) — each simulated on the planning model and run on the emulated plant
+#      (flex run-experiment);
+#   3. tables 4.4–4.8 side by side with the thesis's numbers, in docs/experiment-results.md.
+#
+# Usage: scripts/experiment.sh [OUT_DIR]   (default: $CARGO_TARGET_DIR/experiment, outside the tree)
+# Needs python3 for the tables. Until `flex optimize` exists, the Constrained and Optimal rows
+# are reported as missing and the script says so.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+TARGET=${CARGO_TARGET_DIR:-target}
+OUT=${1:-$TARGET/experiment}
+cargo build --release -p flex
+FLEX="$TARGET/release/flex"
+PLANT=plants/testbed.toml
+mkdir -p "$OUT"
+
+# 1. Vibration tests and identification.
+for t in pluck strike slap; do
+  "$FLEX" run-experiment --test "$t" --plant "$PLANT" --out "$OUT/vibration" --duration 20
+done
+"$FLEX" identify "$OUT"/vibration/{pluck,strike,slap}.csv --model models/testbed.toml \
+  --out "$OUT/identify" --free hinge.stiffness
+
+have_optimize=0
+if "$FLEX" optimize --help >/dev/null 2>&1; then have_optimize=1; fi
+
+# 2. Trajectories: model (planning-model simulation) and experiment (emulated plant).
+for task in testbed-task1 testbed-task2; do
+  base="$OUT/$task"
+  "$FLEX" simulate "tasks/$task.toml" --trajectory polynomial --out "$base/polynomial/model" --samples 401
+  if [ "$have_optimize" = 1 ]; then
+    # Constrained: the same task with the elbow held (thesis §4.3.2: the elbow's degree of
+    # freedom removed), written next to the results with the model path made absolute.
+    mkdir -p "$base/constrained"
+    sed -e "s|^model = \"\\.\\./|model = \"$PWD/|" -e 's|^locked = \[\]|locked = ["elbow"]|' \
+      "tasks/$task.toml" > "$base/constrained/task.toml"
+    grep -q '^locked = \["elbow"\]' "$base/constrained/task.toml" \
+      || { echo "cannot make the constrained task from tasks/$task.toml" >&2; exit 1; }
+    "$FLEX" optimize "$base/constrained/task.toml" --out "$base/constrained/model"
+    "$FLEX" optimize "tasks/$task.toml" --out "$base/optimal/model"
+  fi
+  for kind in polynomial constrained optimal; do
+    traj="$base/$kind/model/trajectory.csv"
+    [ -f "$traj" ] || continue
+    "$FLEX" run-experiment "tasks/$task.toml" --trajectory "$traj" --plant "$PLANT" \
+      --out "$base/$kind/experiment"
+  done
+done
+
+# 3. Tables.
+python3 - "$OUT" <<'PY'
+import json, os, sys
+out = sys.argv[1]
+kinds = ["polynomial", "constrained", "optimal"]
+names = {"polynomial": "Polynomial", "constrained": "Constrained", "optimal": "Optimal"}
+# Thesis tables 4.4-4.8 (Pond 1999).
+t44 = {"testbed-task1": {"polynomial": [0.2885, 0.2690, 0.1107, 0.1100],
+                         "constrained": [0.2345, 0.2150, 0.0778, 0.0820],
+                         "optimal": [0.7805, 1.0678, 0.2844, 0.4546]},
+       "testbed-task2": {"polynomial": [0.2890, 0.5940, 0.1086, 0.0908],
+                         "constrained": [0.3965, 0.7040, 0.2009, 0.1414],
+                         "optimal": [0.6983, 1.0230, 0.2734, 0.4428]}}
+sim = {"testbed-task1": {"polynomial": [1.69e-4, 1.39e-3, 3.04e-12, 1.56e-3],
+                         "constrained": [2.73e-5, 1.00e-3, 2.42e-12, 1.03e-3],
+                         "optimal": [4.97e-8, 8.21e-6, 1.84e-10, 8.26e-6]},
+       "testbed-task2": {"polynomial": [1.74e-9, 1.27e-3, 3.04e-12, 1.27e-3],
+                         "constrained": [3.24e-6, 4.08e-4, 8.54e-12, 4.11e-4],
+                         "optimal": [6.58e-8, 1.78e-6, 1.04e-10, 1.84e-6]}}
+exp = {"testbed-task1": {"polynomial": [1.42e-4, 3.21e-3, 1.29e-9, 3.35e-3],
+                         "constrained": [7.73e-4, 2.51e-3, 9.18e-10, 3.28e-3],
+                         "optimal": [1.09e-3, 6.92e-4, 3.65e-8, 1.78e-3]},
+       "testbed-task2": {"polynomial": [2.18e-4, 3.16e-3, 1.00e-9, 3.37e-3],
+                         "constrained": [1.71e-3, 1.81e-3, 1.06e-9, 3.51e-3],
+                         "optimal": [1.73e-3, 5.09e-4, 3.14e-8, 2.24e-3]}}
+def load(task, kind, part):
+    p = os.path.join(out, task, kind, part, "summary.json")
+    return json.load(open(p)) if os.path.exists(p) else None
+def costs(s):
+    c = s["cost"]
+    return [c["final"], c["strain"], c["inputs"], c["total"]]
+L = ["# Thesis chapter 4 on the emulated testbed", "",
+     "Written by `scripts/experiment.sh` (plant `plants/testbed.toml`). Ours | thesis in each cell.",
+     "The thesis's Inputs column is not comparable (see /work/shared/benchmarks.md); compare ratios, not digits.", ""]
+idp = os.path.join(out, "identify", "summary.json")
+if os.path.exists(idp):
+    s = json.load(open(idp))
+    L += ["## Identification (§4.2.3, table 4.2)", "",
+          f"Measured first frequency {s['measured_frequencies_hz'][0]:.4f} Hz (thesis: 2.5 Hz), damping ratio {s['damping_ratio']:.4f} (thesis: < 1 %).",
+          f"Model first frequency {s['model_frequencies_hz_before'][0]:.4f} → {s['model_frequencies_hz_after'][0]:.4f} Hz; "
+          + ", ".join(f"{k} {v['before']} → {v['after']:.2f}" for k, v in s["parameters"].items()) + " (thesis: 672 N·m/rad).", ""]
+L += ["## Table 4.4: maximum absolute tracking errors", "",
+      "| Task | Trajectory | shoulder (deg) | elbow (deg) | shoulder (rad/s) | elbow (rad/s) |", "|---|---|---|---|---|---|"]
+missing = []
+for task in ["testbed-task1", "testbed-task2"]:
+    for k in kinds:
+        s = load(task, k, "experiment")
+        th = t44[task][k]
+        if s is None:
+            missing.append(f"{task} {k}")
+            L.append(f"| {task} | {names[k]} | – \\| {th[0]} | – \\| {th[1]} | – \\| {th[2]} | – \\| {th[3]} |")
+            continue
+        e = s["tracking_error"]["angle_deg"] + s["tracking_error"]["rate_rad_s"]
+        L.append(f"| {task} | {names[k]} | " + " | ".join(f"{a:.4f} \\| {b}" for a, b in zip(e, th)) + " |")
+for table, part, ref in [("4.5", "model", sim["testbed-task1"]), ("4.6", "experiment", exp["testbed-task1"]),
+                         ("4.7", "model", sim["testbed-task2"]), ("4.8", "experiment", exp["testbed-task2"])]:
+    task = "testbed-task1" if table in ("4.5", "4.6") else "testbed-task2"
+    what = "simulated" if part == "model" else "experimental (emulated plant)"
+    L += ["", f"## Table {table}: {task}, objective costs, {what}", "",
+          "| Trajectory | Final | Strain | Inputs | Total |", "|---|---|---|---|---|"]
+    for k in kinds:
+        s = load(task, k, part)
+        c = costs(s) if s else [None] * 4
+        L.append(f"| {names[k]} | " + " | ".join(("–" if a is None else f"{a:.3g}") + f" \\| {b:.3g}" for a, b in zip(c, ref[k])) + " |")
+    got = {k: load(task, k, part) for k in kinds}
+    if part == "experiment" and all(got.values()):
+        best = min(kinds, key=lambda k: got[k]["cost"]["strain"])
+        L += ["", f"Lowest measured strain cost: **{names[best]}** (thesis: Optimal)."]
+if missing:
+    L += ["", "Missing (no `flex optimize` yet, or a failed step): " + ", ".join(missing) + "."]
+os.makedirs("docs", exist_ok=True)
+open("docs/experiment-results.md", "w").write("\n".join(L) + "\n")
+print("wrote docs/experiment-results.md")
+PY
