@@ -29,6 +29,8 @@ enum Command {
     Modes(commands::modes::Args),
     /// Simulate a task along the quintic or a knot file; write trajectory, costs and figures.
     Simulate(commands::simulate::Args),
+    /// The Coupling Map of two joints (thesis §3.3): CSV, SVG figure, optional planned path.
+    CouplingMap(commands::coupling_map::Args),
 }
 
 fn main() -> ExitCode {
@@ -38,6 +40,7 @@ fn main() -> ExitCode {
         Command::Identify(args) => commands::identify::run(args),
         Command::Modes(args) => commands::modes::run(args),
         Command::Simulate(args) => commands::simulate::run(args),
+        Command::CouplingMap(args) => commands::coupling_map::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
