@@ -62,7 +62,7 @@ impl Settings {
             bfgs: bfgs::Settings::default(),
             refine: true,
             coarse_knots: 15,
-            coarse_max_iters: 40,
+            coarse_max_iters: 300,
         }
     }
 

@@ -8,6 +8,7 @@ mod error;
 mod output;
 mod plot;
 mod trajectory_csv;
+mod trajectory_out;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -29,6 +30,8 @@ enum Command {
     Modes(commands::modes::Args),
     /// Simulate a task along the quintic or a knot file; write trajectory, costs and figures.
     Simulate(commands::simulate::Args),
+    /// Minimum-vibration trajectory of a task by the PMP optimiser (thesis ch. 3).
+    Optimize(commands::optimize::Args),
     /// The Coupling Map of two joints (thesis §3.3): CSV, SVG figure, optional planned path.
     CouplingMap(commands::coupling_map::Args),
 }
@@ -40,6 +43,7 @@ fn main() -> ExitCode {
         Command::Identify(args) => commands::identify::run(args),
         Command::Modes(args) => commands::modes::run(args),
         Command::Simulate(args) => commands::simulate::run(args),
+        Command::Optimize(args) => commands::optimize::run(args),
         Command::CouplingMap(args) => commands::coupling_map::run(args),
     };
     match result {

@@ -1,7 +1,8 @@
 //! One module per subcommand.
 
 pub mod modes;
+pub mod optimize;
 pub mod simulate;
+pub mod coupling_map;
 pub mod run_experiment;
 pub mod identify;
-pub mod coupling_map;
