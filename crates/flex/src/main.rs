@@ -32,6 +32,8 @@ enum Command {
     Simulate(commands::simulate::Args),
     /// Minimum-vibration trajectory of a task by the PMP optimiser (thesis ch. 3).
     Optimize(commands::optimize::Args),
+    /// Polynomial, Constrained and Optimal side by side (thesis tables 4.5/4.7, fig. 4.13).
+    Compare(commands::compare::Args),
     /// The Coupling Map of two joints (thesis §3.3): CSV, SVG figure, optional planned path.
     CouplingMap(commands::coupling_map::Args),
 }
@@ -44,6 +46,7 @@ fn main() -> ExitCode {
         Command::Modes(args) => commands::modes::run(args),
         Command::Simulate(args) => commands::simulate::run(args),
         Command::Optimize(args) => commands::optimize::run(args),
+        Command::Compare(args) => commands::compare::run(args),
         Command::CouplingMap(args) => commands::coupling_map::run(args),
     };
     match result {

@@ -1,6 +1,7 @@
 //! One module per subcommand.
 
 pub mod modes;
+pub mod compare;
 pub mod optimize;
 pub mod simulate;
 pub mod coupling_map;
