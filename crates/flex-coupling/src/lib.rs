@@ -31,4 +31,4 @@ pub use error::CouplingError;
 pub use map::{CouplingMap, MapSpec};
 pub use matrix::{coupling_matrix, restricted_coupling_matrix, CouplingEvaluator, Scratch};
 pub use plan::{path_cost, plan, Connectivity, Metric, PlanOptions, PlannedPath};
-pub use trajectory::PathTrajectory;
+pub use trajectory::{PathTrajectory, Speed};

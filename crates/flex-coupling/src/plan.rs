@@ -14,7 +14,7 @@
 //!   matters: the weight must be a norm of the velocity, convex and of degree one, or a zigzag of
 //!   two coupled directions would cost less than a straight move between them.)
 //!
-//! λ̂ is the map's largest λ_max and ε = [`PlanOptions::epsilon`] (default 0.01): without it a
+//! λ̂ is the map's largest λ_max and ε = [`PlanOptions::epsilon`] (default 0.001): without it a
 //! region or direction of zero coupling would make every path through it free, so the optimum
 //! would not be unique and could wander; with it, paths through such regions are as short as
 //! possible.
@@ -22,8 +22,10 @@
 //! Dijkstra's algorithm runs on the grid with 8 or 16 neighbours per node (16 adds the (1, 2)
 //! "knight" moves, so that straight lines in 16 directions rather than 8 are exact); an edge's
 //! cost is Simpson's rule on w over the straight segment, with Q̃ interpolated bilinearly at its
-//! midpoint. The grid path is then smoothed by a moving average (ends pinned) and resampled at
-//! half the grid spacing, so that the [`crate::PathTrajectory`] through it has bounded curvature.
+//! midpoint. The grid path is then resampled at half the grid spacing, split at its corners
+//! (turns sharper than [`PlanOptions::corner_angle`]), and each piece smoothed by a moving
+//! average with its ends pinned, so that the [`crate::PathTrajectory`] through it has bounded
+//! curvature between corners — where it can stop, as the thesis's optimal REMSPATIAL path does.
 
 use crate::error::CouplingError;
 use crate::map::CouplingMap;
@@ -61,18 +63,31 @@ pub struct PlanOptions {
     pub epsilon: f64,
     /// Grid neighbours.
     pub connectivity: Connectivity,
-    /// Half-width of the moving average that smooths the grid path, as joint-space arc length,
-    /// rad (0: no smoothing). It rounds the path's corners to a radius of about this size.
+    /// Half-width of the moving average that smooths the grid path between corners, as
+    /// joint-space arc length, rad (0: no smoothing). It removes the grid's staircase; corners
+    /// are kept sharp.
     pub smoothing: f64,
+    /// A corner of the path is where its direction turns by more than this angle (rad) within
+    /// [`PlanOptions::corner_window`] on each side; the path is smoothed
+    /// piece by piece between corners and [`PlannedPath::corners`] lists them, so that a speed
+    /// profile can stop there ([`crate::trajectory::Speed::RestAtCorners`]). π or more: no corners.
+    pub corner_angle: f64,
+    /// Arc length (rad) on each side of a point over which its turn is measured; at least two
+    /// grid cells are used. It should exceed the radius of the path's rounded turns: the
+    /// shortest path's turns are rounded by ε (on REMSPATIAL with ε = 0.01 the turn onto
+    /// q2 = 90° spans about 10°), not by the grid.
+    pub corner_window: f64,
 }
 
 impl Default for PlanOptions {
     fn default() -> Self {
         Self {
             metric: Metric::LambdaMax,
-            epsilon: 0.01,
+            epsilon: 1e-3,
             connectivity: Connectivity::Sixteen,
             smoothing: 0.1,
+            corner_angle: std::f64::consts::FRAC_PI_4,
+            corner_window: 0.3,
         }
     }
 }
@@ -82,8 +97,12 @@ impl Default for PlanOptions {
 pub struct PlannedPath {
     /// The two joints (0-based) of the map the path was planned on: point k is (q_i, q_j).
     pub joints: [usize; 2],
-    /// The smoothed path, rad, at uniform arc-length spacing; first point the start, last the goal.
+    /// The smoothed path, rad, at (nearly) uniform arc-length spacing; first point the start,
+    /// last the goal.
     pub points: Vec<[f64; 2]>,
+    /// Indices into `points` of the path's interior corners (increasing): where the direction
+    /// turns by more than [`PlanOptions::corner_angle`].
+    pub corners: Vec<usize>,
     /// The raw shortest path through grid nodes, rad (start and goal included).
     pub grid_points: Vec<[f64; 2]>,
     /// The graph cost of the grid path (∫ w ds by the edges' Simpson rule).
@@ -252,6 +271,36 @@ fn resample(points: &[[f64; 2]], h: f64) -> Vec<[f64; 2]> {
     out
 }
 
+/// Corners of a uniformly spaced polyline: indices where the chords over `w` points before and
+/// after turn by more than `angle` (rad), taking the largest turns first and keeping corners
+/// more than 2w points apart (one turn spans the window on both sides of its apex).
+fn find_corners(points: &[[f64; 2]], w: usize, angle: f64) -> Vec<usize> {
+    let n = points.len();
+    if n < 2 * w + 1 {
+        return Vec::new();
+    }
+    let turn = |i: usize| {
+        let (p, q, r) = (points[i - w], points[i], points[i + w]);
+        let (a, b) = ([q[0] - p[0], q[1] - p[1]], [r[0] - q[0], r[1] - q[1]]);
+        (a[0] * b[1] - a[1] * b[0])
+            .atan2(a[0] * b[0] + a[1] * b[1])
+            .abs()
+    };
+    let mut candidates: Vec<(usize, f64)> = (w..n - w)
+        .map(|i| (i, turn(i)))
+        .filter(|&(_, t)| t > angle)
+        .collect();
+    candidates.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+    let mut chosen: Vec<usize> = Vec::new();
+    for (i, _) in candidates {
+        if chosen.iter().all(|&c| c.abs_diff(i) > 2 * w) {
+            chosen.push(i);
+        }
+    }
+    chosen.sort_unstable();
+    chosen
+}
+
 /// Moving average of half-width `k` points, the window shrinking symmetrically near the ends
 /// so that the end points stay where they are; two passes (a triangular kernel, which rounds a
 /// corner without the kink a box average leaves at the window's edges).
@@ -274,6 +323,86 @@ fn smooth(points: &[[f64; 2]], k: usize) -> Vec<[f64; 2]> {
     cur
 }
 
+/// The search lattice: the map's grid spacing, adjusted per axis (by less than half a cell
+/// over the start–goal distance) so that the start and the goal are both nodes, and shifted to
+/// pass through the start. On an axis where start and goal differ by a multiple of the grid
+/// spacing and the start is a grid line (e.g. REMSPATIAL on 101 points over ±180°) the lattice is
+/// the map's grid; elsewhere the weights at its nodes are interpolated bilinearly. Without this a
+/// start or goal off the grid would be joined to its nearest node by a short move in whatever
+/// direction that node lies — often the most coupled one.
+struct Lattice {
+    /// Nodes per axis.
+    n: [usize; 2],
+    /// Spacing per axis, rad.
+    h: [f64; 2],
+    /// Value of node 0 per axis, rad.
+    origin: [f64; 2],
+    /// The map's range per axis (nodes are clamped into it against round-off).
+    ranges: [(f64, f64); 2],
+    /// Lattice indices of the start and the goal.
+    start: [usize; 2],
+    goal: [usize; 2],
+    /// The exact start and goal (returned for their nodes instead of a rounded value).
+    ends: [[f64; 2]; 2],
+}
+
+impl Lattice {
+    fn new(map: &CouplingMap, start: [f64; 2], goal: [f64; 2]) -> Self {
+        let grid_h = map.spec().spacing();
+        let ranges = map.spec().ranges;
+        let mut n = [0; 2];
+        let mut h = [0.0; 2];
+        let mut origin = [0.0; 2];
+        let mut s_idx = [0; 2];
+        let mut g_idx = [0; 2];
+        for k in 0..2 {
+            let d = goal[k] - start[k];
+            let steps = (d.abs() / grid_h[k]).round().max(1.0);
+            h[k] = if d == 0.0 { grid_h[k] } else { d.abs() / steps };
+            // Nodes below and above the start that stay inside the range (1e-9 of a cell of
+            // slack so that a start or goal on the range's edge is a node).
+            let below = ((start[k] - ranges[k].0) / h[k] + 1e-9).floor() as usize;
+            let above = ((ranges[k].1 - start[k]) / h[k] + 1e-9).floor() as usize;
+            n[k] = below + above + 1;
+            origin[k] = start[k] - below as f64 * h[k];
+            s_idx[k] = below;
+            g_idx[k] = if d == 0.0 {
+                below
+            } else if d > 0.0 {
+                below + steps as usize
+            } else {
+                below - steps as usize
+            };
+        }
+        Self {
+            n,
+            h,
+            origin,
+            ranges,
+            start: s_idx,
+            goal: g_idx,
+            ends: [start, goal],
+        }
+    }
+
+    fn index(&self, ab: [usize; 2]) -> usize {
+        ab[0] + ab[1] * self.n[0]
+    }
+
+    fn coord(&self, a: usize, b: usize) -> [f64; 2] {
+        if [a, b] == self.start {
+            return self.ends[0];
+        }
+        if [a, b] == self.goal {
+            return self.ends[1];
+        }
+        let v = |k: usize, i: usize| {
+            (self.origin[k] + i as f64 * self.h[k]).clamp(self.ranges[k].0, self.ranges[k].1)
+        };
+        [v(0, a), v(1, b)]
+    }
+}
+
 /// The path of least ∫ w ds from `start` to `goal` (joint angles (q_i, q_j), rad, both inside
 /// the map). See the module documentation for the metric, the search and the smoothing.
 pub fn plan(
@@ -286,6 +415,18 @@ pub fn plan(
         return Err(CouplingError::Invalid(format!(
             "the planner's ε must be a finite number ≥ 0, got {}",
             options.epsilon
+        )));
+    }
+    if !(options.corner_angle.is_finite() && options.corner_angle > 0.0) {
+        return Err(CouplingError::Invalid(format!(
+            "the planner's corner angle must be a finite angle > 0 rad, got {}",
+            options.corner_angle
+        )));
+    }
+    if !(options.corner_window.is_finite() && options.corner_window >= 0.0) {
+        return Err(CouplingError::Invalid(format!(
+            "the planner's corner window must be a finite arc length ≥ 0 rad, got {}",
+            options.corner_window
         )));
     }
     if !(options.smoothing.is_finite() && options.smoothing >= 0.0) {
@@ -319,6 +460,7 @@ pub fn plan(
         return Ok(PlannedPath {
             joints,
             points: vec![start, goal],
+            corners: Vec::new(),
             grid_points: vec![start, goal],
             graph_cost: 0.0,
             cost: 0.0,
@@ -328,19 +470,11 @@ pub fn plan(
         });
     }
 
-    let [ni, nj] = map.grid();
-    let h = map.spec().spacing();
-    let nearest = |q: [f64; 2]| -> [usize; 2] {
-        [0, 1].map(|k| {
-            let x = ((q[k] - map.spec().ranges[k].0) / h[k]).round();
-            (x.max(0.0) as usize).min(map.grid()[k] - 1)
-        })
-    };
-    let (s_node, g_node) = (nearest(start), nearest(goal));
-    let s_idx = map.index(s_node[0], s_node[1]);
-    let g_idx = map.index(g_node[0], g_node[1]);
-    let s_coord = map.coord(s_node[0], s_node[1]);
-    let g_coord = map.coord(g_node[0], g_node[1]);
+    let lattice = Lattice::new(map, start, goal);
+    let [ni, nj] = lattice.n;
+    let h = lattice.h;
+    let s_idx = lattice.index(lattice.start);
+    let g_idx = lattice.index(lattice.goal);
 
     let moves: Vec<(i64, i64)> = match options.connectivity {
         Connectivity::Eight => MOVES_8.to_vec(),
@@ -349,10 +483,9 @@ pub fn plan(
     let mut dist = vec![f64::INFINITY; ni * nj];
     let mut prev = vec![usize::MAX; ni * nj];
     let mut heap = BinaryHeap::new();
-    let link = path_cost(map, &[start, s_coord], metric, eps_w)?;
-    dist[s_idx] = link;
+    dist[s_idx] = 0.0;
     heap.push(Entry {
-        cost: link,
+        cost: 0.0,
         node: s_idx,
     });
     while let Some(Entry { cost, node }) = heap.pop() {
@@ -363,14 +496,14 @@ pub fn plan(
             break;
         }
         let (a, b) = ((node % ni) as i64, (node / ni) as i64);
-        let p = map.coord(a as usize, b as usize);
+        let p = lattice.coord(a as usize, b as usize);
         for &(da, db) in &moves {
             let (na, nb) = (a + da, b + db);
             if na < 0 || nb < 0 || na >= ni as i64 || nb >= nj as i64 {
                 continue;
             }
-            let next = map.index(na as usize, nb as usize);
-            let r = map.coord(na as usize, nb as usize);
+            let next = na as usize + nb as usize * ni;
+            let r = lattice.coord(na as usize, nb as usize);
             let Some(c) = segment_cost(map, metric, eps_w, p, r) else {
                 continue;
             };
@@ -398,30 +531,37 @@ pub fn plan(
         nodes.push(prev[last]);
     }
     nodes.reverse();
-    let mut grid_points = vec![start];
-    for &n in &nodes {
-        let c = map.coord(n % ni, n / ni);
-        if grid_points.last() != Some(&c) {
-            grid_points.push(c);
-        }
-    }
-    if grid_points.last() != Some(&goal) {
-        grid_points.push(goal);
-    }
-    let graph_cost = dist[g_idx] + path_cost(map, &[g_coord, goal], metric, eps_w)?;
+    let grid_points: Vec<[f64; 2]> = nodes
+        .iter()
+        .map(|&n| lattice.coord(n % ni, n / ni))
+        .collect();
+    let graph_cost = dist[g_idx];
 
     let spacing = 0.5 * h[0].min(h[1]);
     let dense = resample(&grid_points, spacing);
     let k = (options.smoothing / spacing).round() as usize;
-    let points = if k == 0 {
-        dense
-    } else {
-        resample(&smooth(&dense, k), spacing)
-    };
+    let window = ((options.corner_window.max(2.0 * h[0].max(h[1]))) / spacing).round() as usize;
+    let cuts = find_corners(&dense, window.max(1), options.corner_angle);
+    let mut points = vec![dense[0]];
+    let mut corners = Vec::new();
+    let mut from = 0;
+    for &to in cuts.iter().chain(std::iter::once(&(dense.len() - 1))) {
+        let piece = &dense[from..=to];
+        let piece = if k == 0 || piece.len() < 3 {
+            piece.to_vec()
+        } else {
+            resample(&smooth(piece, k), spacing)
+        };
+        points.extend_from_slice(&piece[1..]);
+        corners.push(points.len() - 1);
+        from = to;
+    }
+    corners.pop();
     let cost = path_cost(map, &points, metric, eps_w)?;
     Ok(PlannedPath {
         joints,
         points,
+        corners,
         grid_points,
         graph_cost,
         cost,
@@ -458,5 +598,24 @@ mod tests {
         let sc = smooth(&r, 3);
         assert_eq!(sc[0], pts[0]);
         assert_eq!(*sc.last().unwrap(), pts[2]);
+    }
+
+    /// An L-shaped polyline has one corner, at its apex (index 10 of the resampled 0.1-spaced
+    /// points); a straight line and a staircase of alternating (2, 1) and (1, 1) grid moves
+    /// (turns of 18°) have none at the 45° threshold.
+    #[test]
+    fn corners_are_sharp_turns_only() {
+        let l = resample(&[[0.0, 0.0], [1.0, 0.0], [1.0, 2.0]], 0.1);
+        assert_eq!(find_corners(&l, 3, std::f64::consts::FRAC_PI_4), vec![10]);
+        let line = resample(&[[0.0, 0.0], [3.0, 1.0]], 0.1);
+        assert!(find_corners(&line, 3, std::f64::consts::FRAC_PI_4).is_empty());
+        let mut stairs = vec![[0.0, 0.0]];
+        for k in 0..10 {
+            let last = stairs[stairs.len() - 1];
+            let step = if k % 2 == 0 { [0.2, 0.1] } else { [0.1, 0.1] };
+            stairs.push([last[0] + step[0], last[1] + step[1]]);
+        }
+        let stairs = resample(&stairs, 0.025);
+        assert!(find_corners(&stairs, 4, std::f64::consts::FRAC_PI_4).is_empty());
     }
 }

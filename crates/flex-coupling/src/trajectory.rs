@@ -1,14 +1,24 @@
 //! From a planned path to a joint-angle history: the optimiser's initial guess.
 //!
-//! The two path joints follow the path p(u) with the quintic's speed profile along it,
-//! u(t) = L σ(t/T), σ(τ) = 10τ³ − 15τ⁴ + 6τ⁵ (thesis eq. 4.1 applied to the path parameter,
-//! L the path length), so the motion starts and ends at rest with zero acceleration. p is the
-//! natural cubic spline through the path's points parametrised by chord length u (rad of
-//! joint-space arc length; for the densely resampled paths of [`crate::plan`] chord length equals
-//! arc length to well under 0.1 %), so it is C² and the joint accelerations
+//! The two path joints follow the path with the quintic's speed profile along it: on a piece of
+//! length L traversed in time T_k, u(t) = L σ((t − t_k)/T_k), σ(τ) = 10τ³ − 15τ⁴ + 6τ⁵ (thesis
+//! eq. 4.1 applied to the path parameter), so each piece starts and ends at rest with zero
+//! acceleration. With [`Speed::Quintic`] the whole path is one piece (T_k = T, the brief's
+//! "quintic from 0 to the path length"); with [`Speed::RestAtCorners`] the path is split at its
+//! corners ([`crate::PlannedPath::corners`]) and the arm stops at each, as on the thesis's
+//! optimal REMSPATIAL path (§3.4.1: "each joint moves while the other remains fixed, giving zero
+//! speed at the sharp corners"); the pieces' durations are T_k ∝ √L_k, which gives every piece
+//! the same peak path acceleration 5.77 L_k/T_k². Passing a sharp corner at speed would need an
+//! unbounded acceleration, and a rounded one a large acceleration of the other joint wherever the
+//! rounding is.
+//!
+//! Each piece p(u) is the natural cubic spline through the path's points parametrised by chord
+//! length u (rad of joint-space arc length; for the densely resampled paths of [`crate::plan`]
+//! the speed |ṗ| differs from u̇ by under 0.2 % even where the default smoothing rounds a
+//! corner), so it is C² and the joint accelerations
 //! q̈ = p''(u) u̇² + p'(u) ü are continuous. Every joint not on the path follows its own quintic
-//! (eq. 4.1) from its start to its goal angle — constant when they are equal, as for locked
-//! joints.
+//! (eq. 4.1) over [0, T] from its start to its goal angle — constant when they are equal, as for
+//! locked joints.
 
 use crate::error::CouplingError;
 use crate::plan::PlannedPath;
@@ -18,7 +28,32 @@ use crate::spline::CubicSpline;
 /// and goal to this: well below any grid spacing, well above round-off of angles of order π.
 pub const POINT_TOLERANCE: f64 = 1e-9;
 
-/// A joint-angle history following a path in the plane of two joints with the quintic speed.
+/// The speed profile along a path.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Speed {
+    /// One quintic in arc length over the whole path and duration. For a path without sharp
+    /// corners (plan with [`crate::PlanOptions::corner_angle`] ≥ π to have them rounded): the
+    /// spline through a sharp corner overshoots it, and passing it at speed takes a large
+    /// acceleration.
+    Quintic,
+    /// A quintic per piece between the path's corners, at rest at each corner.
+    #[default]
+    RestAtCorners,
+}
+
+/// One piece of the path between stops: its time interval (s), length (rad) and curve.
+#[derive(Debug, Clone, PartialEq)]
+struct Piece {
+    t0: f64,
+    t1: f64,
+    length: f64,
+    /// p_i(u), p_j(u); None for a piece of zero length.
+    curve: Option<[CubicSpline; 2]>,
+    /// Where the piece starts (used when it has zero length).
+    at: [f64; 2],
+}
+
+/// A joint-angle history following a path in the plane of two joints with quintic speed.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PathTrajectory {
     joints: [usize; 2],
@@ -26,8 +61,7 @@ pub struct PathTrajectory {
     goal: Vec<f64>,
     duration: f64,
     length: f64,
-    /// p_i(u), p_j(u); None for a path of zero length.
-    curve: Option<[CubicSpline; 2]>,
+    pieces: Vec<Piece>,
 }
 
 /// σ, σ', σ'' of the quintic at τ ∈ [0, 1] (clamped): factored so that the end values are exact.
@@ -41,13 +75,45 @@ fn sigma(tau: f64) -> (f64, f64, f64) {
     )
 }
 
+/// The chord-length spline through `pts` (no repeated points), and its length.
+fn piece_curve(pts: &[[f64; 2]]) -> (f64, Option<[CubicSpline; 2]>) {
+    let mut u = vec![0.0; pts.len()];
+    for k in 1..pts.len() {
+        u[k] = u[k - 1] + (pts[k][0] - pts[k - 1][0]).hypot(pts[k][1] - pts[k - 1][1]);
+    }
+    let length = u[u.len() - 1];
+    if pts.len() < 2 || length <= POINT_TOLERANCE {
+        return (0.0, None);
+    }
+    let xi: Vec<f64> = pts.iter().map(|p| p[0]).collect();
+    let xj: Vec<f64> = pts.iter().map(|p| p[1]).collect();
+    (
+        length,
+        Some([CubicSpline::natural(&u, &xi), CubicSpline::natural(&u, &xj)]),
+    )
+}
+
 impl PathTrajectory {
     /// The history following `points` ((q_i, q_j) rad, from the start's pair to the goal's) for
-    /// joints `joints` (0-based), with every joint going from `start` to `goal` (rad, all m joints)
-    /// in `duration` s. The path's first and last points must equal the start's and goal's angles
-    /// of the two joints to [`POINT_TOLERANCE`].
+    /// joints `joints` (0-based) with one quintic in arc length ([`Speed::Quintic`]), every
+    /// joint going from `start` to `goal` (rad, all m joints) in `duration` s. The path's first
+    /// and last points must equal the start's and goal's angles of the two joints to
+    /// [`POINT_TOLERANCE`].
     pub fn new(
         points: &[[f64; 2]],
+        joints: [usize; 2],
+        start: &[f64],
+        goal: &[f64],
+        duration: f64,
+    ) -> Result<Self, CouplingError> {
+        Self::with_stops(points, &[], joints, start, goal, duration)
+    }
+
+    /// As [`PathTrajectory::new`], but stopping at the points of index `stops` (interior,
+    /// increasing): a quintic per piece, durations ∝ √(piece length).
+    pub fn with_stops(
+        points: &[[f64; 2]],
+        stops: &[usize],
         joints: [usize; 2],
         start: &[f64],
         goal: &[f64],
@@ -88,69 +154,104 @@ impl PathTrajectory {
         if !points.iter().flatten().all(|v| v.is_finite()) {
             return Err(CouplingError::NonFinite("path point"));
         }
+        let n = points.len();
+        if stops.windows(2).any(|w| w[0] >= w[1]) || stops.iter().any(|&s| s == 0 || s >= n - 1) {
+            return Err(CouplingError::Invalid(format!(
+                "stops must be increasing indices of interior path points (1 to {}), got {stops:?}",
+                n - 2
+            )));
+        }
         let pair = |q: &[f64]| [q[joints[0]], q[joints[1]]];
         let close = |a: [f64; 2], b: [f64; 2]| {
             (a[0] - b[0]).abs() <= POINT_TOLERANCE && (a[1] - b[1]).abs() <= POINT_TOLERANCE
         };
-        if !close(points[0], pair(start)) || !close(points[points.len() - 1], pair(goal)) {
+        if !close(points[0], pair(start)) || !close(points[n - 1], pair(goal)) {
             return Err(CouplingError::Invalid(format!(
                 "the path runs from ({:.6}, {:.6}) to ({:.6}, {:.6}) rad, but the start and goal are ({:.6}, {:.6}) and ({:.6}, {:.6}) rad",
                 points[0][0],
                 points[0][1],
-                points[points.len() - 1][0],
-                points[points.len() - 1][1],
+                points[n - 1][0],
+                points[n - 1][1],
                 start[joints[0]],
                 start[joints[1]],
                 goal[joints[0]],
                 goal[joints[1]]
             )));
         }
-        // Exact ends, and no zero-length chords (the spline parameter must increase strictly).
-        let mut pts = vec![pair(start)];
-        for &p in &points[1..points.len() - 1] {
-            let last = pts[pts.len() - 1];
-            if (p[0] - last[0]).hypot(p[1] - last[1]) > POINT_TOLERANCE {
-                pts.push(p);
+        // Exact ends; pieces split at the stops; no zero-length chords within a piece (the
+        // spline parameter must increase strictly).
+        let mut pts = points.to_vec();
+        pts[0] = pair(start);
+        pts[n - 1] = pair(goal);
+        let bounds: Vec<usize> = std::iter::once(0)
+            .chain(stops.iter().copied())
+            .chain(std::iter::once(n - 1))
+            .collect();
+        let mut shapes = Vec::new();
+        for b in bounds.windows(2) {
+            let mut piece = vec![pts[b[0]]];
+            for &p in &pts[b[0] + 1..b[1]] {
+                let last = piece[piece.len() - 1];
+                if (p[0] - last[0]).hypot(p[1] - last[1]) > POINT_TOLERANCE {
+                    piece.push(p);
+                }
             }
+            let end = pts[b[1]];
+            let last = piece[piece.len() - 1];
+            if (end[0] - last[0]).hypot(end[1] - last[1]) > POINT_TOLERANCE || piece.len() == 1 {
+                piece.push(end);
+            } else {
+                let k = piece.len() - 1;
+                piece[k] = end;
+            }
+            let (length, curve) = piece_curve(&piece);
+            shapes.push((length, curve, pts[b[0]]));
         }
-        let end = pair(goal);
-        let last = pts[pts.len() - 1];
-        if (end[0] - last[0]).hypot(end[1] - last[1]) > POINT_TOLERANCE || pts.len() == 1 {
-            pts.push(end);
-        } else {
-            let n = pts.len();
-            pts[n - 1] = end;
+        // T_k ∝ √L_k; a path of zero length (or zero-length pieces only) takes the whole T.
+        let weight: f64 = shapes.iter().map(|s| s.0.sqrt()).sum();
+        let mut t = 0.0;
+        let count = shapes.len();
+        let mut pieces = Vec::with_capacity(count);
+        for (k, (length, curve, at)) in shapes.into_iter().enumerate() {
+            let span = if weight > 0.0 {
+                duration * length.sqrt() / weight
+            } else {
+                duration / count as f64
+            };
+            let t1 = if k + 1 == count { duration } else { t + span };
+            pieces.push(Piece {
+                t0: t,
+                t1,
+                length,
+                curve,
+                at,
+            });
+            t = t1;
         }
-        let mut u = vec![0.0; pts.len()];
-        for k in 1..pts.len() {
-            u[k] = u[k - 1] + (pts[k][0] - pts[k - 1][0]).hypot(pts[k][1] - pts[k - 1][1]);
-        }
-        let length = u[u.len() - 1];
-        let curve = if length > POINT_TOLERANCE {
-            let xi: Vec<f64> = pts.iter().map(|p| p[0]).collect();
-            let xj: Vec<f64> = pts.iter().map(|p| p[1]).collect();
-            Some([CubicSpline::natural(&u, &xi), CubicSpline::natural(&u, &xj)])
-        } else {
-            None
-        };
         Ok(Self {
             joints,
             start: start.to_vec(),
             goal: goal.to_vec(),
             duration,
-            length,
-            curve,
+            length: pieces.iter().map(|p| p.length).sum(),
+            pieces,
         })
     }
 
-    /// The history along a planned path: [`PathTrajectory::new`] with the path's points and joints.
+    /// The history along a planned path with the given speed profile ([`Speed::RestAtCorners`]
+    /// stops at the path's corners).
     pub fn from_plan(
         path: &PlannedPath,
+        speed: Speed,
         start: &[f64],
         goal: &[f64],
         duration: f64,
     ) -> Result<Self, CouplingError> {
-        Self::new(&path.points, path.joints, start, goal, duration)
+        let stops: &[usize] = match speed {
+            Speed::Quintic => &[],
+            Speed::RestAtCorners => &path.corners,
+        };
+        Self::with_stops(&path.points, stops, path.joints, start, goal, duration)
     }
 
     /// Path length L (chord length of the path's points), rad.
@@ -168,6 +269,12 @@ impl PathTrajectory {
     /// The two path joints (0-based).
     pub fn joints(&self) -> [usize; 2] {
         self.joints
+    }
+    /// Times (s) at which the arm is at rest on the path: 0, each stop, T.
+    pub fn rest_times(&self) -> Vec<f64> {
+        std::iter::once(0.0)
+            .chain(self.pieces.iter().map(|p| p.t1))
+            .collect()
     }
 
     /// Angles (rad), rates (rad/s) and accelerations (rad/s²) of all m joints at `t` (s; outside
@@ -198,20 +305,27 @@ impl PathTrajectory {
             qd[c] = span * rate;
             qdd[c] = span * acc;
         }
-        match &self.curve {
+        let k = self
+            .pieces
+            .partition_point(|p| p.t1 < t)
+            .min(self.pieces.len() - 1);
+        let piece = &self.pieces[k];
+        match &piece.curve {
             Some(curve) => {
-                let l = self.length;
-                let (u, ud, udd) = (l * s, l * rate, l * acc);
-                for (k, &c) in self.joints.iter().enumerate() {
-                    let (p, dp, ddp) = curve[k].eval(u);
+                let tk = piece.t1 - piece.t0;
+                let (s, ds, dds) = sigma((t - piece.t0) / tk);
+                let l = piece.length;
+                let (u, ud, udd) = (l * s, l * ds / tk, l * dds / (tk * tk));
+                for (i, &c) in self.joints.iter().enumerate() {
+                    let (p, dp, ddp) = curve[i].eval(u);
                     q[c] = p;
                     qd[c] = dp * ud;
                     qdd[c] = ddp * ud * ud + dp * udd;
                 }
             }
             None => {
-                for &c in &self.joints {
-                    q[c] = self.start[c];
+                for (i, &c) in self.joints.iter().enumerate() {
+                    q[c] = piece.at[i];
                     qd[c] = 0.0;
                     qdd[c] = 0.0;
                 }
@@ -222,7 +336,8 @@ impl PathTrajectory {
 
     /// Joint accelerations (rad/s²) at each of `times` (s), time-major: `out[k * m + c]` is joint
     /// c at `times[k]` — the layout of `flex_pmp::quintic::quintic_knot_accelerations`, so with
-    /// the knot times t_1 … t_N of the input splines this is the optimiser's initial guess U.
+    /// the knot times t_1 … t_N of the input splines this is the optimiser's initial guess U
+    /// when every joint moves (see [`PathTrajectory::accelerations_of`] for a subset).
     pub fn accelerations(&self, times: &[f64]) -> Vec<f64> {
         let m = self.start.len();
         let mut out = vec![0.0; times.len() * m];
@@ -250,11 +365,9 @@ impl PathTrajectory {
             });
         }
         let all = self.accelerations(times);
-        Ok(times
-            .iter()
-            .enumerate()
-            .flat_map(|(k, _)| joints.iter().map(move |&c| (k, c)))
-            .map(|(k, c)| all[k * m + c])
+        let all = &all;
+        Ok((0..times.len())
+            .flat_map(|k| joints.iter().map(move |&c| all[k * m + c]))
             .collect())
     }
 }

@@ -20,10 +20,10 @@ fn shoulder_fraction_at_elbow_80(points: &[[f64; 2]], start: [f64; 2], goal: [f6
 /// REMSPATIAL (−90°, 0°) → (90°, 0°) on the default 101 × 101 map: with either metric the path
 /// rolls the elbow to |q2| ≥ 80° before the shoulder has covered 20 % of its travel, slews the
 /// shoulder with the elbow near ±90°, and costs far less than the straight line (the quintic's
-/// path): λ_max metric under 60 % (closed form for λ₀ cos² q2, ε = 0.01: elbow legs
-/// 2(π/4 + ε π/2), slew ε π, against π(1 + ε): 52 %), directional under 25 % (closed form:
+/// path): λ_max metric under 60 % (closed form for λ₀ cos² q2, ε = 0.001: elbow legs
+/// 2(π/4 + ε π/2), slew ε π, against π(1 + ε): 50 %), directional under 10 % (closed form:
 /// only √ε is paid per unit length along the least-coupling lines, so 2π√ε against π√(1 + ε):
-/// 20 %).
+/// 6.3 %).
 #[test]
 fn remspatial_path_rolls_elbow_before_shoulder_slews() {
     let model = benchmark("remspatial");

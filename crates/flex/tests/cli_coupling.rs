@@ -102,7 +102,11 @@ fn remspatial_task_map_and_plan() {
     assert_eq!(seen, [202, 101]);
 
     let (h, path) = read_csv(&out.join("planned_path.csv"));
-    assert_eq!(h, ["s_deg", "q_shoulder_deg", "q_elbow_deg"]);
+    assert_eq!(h, ["s_deg", "q_shoulder_deg", "q_elbow_deg", "corner"]);
+    // Two corners (rest points), both with the elbow rolled past 80°.
+    let corners: Vec<&Vec<f64>> = path.iter().filter(|r| r[3] == 1.0).collect();
+    assert_eq!(corners.len(), 2);
+    assert!(corners.iter().all(|r| r[2].abs() >= 80.0), "{corners:?}");
     let first = &path[0];
     let last = &path[path.len() - 1];
     assert!((first[1] + 90.0).abs() < 1e-9 && first[2].abs() < 1e-9);

@@ -11,7 +11,9 @@
 
 use crate::error::{CliError, CliResult};
 use crate::output::{ensure_dir, Table};
-use flex_coupling::{plan, CouplingMap, MapSpec, Metric, PathTrajectory, PlanOptions, PlannedPath};
+use flex_coupling::{
+    plan, CouplingMap, MapSpec, Metric, PathTrajectory, PlanOptions, PlannedPath, Speed,
+};
 use flex_multibody::desc::ChainDesc;
 use flex_multibody::file::load_model;
 use flex_multibody::Model;
@@ -29,6 +31,15 @@ pub enum Scale {
     Linear,
     /// log10 λ_max over the six decades below the map's maximum (lower values are white).
     Log,
+}
+
+/// The speed profile of planned_knots.csv along the planned path.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum SpeedArg {
+    /// A quintic per piece between the path's corners, at rest at each corner.
+    RestAtCorners,
+    /// One quintic over the whole path (its corners are then rounded by the smoothing).
+    Quintic,
 }
 
 /// The planner's metric.
@@ -72,11 +83,19 @@ pub struct Args {
     #[arg(long, value_enum, default_value = "lambda-max")]
     pub metric: MetricArg,
     /// The planner's ε: the weight added everywhere, as a fraction of the map's largest λ_max.
-    #[arg(long, default_value_t = 0.01)]
+    #[arg(long, default_value_t = PlanOptions::default().epsilon)]
     pub epsilon: f64,
     /// Half-width of the smoothing of the planned path, degrees of joint-space arc length.
     #[arg(long, default_value_t = PlanOptions::default().smoothing.to_degrees())]
     pub smoothing: f64,
+    /// The planned path has a corner where it turns by more than this many degrees within
+    /// the planner's corner window (0.3 rad ≈ 17° of arc length, at least two grid cells) on
+    /// either side.
+    #[arg(long, default_value_t = PlanOptions::default().corner_angle.to_degrees())]
+    pub corner_angle: f64,
+    /// Speed along the planned path for planned_knots.csv.
+    #[arg(long, value_enum, default_value = "rest-at-corners")]
+    pub speed: SpeedArg,
     /// A joint path to draw over the map (repeatable): a CSV with columns `q_<joint>` (rad; the
     /// trajectory.csv of `flex simulate` and `flex optimize`) or `q_<joint>_deg` (degrees; the
     /// planned_path.csv of this command) for both mapped joints.
@@ -387,6 +406,12 @@ pub fn run(args: Args) -> CliResult {
             args.smoothing
         )));
     }
+    if !(args.corner_angle.is_finite() && args.corner_angle > 0.0) {
+        return Err(CliError::Input(format!(
+            "--corner-angle: must be a finite number of degrees > 0, got {}",
+            args.corner_angle
+        )));
+    }
     let in_range = |q: [f64; 2]| (0..2).all(|k| q[k] >= ranges[k].0 && q[k] <= ranges[k].1);
     let ends = input.task.as_ref().map(|t| {
         (
@@ -469,14 +494,24 @@ pub fn run(args: Args) -> CliResult {
             },
             epsilon: args.epsilon,
             smoothing: args.smoothing.to_radians(),
+            // One quintic cannot pass a sharp corner, so with it the corners are smoothed over.
+            corner_angle: match args.speed {
+                SpeedArg::RestAtCorners => args.corner_angle.to_radians(),
+                SpeedArg::Quintic => std::f64::consts::PI,
+            },
             ..PlanOptions::default()
+        };
+        let speed = match args.speed {
+            SpeedArg::RestAtCorners => Speed::RestAtCorners,
+            SpeedArg::Quintic => Speed::Quintic,
         };
         let path =
             plan(&map, s, g, &options).map_err(|e| CliError::Failed(format!("planner: {e}")))?;
-        write_plan(&args.out, &path, task, names)?;
+        write_plan(&args.out, &path, speed, task, names)?;
         eprintln!(
-            "planned path: length {:.2}°, coupling cost {:.4e} (grid path {:.4e}) against {:.4e} along the straight line ({:.1} %)",
+            "planned path: length {:.2}°, {} corner(s), coupling cost {:.4e} (grid path {:.4e}) against {:.4e} along the straight line ({:.1} %)",
             flex_coupling::plan::arc_length(&path.points).to_degrees(),
+            path.corners.len(),
             path.cost,
             path.graph_cost,
             path.straight_cost,
@@ -566,13 +601,20 @@ fn coupling_table(map: &CouplingMap, names: [&str; 2]) -> Table {
     table
 }
 
-/// planned_path.csv (s, q_i, q_j in degrees) and planned_knots.csv (the task's moving joints'
-/// accelerations at its interior knots, rad/s², along the path with the quintic's speed).
-fn write_plan(dir: &Path, path: &PlannedPath, task: &Task, names: [&str; 2]) -> CliResult {
+/// planned_path.csv (s, q_i, q_j in degrees, corner flag) and planned_knots.csv (the task's
+/// moving joints' accelerations at its interior knots, rad/s², along the path with `speed`).
+fn write_plan(
+    dir: &Path,
+    path: &PlannedPath,
+    speed: Speed,
+    task: &Task,
+    names: [&str; 2],
+) -> CliResult {
     let mut table = Table::new(vec![
         "s_deg".into(),
         format!("q_{}_deg", names[0]),
         format!("q_{}_deg", names[1]),
+        "corner".into(),
     ]);
     let mut s = 0.0;
     for (k, p) in path.points.iter().enumerate() {
@@ -580,11 +622,17 @@ fn write_plan(dir: &Path, path: &PlannedPath, task: &Task, names: [&str; 2]) -> 
             let r = path.points[k - 1];
             s += (p[0] - r[0]).hypot(p[1] - r[1]);
         }
-        table.push(vec![s.to_degrees(), p[0].to_degrees(), p[1].to_degrees()]);
+        let corner = if path.corners.contains(&k) { 1.0 } else { 0.0 };
+        table.push(vec![
+            s.to_degrees(),
+            p[0].to_degrees(),
+            p[1].to_degrees(),
+            corner,
+        ]);
     }
     table.write(&dir.join("planned_path.csv"))?;
 
-    let history = PathTrajectory::from_plan(path, &task.start, &task.goal, task.duration)
+    let history = PathTrajectory::from_plan(path, speed, &task.start, &task.goal, task.duration)
         .map_err(|e| CliError::Failed(format!("planned path: {e}")))?;
     let moving = task.moving_joints();
     let n = task.knots;
@@ -803,6 +851,27 @@ mod figure {
                 .label(label)
                 .legend(move |(x, y)| {
                     PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(3))
+                });
+        }
+        if let Some(p) = fig.planned.filter(|p| !p.corners.is_empty()) {
+            let corners: Vec<(f64, f64)> = p
+                .corners
+                .iter()
+                .map(|&k| (p.points[k][0].to_degrees(), p.points[k][1].to_degrees()))
+                .collect();
+            let square = |c: (f64, f64)| {
+                EmptyElement::at(c)
+                    + Rectangle::new([(-5, -5), (5, 5)], WHITE.filled())
+                    + Rectangle::new([(-5, -5), (5, 5)], PATH_COLOURS[0].stroke_width(2))
+            };
+            chart
+                .draw_series(corners.into_iter().map(square))
+                .map_err(|e| fail(e.to_string()))?
+                .label("planned path's corners (rest points)")
+                .legend(|(x, y)| {
+                    EmptyElement::at((x + 9, y))
+                        + Rectangle::new([(-5, -5), (5, 5)], WHITE.filled())
+                        + Rectangle::new([(-5, -5), (5, 5)], PATH_COLOURS[0].stroke_width(2))
                 });
         }
         if let Some((s, g)) = fig.ends {
