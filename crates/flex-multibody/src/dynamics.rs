@@ -29,7 +29,11 @@ pub enum DynamicsError {
 }
 
 /// Checks a slice's length.
-pub(crate) fn check_len(what: &'static str, got: usize, expected: usize) -> Result<(), DynamicsError> {
+pub(crate) fn check_len(
+    what: &'static str,
+    got: usize,
+    expected: usize,
+) -> Result<(), DynamicsError> {
     if got == expected {
         Ok(())
     } else {
@@ -82,7 +86,8 @@ pub(crate) fn mass_and_bias<S: RealField + Copy>(model: &Model, d: &mut Data<S>)
         let rho = d.rot[k] * cv::<S>(&p.axial) + bw * wdef;
         let (w, al) = (d.omega[k], d.alpha[k]);
         let m: S = c(p.mass);
-        let a_bias = d.acc[k] + al.cross(&rho) + w.cross(&w.cross(&rho)) + w.cross(&bw) * (wdot * two) - g;
+        let a_bias =
+            d.acc[k] + al.cross(&rho) + w.cross(&w.cross(&rho)) + w.cross(&bw) * (wdot * two) - g;
         for j in 0..n {
             d.jv[j] = d.p_vel[k * n + j] + d.p_omega[k * n + j].cross(&rho);
         }
@@ -104,7 +109,11 @@ pub(crate) fn mass_and_bias<S: RealField + Copy>(model: &Model, d: &mut Data<S>)
 }
 
 /// Elastic restoring force K q_e added to the elastic rows of `out` (length m + s).
-pub(crate) fn add_stiffness_force<S: RealField + Copy>(model: &Model, q: &[S], out: &mut DVector<S>) {
+pub(crate) fn add_stiffness_force<S: RealField + Copy>(
+    model: &Model,
+    q: &[S],
+    out: &mut DVector<S>,
+) {
     let (m, s) = (model.n_rigid(), model.n_elastic());
     let k = model.stiffness();
     for a in 0..s {
@@ -155,12 +164,8 @@ pub(crate) fn state_derivative<S: RealField + Copy>(
     let n = m + s;
     d.set_coords(&x[..n], &x[n..]);
     mass_and_bias(model, d);
-    for i in 0..n {
-        d.xdot[i] = x[n + i];
-    }
-    for i in 0..m {
-        d.xdot[n + i] = u[i];
-    }
+    d.xdot[..n].copy_from_slice(&x[n..]);
+    d.xdot[n..n + m].copy_from_slice(u);
     if s == 0 {
         return Ok(());
     }
@@ -211,6 +216,10 @@ pub(crate) fn forward_dynamics<S: RealField + Copy>(
 }
 
 /// World position of a point given in frame `frame` (m), after a frames pass.
-pub(crate) fn point_in_frame<S: RealField + Copy>(d: &Data<S>, frame: usize, local: &Vector3<S>) -> Vector3<S> {
+pub(crate) fn point_in_frame<S: RealField + Copy>(
+    d: &Data<S>,
+    frame: usize,
+    local: &Vector3<S>,
+) -> Vector3<S> {
     d.pos[frame] + d.rot[frame] * local
 }

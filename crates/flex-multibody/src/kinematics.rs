@@ -105,7 +105,9 @@ pub(crate) fn frames<S: RealField + Copy>(model: &Model, d: &mut Data<S>) {
     let two: S = c(2.0);
     for (k, fr) in model.frames.iter().enumerate() {
         let (rp, pp, wp, vp, ap, aap) = match fr.parent {
-            Some(p) => (d.rot[p], d.pos[p], d.omega[p], d.vel[p], d.alpha[p], d.acc[p]),
+            Some(p) => (
+                d.rot[p], d.pos[p], d.omega[p], d.vel[p], d.alpha[p], d.acc[p],
+            ),
             None => {
                 let z = Vector3::zeros();
                 (Matrix3::identity(), z, z, z, z, z)

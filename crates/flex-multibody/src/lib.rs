@@ -5,6 +5,10 @@
 //! read by [`file::load_model`]) and is immutable; every evaluation writes into a [`Workspace`]
 //! so that evaluations allocate nothing and can run in parallel, one workspace per thread.
 
+// Index loops mirror the indices of the equations (M_ij, h_i, x_e = x − x_d) and are kept
+// for that reason rather than rewritten as iterator chains.
+#![allow(clippy::needless_range_loop)]
+
 pub mod desc;
 mod dynamics;
 pub mod file;

@@ -158,7 +158,11 @@ impl Model {
                         inertia: m3(r.inertia),
                     });
                     for b in &r.bodies {
-                        let base = if b.site == Site::Tip { tip } else { Vector3::zeros() };
+                        let base = if b.site == Site::Tip {
+                            tip
+                        } else {
+                            Vector3::zeros()
+                        };
                         model.push_body(jf, base, b);
                     }
                     (jf, tip)

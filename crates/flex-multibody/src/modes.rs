@@ -68,7 +68,8 @@ impl Model {
         let mee = ws.f.mass.view((m, m), (s, s)).clone_owned();
         let (w2, shapes) = flex_fem::cantilever::generalized_eigen(&k_eff, &mee)
             .map_err(|_| DynamicsError::NotPositiveDefinite)?;
-        if w2.iter().any(|&v| !(v > 0.0)) {
+        // NaN counts as not positive.
+        if w2.iter().any(|&v| v.is_nan() || v <= 0.0) {
             return Err(DynamicsError::NotPositiveDefinite);
         }
         Ok(Modes {

@@ -158,7 +158,9 @@ impl Model {
                 ws.ud[col - n].eps = 0.0;
             }
         }
-        if !all_finite(xdot) || !fx.iter().all(|v| v.is_finite()) || !fu.iter().all(|v| v.is_finite())
+        if !all_finite(xdot)
+            || !fx.iter().all(|v| v.is_finite())
+            || !fu.iter().all(|v| v.is_finite())
         {
             return Err(DynamicsError::NonFinite("Jacobian"));
         }
@@ -281,7 +283,12 @@ impl Model {
     }
 
     /// Kinetic, strain, hinge and gravitational energy at (q, q̇), J.
-    pub fn energy(&self, ws: &mut Workspace, q: &[f64], qd: &[f64]) -> Result<Energy, DynamicsError> {
+    pub fn energy(
+        &self,
+        ws: &mut Workspace,
+        q: &[f64],
+        qd: &[f64],
+    ) -> Result<Energy, DynamicsError> {
         self.check_coords(q, qd)?;
         let n = self.n_coords();
         let m = self.n_rigid();
@@ -362,6 +369,10 @@ impl Model {
             .map_err(|_| DynamicsError::NonFinite("beam position"))?;
         ws.f.set_coords(q, &zeros);
         frames(self, &mut ws.f);
-        Ok(dynamics::point_in_frame(&ws.f, b.root_frame, &(b.dir * x + b.bend * w)))
+        Ok(dynamics::point_in_frame(
+            &ws.f,
+            b.root_frame,
+            &(b.dir * x + b.bend * w),
+        ))
     }
 }

@@ -10,7 +10,10 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let task = load_task(std::path::Path::new(&args[1])).expect("task");
     let p = Problem::new(task).expect("problem");
-    let knots = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(p.task.knots);
+    let knots = args
+        .get(2)
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(p.task.knots);
     let x = initial_guess(&p, knots, Mode::Free).expect("guess");
     let mut ev = Evaluator::new(&p, knots, Mode::Free, GradientKind::Exact).expect("evaluator");
     let mut g = vec![0.0; x.len()];
@@ -23,7 +26,12 @@ fn main() {
     }
     let forward = t0.elapsed().as_secs_f64() / reps as f64;
     let sol = ev.last_solution().expect("solution");
-    println!("forward + costs: {:.1} ms ({} steps, {:?})", forward * 1e3, sol.len(), sol.stats());
+    println!(
+        "forward + costs: {:.1} ms ({} steps, {:?})",
+        forward * 1e3,
+        sol.len(),
+        sol.stats()
+    );
     let t1 = Instant::now();
     for _ in 0..reps {
         let mut xx = x.clone();
@@ -38,7 +46,10 @@ fn main() {
     let xs = p.x0.clone();
     let u = vec![0.1; m];
     let mut xd = vec![0.0; n];
-    let (mut fx, mut fu) = (nalgebra::DMatrix::zeros(n, n), nalgebra::DMatrix::zeros(n, m));
+    let (mut fx, mut fu) = (
+        nalgebra::DMatrix::zeros(n, n),
+        nalgebra::DMatrix::zeros(n, m),
+    );
     let k = 20000;
     let t2 = Instant::now();
     for _ in 0..k {
@@ -47,7 +58,9 @@ fn main() {
     let tf = t2.elapsed().as_secs_f64() / k as f64;
     let t3 = Instant::now();
     for _ in 0..k / 10 {
-        p.model.state_jacobians(&mut ws, &xs, &u, &mut xd, &mut fx, &mut fu).unwrap();
+        p.model
+            .state_jacobians(&mut ws, &xs, &u, &mut xd, &mut fx, &mut fu)
+            .unwrap();
     }
     let tj = t3.elapsed().as_secs_f64() / (k / 10) as f64;
     println!("f: {:.2} us, Jacobians: {:.2} us", tf * 1e6, tj * 1e6);

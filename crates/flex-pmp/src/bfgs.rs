@@ -107,8 +107,15 @@ fn max_abs(a: &[f64]) -> f64 {
 
 /// The inverse-Hessian approximation: dense or limited-memory.
 enum InverseHessian {
-    Dense { h: Vec<f64>, n: usize, fresh: bool },
-    Limited { pairs: VecDeque<(Vec<f64>, Vec<f64>, f64)>, memory: usize },
+    Dense {
+        h: Vec<f64>,
+        n: usize,
+        fresh: bool,
+    },
+    Limited {
+        pairs: VecDeque<(Vec<f64>, Vec<f64>, f64)>,
+        memory: usize,
+    },
 }
 
 impl InverseHessian {
@@ -187,7 +194,7 @@ impl InverseHessian {
     /// H positive definite).
     fn update(&mut self, s: &[f64], y: &[f64]) {
         let ys = dot(y, s);
-        if !(ys > 1e-300 * norm(s) * norm(y)) {
+        if ys.is_nan() || ys <= 1e-300 * norm(s) * norm(y) {
             return;
         }
         let rho = 1.0 / ys;
@@ -298,9 +305,17 @@ impl<O: Objective> Line<'_, O> {
             }
             let (v, s) = self.slope(alpha)?;
             if s.abs() <= -C2 * self.slope0 {
-                return Some(Trial { alpha, value: v, slope: s });
+                return Some(Trial {
+                    alpha,
+                    value: v,
+                    slope: s,
+                });
             }
-            let here = Trial { alpha, value: v, slope: s };
+            let here = Trial {
+                alpha,
+                value: v,
+                slope: s,
+            };
             if s >= 0.0 {
                 return self.zoom_ordered(here, lo, MAX_TRIALS - i);
             }
@@ -349,9 +364,17 @@ impl<O: Objective> Line<'_, O> {
             }
             let (v, s) = self.slope(alpha)?;
             if s.abs() <= -C2 * self.slope0 {
-                return Some(Trial { alpha, value: v, slope: s });
+                return Some(Trial {
+                    alpha,
+                    value: v,
+                    slope: s,
+                });
             }
-            let here = Trial { alpha, value: v, slope: s };
+            let here = Trial {
+                alpha,
+                value: v,
+                slope: s,
+            };
             if s * (hi.alpha - lo.alpha) >= 0.0 {
                 hi = std::mem::replace(&mut lo, here);
             } else {
@@ -378,7 +401,10 @@ pub fn minimize<O: Objective>(
 ) -> Result<Outcome, String> {
     let n = obj.dim();
     if x0.len() != n {
-        return Err(format!("initial point has {} entries, expected {n}", x0.len()));
+        return Err(format!(
+            "initial point has {} entries, expected {n}",
+            x0.len()
+        ));
     }
     let mut x = x0.to_vec();
     let mut g = vec![0.0; n];
@@ -403,7 +429,7 @@ pub fn minimize<O: Objective>(
         }
         hinv.direction(&g, &mut d);
         let mut slope = dot(&g, &d);
-        if !(slope < 0.0) {
+        if slope.is_nan() || slope >= 0.0 {
             hinv.reset();
             hinv.direction(&g, &mut d);
             slope = dot(&g, &d);
@@ -551,7 +577,11 @@ mod tests {
             let out = minimize(&mut q, &vec![0.0; 30], &settings, |_| true).unwrap();
             // With tol = 0 the run may also end when J stops decreasing at round-off.
             assert!(out.stop.converged(), "{memory:?}: {:?}", out.stop);
-            let err = out.x.iter().zip(&exact).fold(0.0_f64, |m, (a, b)| m.max((a - b).abs()));
+            let err = out
+                .x
+                .iter()
+                .zip(&exact)
+                .fold(0.0_f64, |m, (a, b)| m.max((a - b).abs()));
             // ‖x − x*‖ ≤ ‖A⁻¹‖·‖g‖ ≤ (1/λ_min ≈ 1e2)·1e-7·‖g₀‖ ≈ 4e-5.
             assert!(err <= 4e-5, "{memory:?}: max error {err:.2e}");
         }
@@ -611,14 +641,21 @@ mod tests {
             };
             let out = minimize(&mut r, &[-1.2, 1.0], &settings, |_| true).unwrap();
             assert!(out.stop.converged(), "{memory:?}: {:?}", out.stop);
-            assert!((out.x[0] - 1.0).abs() < 1e-6 && (out.x[1] - 1.0).abs() < 1e-6, "{:?}", out.x);
+            assert!(
+                (out.x[0] - 1.0).abs() < 1e-6 && (out.x[1] - 1.0).abs() < 1e-6,
+                "{:?}",
+                out.x
+            );
         }
     }
 
     #[test]
     fn callback_can_interrupt() {
         let mut q = quadratic(10);
-        let out = minimize(&mut q, &[0.0; 10], &Settings::default(), |r| r.iteration < 3).unwrap();
+        let out = minimize(&mut q, &[0.0; 10], &Settings::default(), |r| {
+            r.iteration < 3
+        })
+        .unwrap();
         assert_eq!(out.stop, Stop::Interrupted);
         assert_eq!(out.iterations, 3);
     }

@@ -148,11 +148,17 @@ impl<'a> Evaluator<'a> {
             Mode::Free => {
                 let m = problem.moving.len();
                 let zeros = vec![0.0; knots * m];
-                (Param::Free(SplineInput::new(problem, basis.clone(), &zeros)?), m)
+                (
+                    Param::Free(SplineInput::new(problem, basis.clone(), &zeros)?),
+                    m,
+                )
             }
             Mode::Line => {
                 let zeros = vec![0.0; knots];
-                (Param::Line(LineInput::new(problem, basis.clone(), &zeros)?), 1)
+                (
+                    Param::Line(LineInput::new(problem, basis.clone(), &zeros)?),
+                    1,
+                )
             }
         };
         // ∂H/∂u oscillates with the arm's natural frequencies: panels of 4 Gauss points no
@@ -163,8 +169,8 @@ impl<'a> Evaluator<'a> {
         let nodes = basis.composite_nodes(panels, GAUSS_POINTS)?;
         let integrator = Integrator::new(problem.model.n_state(), integrator_options(problem))
             .map_err(SimError::from)?;
-        let costate_integrator =
-            Integrator::new(problem.model.n_state(), costate_options(problem)).map_err(SimError::from)?;
+        let costate_integrator = Integrator::new(problem.model.n_state(), costate_options(problem))
+            .map_err(SimError::from)?;
         Ok(Evaluator {
             problem,
             samples: vec![0.0; nodes.len() * channels],
@@ -235,7 +241,12 @@ impl<'a> Evaluator<'a> {
             GradientKind::Exact => {
                 for (k, &(t, _)) in self.nodes.iter().enumerate() {
                     ham.input_gradient(t, &mut dh)?;
-                    project(&dh, &mut self.samples[k * ch..(k + 1) * ch], &self.param, &self.problem.moving);
+                    project(
+                        &dh,
+                        &mut self.samples[k * ch..(k + 1) * ch],
+                        &self.param,
+                        &self.problem.moving,
+                    );
                 }
                 self.basis.adjoint_from_composite_samples(
                     ch,
@@ -250,7 +261,12 @@ impl<'a> Evaluator<'a> {
                 for k in 0..self.basis.knot_count() {
                     let t = self.basis.knot_time(k + 1);
                     ham.input_gradient(t, &mut dh)?;
-                    project(&dh, &mut grad[k * ch..(k + 1) * ch], &self.param, &self.problem.moving);
+                    project(
+                        &dh,
+                        &mut grad[k * ch..(k + 1) * ch],
+                        &self.param,
+                        &self.problem.moving,
+                    );
                     grad[k * ch..(k + 1) * ch].iter_mut().for_each(|g| *g *= dt);
                 }
             }
@@ -272,7 +288,9 @@ impl Objective for Evaluator<'_> {
         self.costs_at(x).map(|c| c.total).map_err(|e| e.to_string())
     }
     fn value_and_gradient(&mut self, x: &[f64], grad: &mut [f64]) -> Result<f64, String> {
-        self.gradient_at(x, grad).map(|c| c.total).map_err(|e| e.to_string())
+        self.gradient_at(x, grad)
+            .map(|c| c.total)
+            .map_err(|e| e.to_string())
     }
 }
 
@@ -305,13 +323,25 @@ fn highest_frequency(problem: &Problem) -> f64 {
 /// its goal, a small acceleration 0.02·a_max·sin(2πt/T) (a_max the largest quintic
 /// acceleration) that breaks the symmetry which would otherwise keep such a joint still
 /// (shared/benchmarks.md, REMSPATIAL note).
-pub fn initial_guess(problem: &Problem, knots: usize, mode: Mode) -> Result<Vec<f64>, OptimizeError> {
+pub fn initial_guess(
+    problem: &Problem,
+    knots: usize,
+    mode: Mode,
+) -> Result<Vec<f64>, OptimizeError> {
     let basis = SplineBasis::new(problem.task.duration, knots)?;
     match mode {
         Mode::Line => Ok(quintic_knot_accelerations(&basis, &[0.0], &[1.0])?),
         Mode::Free => {
-            let q0: Vec<f64> = problem.moving.iter().map(|&j| problem.task.start[j]).collect();
-            let qd: Vec<f64> = problem.moving.iter().map(|&j| problem.task.goal[j]).collect();
+            let q0: Vec<f64> = problem
+                .moving
+                .iter()
+                .map(|&j| problem.task.start[j])
+                .collect();
+            let qd: Vec<f64> = problem
+                .moving
+                .iter()
+                .map(|&j| problem.task.goal[j])
+                .collect();
             let mut values = quintic_knot_accelerations(&basis, &q0, &qd)?;
             let m = q0.len();
             let a_max = values.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
@@ -320,7 +350,8 @@ pub fn initial_guess(problem: &Problem, knots: usize, mode: Mode) -> Result<Vec<
                 if q0[c] == qd[c] {
                     for k in 0..knots {
                         let t = basis.knot_time(k + 1);
-                        values[k * m + c] = 0.02 * a_max * (2.0 * std::f64::consts::PI * t / t_final).sin();
+                        values[k * m + c] =
+                            0.02 * a_max * (2.0 * std::f64::consts::PI * t / t_final).sin();
                     }
                 }
             }

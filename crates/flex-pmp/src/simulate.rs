@@ -110,7 +110,12 @@ pub fn simulate<I: JointInput>(
 
 /// The sorted, de-duplicated interval ends for quadratures over a trajectory: CVODE's steps,
 /// the input's breakpoints, `extra` times, and 0 and T.
-fn quadrature_breaks<I: JointInput>(solution: &Solution, input: &I, extra: &[f64], t_end: f64) -> Vec<f64> {
+fn quadrature_breaks<I: JointInput>(
+    solution: &Solution,
+    input: &I,
+    extra: &[f64],
+    t_end: f64,
+) -> Vec<f64> {
     let mut breaks: Vec<f64> = solution.times().to_vec();
     breaks.extend(input.breakpoints());
     breaks.extend_from_slice(extra);
@@ -197,12 +202,13 @@ pub fn analyse<I: JointInput>(
     let mut x = vec![0.0; n];
     let mut u = vec![0.0; m];
     let mut tau = vec![0.0; m];
-    let power = |t: f64, x: &mut Vec<f64>, u: &mut Vec<f64>, tau: &mut Vec<f64>, ws: &mut Workspace| {
-        solution.eval(t, x);
-        input.accel(t, u);
-        model.inverse_dynamics(ws, x, u, tau)?;
-        Ok::<f64, SimError>((0..m).map(|i| tau[i] * x[nc + i]).sum())
-    };
+    let power =
+        |t: f64, x: &mut Vec<f64>, u: &mut Vec<f64>, tau: &mut Vec<f64>, ws: &mut Workspace| {
+            solution.eval(t, x);
+            input.accel(t, u);
+            model.inverse_dynamics(ws, x, u, tau)?;
+            Ok::<f64, SimError>((0..m).map(|i| tau[i] * x[nc + i]).sum())
+        };
 
     let (mut strain, mut inputs, mut work) = (0.0, 0.0, 0.0);
     let mut residuals = Vec::with_capacity(breaks.len());
@@ -229,7 +235,9 @@ pub fn analyse<I: JointInput>(
         max_strain_energy = max_strain_energy.max(e.strain);
         let residual = (work - (e.total() - e0.total())).abs();
         residuals.push(residual);
-        while next_sample < sample_times.len() && (sample_times[next_sample] - tb).abs() <= 1e-12 * t_end {
+        while next_sample < sample_times.len()
+            && (sample_times[next_sample] - tb).abs() <= 1e-12 * t_end
+        {
             power(tb, &mut x, &mut u, &mut tau, &mut ws)?;
             samples.push(Sample {
                 t: tb,

@@ -432,7 +432,11 @@ impl SplineBasis {
     /// `panels` equal panels with `points` nodes each, interval by interval, panel by panel, in
     /// increasing t. For integrands that oscillate faster than the knot spacing (∂H/∂u on a
     /// coarse grid), where one high-order rule per interval would need too many points.
-    pub fn composite_nodes(&self, panels: usize, points: usize) -> Result<Vec<(f64, f64)>, SplineError> {
+    pub fn composite_nodes(
+        &self,
+        panels: usize,
+        points: usize,
+    ) -> Result<Vec<(f64, f64)>, SplineError> {
         let rule = gauss_legendre(points)?;
         let panels = panels.max(1);
         let width = self.h / panels as f64;
@@ -461,7 +465,11 @@ impl SplineBasis {
         let rule = gauss_legendre(points)?;
         let panels = panels.max(1);
         let per_interval = panels * points;
-        check_len("adjoint samples", (self.n + 1) * per_interval * channels, samples.len())?;
+        check_len(
+            "adjoint samples",
+            (self.n + 1) * per_interval * channels,
+            samples.len(),
+        )?;
         check_len("adjoint output", self.n * channels, out.len())?;
         let width = self.h / panels as f64;
         let mut work = AdjointWork::new(self.n);
@@ -473,7 +481,11 @@ impl SplineBasis {
                     for (q, &(x, w)) in rule.iter().enumerate() {
                         let s = width * (p as f64 + 0.5 * (1.0 + x));
                         let node = j * per_interval + p * points + q;
-                        accumulate_monomials(&mut mu, s, samples[node * channels + c] * 0.5 * width * w);
+                        accumulate_monomials(
+                            &mut mu,
+                            s,
+                            samples[node * channels + c] * 0.5 * width * w,
+                        );
                     }
                 }
                 work.add_interval(j, mu, self.h);
@@ -786,7 +798,7 @@ impl InputSplines {
     /// channel count m = values.len() / N must be a positive integer.
     pub fn from_values(basis: SplineBasis, values: &[f64]) -> Result<Self, SplineError> {
         let n = basis.n;
-        if values.is_empty() || values.len() % n != 0 {
+        if values.is_empty() || !values.len().is_multiple_of(n) {
             return Err(SplineError::NotMultipleOfKnots {
                 len: values.len(),
                 knots: n,

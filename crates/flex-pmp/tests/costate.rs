@@ -55,7 +55,12 @@ fn total_cost(p: &Problem, input: &Perturbed) -> f64 {
 
 #[test]
 fn costate_gradient_matches_finite_differences_of_j() {
-    for (name, joint) in [("testbed-task1", 0), ("testbed-task1", 1), ("remspatial", 0), ("laura-sara", 3)] {
+    for (name, joint) in [
+        ("testbed-task1", 0),
+        ("testbed-task1", 1),
+        ("remspatial", 0),
+        ("laura-sara", 3),
+    ] {
         let p = problem(name);
         let t_final = p.task.duration;
         let at = |eps| Perturbed {
@@ -93,6 +98,9 @@ fn costate_gradient_matches_finite_differences_of_j() {
         let fd = (total_cost(&p, &at(eps)) - total_cost(&p, &at(-eps))) / (2.0 * eps);
         let rel = (adjoint - fd).abs() / fd.abs();
         eprintln!("{name} joint {joint}: adjoint {adjoint:.9e}, FD {fd:.9e}, rel {rel:.2e}");
-        assert!(rel <= 1e-5, "{name} joint {joint}: adjoint {adjoint} vs FD {fd}");
+        assert!(
+            rel <= 1e-5,
+            "{name} joint {joint}: adjoint {adjoint} vs FD {fd}"
+        );
     }
 }

@@ -36,17 +36,28 @@ fn check(name: &str, mode: Mode, knots: usize) {
         xm[k] -= h;
         let fd = (ev.costs_at(&xp).unwrap().total - ev.costs_at(&xm).unwrap().total) / (2.0 * h);
         let err = (g[k] - fd).abs() / gmax;
-        eprintln!("{name} {mode:?} k={k}: exact {:.9e} FD {fd:.9e} rel {err:.1e}", g[k]);
-        assert!(err <= 1e-5, "{name} {mode:?} component {k}: exact {} vs FD {fd} (rel {err:.2e})", g[k]);
+        eprintln!(
+            "{name} {mode:?} k={k}: exact {:.9e} FD {fd:.9e} rel {err:.1e}",
+            g[k]
+        );
+        assert!(
+            err <= 1e-5,
+            "{name} {mode:?} component {k}: exact {} vs FD {fd} (rel {err:.2e})",
+            g[k]
+        );
     }
     // The thesis's gradient approximates the same vector: on a coarse grid only roughly.
     let mut ev = Evaluator::new(&p, knots, mode, GradientKind::Thesis).unwrap();
     let mut gt = vec![0.0; x.len()];
     ev.gradient_at(&x, &mut gt).unwrap();
     let cos = g.iter().zip(&gt).map(|(a, b)| a * b).sum::<f64>()
-        / (g.iter().map(|a| a * a).sum::<f64>().sqrt() * gt.iter().map(|a| a * a).sum::<f64>().sqrt());
+        / (g.iter().map(|a| a * a).sum::<f64>().sqrt()
+            * gt.iter().map(|a| a * a).sum::<f64>().sqrt());
     eprintln!("{name} {mode:?}: cosine(exact, thesis) = {cos:.4}");
-    assert!(cos > 0.5, "{name}: the thesis gradient points elsewhere (cos {cos})");
+    assert!(
+        cos > 0.5,
+        "{name}: the thesis gradient points elsewhere (cos {cos})"
+    );
 }
 
 #[test]

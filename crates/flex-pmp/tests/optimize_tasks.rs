@@ -21,14 +21,24 @@ fn run(name: &str, mode: Mode) -> flex_pmp::optimize::OptimizeResult {
     let t0 = Instant::now();
     let r = optimize(&p, &s, None, |pr| {
         if pr.iteration % 10 == 0 {
-            eprintln!("  level {} ({} knots) it {} J {:.6e} |g| {:.2e} evals {}", pr.level, pr.knots, pr.iteration, pr.value, pr.gradient_norm, pr.evaluations);
+            eprintln!(
+                "  level {} ({} knots) it {} J {:.6e} |g| {:.2e} evals {}",
+                pr.level, pr.knots, pr.iteration, pr.value, pr.gradient_norm, pr.evaluations
+            );
         }
         true
     })
     .unwrap();
-    eprintln!("{name} {mode:?}: {:?} in {:.1} s", r.cost, t0.elapsed().as_secs_f64());
+    eprintln!(
+        "{name} {mode:?}: {:?} in {:.1} s",
+        r.cost,
+        t0.elapsed().as_secs_f64()
+    );
     for l in &r.levels {
-        eprintln!("  {} knots: J {:.6e} strain {:.3e} its {} evals {} {:?}", l.knots, l.cost.total, l.cost.strain, l.iterations, l.evaluations, l.stop);
+        eprintln!(
+            "  {} knots: J {:.6e} strain {:.3e} its {} evals {} {:?}",
+            l.knots, l.cost.total, l.cost.strain, l.iterations, l.evaluations, l.stop
+        );
     }
     r
 }

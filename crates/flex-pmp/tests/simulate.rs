@@ -45,6 +45,8 @@ fn polynomial_of_every_task_passes_the_energy_check() {
             a.energy_check_max_rel_error
         );
         assert!(a.costs.strain > 0.0 && a.costs.inputs > 0.0 && a.costs.final_ >= 0.0);
-        assert!((a.costs.total - (a.costs.final_ + a.costs.strain + a.costs.inputs)).abs() <= 1e-15);
+        assert!(
+            (a.costs.total - (a.costs.final_ + a.costs.strain + a.costs.inputs)).abs() <= 1e-15
+        );
     }
 }

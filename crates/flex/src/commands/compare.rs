@@ -1,7 +1,9 @@
 //! `flex compare TASK --out DIR`: Polynomial, Constrained and Optimal for one task (thesis
 //! §4.3.2, tables 4.5 and 4.7, fig. 4.13).
 
-use crate::commands::optimize::{draw_figures, joint_knot_values, load_problem, run_optimizer, simulate_result};
+use crate::commands::optimize::{
+    draw_figures, joint_knot_values, load_problem, run_optimizer, simulate_result,
+};
 use crate::error::{CliError, CliResult};
 use crate::output::{ensure_dir, write_atomic, write_json};
 use crate::plot::{line_chart, Series};
@@ -40,7 +42,12 @@ struct Row {
     sim: Computed,
 }
 
-fn write_one(dir: &Path, problem: &Problem, sim: &Computed, knots: Option<(&Problem, &flex_pmp::optimize::OptimizeResult)>) -> CliResult {
+fn write_one(
+    dir: &Path,
+    problem: &Problem,
+    sim: &Computed,
+    knots: Option<(&Problem, &flex_pmp::optimize::OptimizeResult)>,
+) -> CliResult {
     ensure_dir(dir)?;
     let figures = draw_figures(dir, problem, sim)?;
     let mut r = trajectory_table(problem, &sim.analysis)?.write(&dir.join("trajectory.csv"));
@@ -51,7 +58,8 @@ fn write_one(dir: &Path, problem: &Problem, sim: &Computed, knots: Option<(&Prob
     }
     for (tmp, path) in &figures {
         if r.is_ok() {
-            r = std::fs::rename(tmp, path).map_err(|e| CliError::Failed(format!("{}: {e}", path.display())));
+            r = std::fs::rename(tmp, path)
+                .map_err(|e| CliError::Failed(format!("{}: {e}", path.display())));
         } else {
             let _ = std::fs::remove_file(tmp);
         }
@@ -79,7 +87,10 @@ pub fn run(args: Args) -> CliResult {
         wall_s: t0.elapsed().as_secs_f64(),
         sim,
     });
-    for (name, mode, sub) in [("Constrained", Mode::Line, "constrained"), ("Optimal", Mode::Free, "optimal")] {
+    for (name, mode, sub) in [
+        ("Constrained", Mode::Line, "constrained"),
+        ("Optimal", Mode::Free, "optimal"),
+    ] {
         let t0 = Instant::now();
         let mut s = Settings::for_problem(&problem);
         s.mode = mode;
@@ -90,7 +101,13 @@ pub fn run(args: Args) -> CliResult {
         s.coarse_max_iters = args.max_iters;
         let dir = args.out.join(sub);
         ensure_dir(&dir)?;
-        let r = run_optimizer(&problem, &s, None, &dir, &format!("{} {}", problem.task.name, name))?;
+        let r = run_optimizer(
+            &problem,
+            &s,
+            None,
+            &dir,
+            &format!("{} {}", problem.task.name, name),
+        )?;
         let sim = simulate_result(&problem, &r)?;
         write_one(&dir, &problem, &sim, Some((&problem, &r)))?;
         rows.push(Row {
@@ -109,7 +126,14 @@ pub fn run(args: Args) -> CliResult {
     for r in &rows {
         md.push_str(&format!(
             "| {} | {:.3e} | {:.3e} | {:.3e} | {:.3e} | {:.3e} | {} | {:.1} |\n",
-            r.name, r.costs.final_, r.costs.strain, r.costs.inputs, r.costs.total, r.max_strain_energy, r.iterations, r.wall_s
+            r.name,
+            r.costs.final_,
+            r.costs.strain,
+            r.costs.inputs,
+            r.costs.total,
+            r.max_strain_energy,
+            r.iterations,
+            r.wall_s
         ));
     }
     let poly = rows[0].costs.strain;
@@ -131,14 +155,31 @@ pub fn run(args: Args) -> CliResult {
     let strain_svg = args.out.join("strain_energy.svg");
     let series: Vec<Series> = rows
         .iter()
-        .map(|r| Series::new(r.name, r.sim.analysis.samples.iter().map(|s| (s.t, s.strain_energy)).collect()))
+        .map(|r| {
+            Series::new(
+                r.name,
+                r.sim
+                    .analysis
+                    .samples
+                    .iter()
+                    .map(|s| (s.t, s.strain_energy))
+                    .collect(),
+            )
+        })
         .collect();
     let tmp = draw_to_temp(&strain_svg, |p| {
-        line_chart(p, &format!("{}: strain energy", problem.task.name), "t (s)", "strain energy (J)", &series)
+        line_chart(
+            p,
+            &format!("{}: strain energy", problem.task.name),
+            "t (s)",
+            "strain energy (J)",
+            &series,
+        )
     })?;
     write_json(&args.out.join("compare.json"), &json)?;
     write_atomic(&args.out.join("compare.md"), md.as_bytes())?;
-    std::fs::rename(&tmp, &strain_svg).map_err(|e| CliError::Failed(format!("{}: {e}", strain_svg.display())))?;
+    std::fs::rename(&tmp, &strain_svg)
+        .map_err(|e| CliError::Failed(format!("{}: {e}", strain_svg.display())))?;
     eprint!("{md}");
     Ok(())
 }

@@ -84,17 +84,25 @@ fn settings(args: &Args, problem: &Problem) -> CliResult<Settings> {
     }
     for (name, v) in [("--tol", args.tol), ("--gtol", args.gtol)] {
         if !(v.is_finite() && v >= 0.0) {
-            return Err(input_error(format!("{name}: must be a finite number ≥ 0, got {v}")));
+            return Err(input_error(format!(
+                "{name}: must be a finite number ≥ 0, got {v}"
+            )));
         }
     }
     if args.max_iters == 0 {
         return Err(input_error("--max-iters: must be at least 1".into()));
     }
     if args.lbfgs == Some(0) {
-        return Err(input_error("--lbfgs: needs at least 1 correction pair".into()));
+        return Err(input_error(
+            "--lbfgs: needs at least 1 correction pair".into(),
+        ));
     }
     let mut s = Settings::for_problem(problem);
-    s.mode = if args.constrained { Mode::Line } else { Mode::Free };
+    s.mode = if args.constrained {
+        Mode::Line
+    } else {
+        Mode::Free
+    };
     s.gradient = if args.gradient == "thesis" {
         GradientKind::Thesis
     } else {
@@ -119,7 +127,10 @@ pub fn load_problem(task: &Path, knots: Option<usize>, constrained: bool) -> Cli
         task.knots = n;
     }
     if constrained && task.moving_joints().is_empty() {
-        return Err(input_error(format!("{}: no joint moves", task.path.display())));
+        return Err(input_error(format!(
+            "{}: no joint moves",
+            task.path.display()
+        )));
     }
     Problem::new(task.clone()).map_err(|e| failed(&task.path, e))
 }
@@ -130,7 +141,11 @@ fn read_checkpoint(dir: &Path, problem: &Problem, s: &Settings) -> CliResult<Sta
         .map_err(|e| input_error(format!("{}: cannot read checkpoint: {e}", path.display())))?;
     let c: Checkpoint = serde_json::from_str(&text)
         .map_err(|e| input_error(format!("{}: not a flex checkpoint: {e}", path.display())))?;
-    let channels = if s.mode == Mode::Line { 1 } else { problem.moving.len() };
+    let channels = if s.mode == Mode::Line {
+        1
+    } else {
+        problem.moving.len()
+    };
     if c.task != problem.task.name || c.mode != s.mode || c.final_knots != s.knots {
         return Err(input_error(format!(
             "{}: checkpoint is for task `{}` ({:?}, {} knots), not `{}` ({:?}, {} knots)",
@@ -143,8 +158,14 @@ fn read_checkpoint(dir: &Path, problem: &Problem, s: &Settings) -> CliResult<Sta
             s.knots
         )));
     }
-    if c.values.len() != c.knots * channels || c.values.iter().any(|v| !v.is_finite()) || c.knots == 0 {
-        return Err(input_error(format!("{}: checkpoint values are damaged", path.display())));
+    if c.values.len() != c.knots * channels
+        || c.values.iter().any(|v| !v.is_finite())
+        || c.knots == 0
+    {
+        return Err(input_error(format!(
+            "{}: checkpoint values are damaged",
+            path.display()
+        )));
     }
     Ok(Start {
         knots: c.knots,
@@ -162,7 +183,7 @@ pub fn run(args: Args) -> CliResult {
     };
     ensure_dir(&args.out)?;
     let started = Instant::now();
-    let result = run_optimizer(&problem, &s, start, &args.out, &format!("{}", problem.task.name))?;
+    let result = run_optimizer(&problem, &s, start, &args.out, &problem.task.name)?;
     let wall = started.elapsed().as_secs_f64();
     let final_sim = simulate_result(&problem, &result)?;
     write_results(&args.out, &problem, &s, &result, &final_sim, wall)?;
@@ -201,7 +222,8 @@ pub fn run_optimizer(
     }
     let bar = ProgressBar::new_spinner();
     bar.set_style(
-        ProgressStyle::with_template("{spinner} {elapsed_precise} {msg}").unwrap_or_else(|_| ProgressStyle::default_spinner()),
+        ProgressStyle::with_template("{spinner} {elapsed_precise} {msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_spinner()),
     );
     let hidden = bar.is_hidden();
     let started = Instant::now();
@@ -262,14 +284,17 @@ pub fn run_optimizer(
 
 /// Simulates the optimiser's final inputs for the output files.
 pub fn simulate_result(problem: &Problem, r: &OptimizeResult) -> CliResult<Computed> {
-    let basis = SplineBasis::new(problem.task.duration, r.knots).map_err(|e| failed(&problem.task.path, e))?;
+    let basis = SplineBasis::new(problem.task.duration, r.knots)
+        .map_err(|e| failed(&problem.task.path, e))?;
     match r.mode {
         Mode::Free => {
-            let input = SplineInput::new(problem, basis, &r.values).map_err(|e| failed(&problem.task.path, e))?;
+            let input = SplineInput::new(problem, basis, &r.values)
+                .map_err(|e| failed(&problem.task.path, e))?;
             compute(problem, &input, 1001)
         }
         Mode::Line => {
-            let input = LineInput::new(problem, basis, &r.values).map_err(|e| failed(&problem.task.path, e))?;
+            let input = LineInput::new(problem, basis, &r.values)
+                .map_err(|e| failed(&problem.task.path, e))?;
             compute(problem, &input, 1001)
         }
     }
@@ -286,7 +311,10 @@ pub fn joint_knot_values(problem: &Problem, r: &OptimizeResult) -> Vec<f64> {
                 .iter()
                 .map(|&j| problem.task.goal[j] - problem.task.start[j])
                 .collect();
-            r.values.iter().flat_map(|s| dir.iter().map(move |d| s * d)).collect()
+            r.values
+                .iter()
+                .flat_map(|s| dir.iter().map(move |d| s * d))
+                .collect()
         }
     }
 }
@@ -332,12 +360,19 @@ fn write_results(
     let figures = draw_figures(dir, problem, sim)?;
     let written = table
         .write(&dir.join("trajectory.csv"))
-        .and_then(|()| write_knots(&dir.join("knots.csv"), &task, &joint_knot_values(problem, r)))
+        .and_then(|()| {
+            write_knots(
+                &dir.join("knots.csv"),
+                &task,
+                &joint_knot_values(problem, r),
+            )
+        })
         .and_then(|()| write_json(&dir.join("summary.json"), &summary))
         .and_then(|()| {
             for (tmp, path) in &figures {
-                std::fs::rename(tmp, path)
-                    .map_err(|e| CliError::Failed(format!("{}: cannot write: {e}", path.display())))?;
+                std::fs::rename(tmp, path).map_err(|e| {
+                    CliError::Failed(format!("{}: cannot write: {e}", path.display()))
+                })?;
             }
             Ok(())
         });
@@ -352,7 +387,11 @@ fn write_results(
 /// The figures of thesis §3.4 (figs. 3.3–3.10): joint path with path speed, joint angles,
 /// rates and accelerations, elastic coordinates and strain energy. Drawn to temporary names;
 /// returns (temporary, final) paths.
-pub fn draw_figures(dir: &Path, problem: &Problem, sim: &Computed) -> CliResult<Vec<(PathBuf, PathBuf)>> {
+pub fn draw_figures(
+    dir: &Path,
+    problem: &Problem,
+    sim: &Computed,
+) -> CliResult<Vec<(PathBuf, PathBuf)>> {
     let a = &sim.analysis;
     let model = &problem.model;
     let (m, nc) = (model.n_rigid(), model.n_coords());
@@ -363,13 +402,33 @@ pub fn draw_figures(dir: &Path, problem: &Problem, sim: &Computed) -> CliResult<
         problem
             .moving
             .iter()
-            .map(|&j| Series::new(names[j].clone(), a.samples.iter().map(|s| (s.t, f(s, j))).collect()))
+            .map(|&j| {
+                Series::new(
+                    names[j].clone(),
+                    a.samples.iter().map(|s| (s.t, f(s, j))).collect(),
+                )
+            })
             .collect()
     };
     let mut figs: Vec<(String, String, String, Vec<Series>)> = vec![
-        ("joint_angles.svg".into(), "joint angle (°)".into(), "joint angles".into(), per_joint(&|s, j| s.x[j].to_degrees())),
-        ("joint_rates.svg".into(), "joint rate (rad/s)".into(), "joint rates".into(), per_joint(&|s, j| s.x[nc + j])),
-        ("joint_accelerations.svg".into(), "joint acceleration (rad/s²)".into(), "joint accelerations".into(), per_joint(&|s, j| s.u[j])),
+        (
+            "joint_angles.svg".into(),
+            "joint angle (°)".into(),
+            "joint angles".into(),
+            per_joint(&|s, j| s.x[j].to_degrees()),
+        ),
+        (
+            "joint_rates.svg".into(),
+            "joint rate (rad/s)".into(),
+            "joint rates".into(),
+            per_joint(&|s, j| s.x[nc + j]),
+        ),
+        (
+            "joint_accelerations.svg".into(),
+            "joint acceleration (rad/s²)".into(),
+            "joint accelerations".into(),
+            per_joint(&|s, j| s.u[j]),
+        ),
         (
             "elastic.svg".into(),
             "elastic coordinate (m or rad)".into(),
@@ -377,14 +436,22 @@ pub fn draw_figures(dir: &Path, problem: &Problem, sim: &Computed) -> CliResult<
             elastic
                 .iter()
                 .enumerate()
-                .map(|(e, en)| Series::new(en.clone(), a.samples.iter().map(|s| (s.t, s.x[m + e])).collect()))
+                .map(|(e, en)| {
+                    Series::new(
+                        en.clone(),
+                        a.samples.iter().map(|s| (s.t, s.x[m + e])).collect(),
+                    )
+                })
                 .collect(),
         ),
         (
             "strain_energy.svg".into(),
             "strain energy (J)".into(),
             "strain energy".into(),
-            vec![Series::new("", a.samples.iter().map(|s| (s.t, s.strain_energy)).collect())],
+            vec![Series::new(
+                "",
+                a.samples.iter().map(|s| (s.t, s.strain_energy)).collect(),
+            )],
         ),
     ];
     // Path speed ‖q̇_r‖ over time, and the path in the plane of the first two moving joints.
@@ -396,7 +463,17 @@ pub fn draw_figures(dir: &Path, problem: &Problem, sim: &Computed) -> CliResult<
             "",
             a.samples
                 .iter()
-                .map(|s| (s.t, problem.moving.iter().map(|&j| s.x[nc + j].powi(2)).sum::<f64>().sqrt()))
+                .map(|s| {
+                    (
+                        s.t,
+                        problem
+                            .moving
+                            .iter()
+                            .map(|&j| s.x[nc + j].powi(2))
+                            .sum::<f64>()
+                            .sqrt(),
+                    )
+                })
                 .collect(),
         )],
     ));
@@ -408,7 +485,9 @@ pub fn draw_figures(dir: &Path, problem: &Problem, sim: &Computed) -> CliResult<
     };
     for (file, ylabel, title, series) in &figs {
         let path = dir.join(file);
-        match draw_to_temp(&path, |p| line_chart(p, &format!("{name}: {title}"), "t (s)", ylabel, series)) {
+        match draw_to_temp(&path, |p| {
+            line_chart(p, &format!("{name}: {title}"), "t (s)", ylabel, series)
+        }) {
             Ok(tmp) => out.push((tmp, path)),
             Err(e) => {
                 cleanup(&out);
@@ -419,7 +498,11 @@ pub fn draw_figures(dir: &Path, problem: &Problem, sim: &Computed) -> CliResult<
     if problem.moving.len() >= 2 {
         let (i, j) = (problem.moving[0], problem.moving[1]);
         let path = dir.join("joint_path.svg");
-        let pts: Vec<(f64, f64)> = a.samples.iter().map(|s| (s.x[i].to_degrees(), s.x[j].to_degrees())).collect();
+        let pts: Vec<(f64, f64)> = a
+            .samples
+            .iter()
+            .map(|s| (s.x[i].to_degrees(), s.x[j].to_degrees()))
+            .collect();
         match draw_to_temp(&path, |p| {
             line_chart(
                 p,
