@@ -14,7 +14,11 @@ use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(name = "flex", version, about = "Minimum-vibration motion planning for flexible manipulators")]
+#[command(
+    name = "flex",
+    version,
+    about = "Minimum-vibration motion planning for flexible manipulators"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

@@ -7,8 +7,12 @@ use std::path::{Path, PathBuf};
 
 /// Creates the output directory (and parents) if needed.
 pub fn ensure_dir(dir: &Path) -> CliResult {
-    std::fs::create_dir_all(dir)
-        .map_err(|e| CliError::Input(format!("{}: cannot create output directory: {e}", dir.display())))
+    std::fs::create_dir_all(dir).map_err(|e| {
+        CliError::Input(format!(
+            "{}: cannot create output directory: {e}",
+            dir.display()
+        ))
+    })
 }
 
 /// Writes `bytes` to `path` atomically: to `path.tmp.<pid>` first, synced, then renamed.
@@ -18,7 +22,8 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> CliResult {
         name.push(format!(".tmp.{}", std::process::id()));
         path.with_file_name(name)
     };
-    let fail = |e: std::io::Error| CliError::Failed(format!("{}: cannot write: {e}", path.display()));
+    let fail =
+        |e: std::io::Error| CliError::Failed(format!("{}: cannot write: {e}", path.display()));
     let result = (|| {
         let mut f = std::fs::File::create(&tmp)?;
         f.write_all(bytes)?;
@@ -89,7 +94,8 @@ impl Table {
         let fail = |e: csv::Error| CliError::Failed(format!("{}: {e}", path.display()));
         w.write_record(&self.header).map_err(fail)?;
         for r in &self.rows {
-            w.write_record(r.iter().map(|v| format!("{v:.12e}"))).map_err(fail)?;
+            w.write_record(r.iter().map(|v| format!("{v:.12e}")))
+                .map_err(fail)?;
         }
         let bytes = w
             .into_inner()

@@ -137,13 +137,12 @@ pub fn draw_to_temp(path: &Path, draw: impl FnOnce(&Path) -> CliResult) -> CliRe
     Ok(tmp)
 }
 
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use flex_multibody::file::load_model;
-    use std::path::PathBuf;
     use flex_multibody::Model;
+    use std::path::PathBuf;
 
     fn model(name: &str) -> Model {
         let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))

@@ -1,9 +1,9 @@
 //! One module per subcommand.
 
-pub mod modes;
 pub mod compare;
-pub mod optimize;
-pub mod simulate;
 pub mod coupling_map;
-pub mod run_experiment;
 pub mod identify;
+pub mod modes;
+pub mod optimize;
+pub mod run_experiment;
+pub mod simulate;
