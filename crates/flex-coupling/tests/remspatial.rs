@@ -93,3 +93,23 @@ fn map_does_not_depend_on_shoulder_angle() {
         }
     }
 }
+
+/// The map is blind to gravity (thesis §3.4.3): REMGRAVITY is REMSPATIAL with gravity on, and
+/// gravity enters only the nonlinear terms h, not M or K, so the two maps agree to round-off
+/// (1e-14 of the maximum) — although on REMGRAVITY rolling the elbow to ±90°, the map's
+/// zero-coupling line, turns the beam's bending plane vertical, into gravity.
+#[test]
+fn remgravity_map_equals_remspatial_map() {
+    let a = remspatial_map();
+    let b = CouplingMap::compute(
+        &benchmark("remgravity"),
+        full_spec([0, 1], 37, vec![0.0, 0.0]),
+    )
+    .unwrap();
+    let top = a.max_lambda();
+    for (x, y) in a.matrices().iter().zip(b.matrices()) {
+        for k in 0..3 {
+            assert!((x[k] - y[k]).abs() <= 1e-14 * top);
+        }
+    }
+}

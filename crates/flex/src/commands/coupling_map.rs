@@ -85,9 +85,10 @@ pub struct Args {
     /// The planner's ε: the weight added everywhere, as a fraction of the map's largest λ_max.
     #[arg(long, default_value_t = PlanOptions::default().epsilon)]
     pub epsilon: f64,
-    /// Half-width of the smoothing of the planned path, degrees of joint-space arc length.
-    #[arg(long, default_value_t = PlanOptions::default().smoothing.to_degrees())]
-    pub smoothing: f64,
+    /// Half-width of the smoothing of the planned path between corners, degrees of joint-space
+    /// arc length [default: 5.73 (0.1 rad)].
+    #[arg(long)]
+    pub smoothing: Option<f64>,
     /// The planned path has a corner where it turns by more than this many degrees within
     /// the planner's corner window (0.3 rad ≈ 17° of arc length, at least two grid cells) on
     /// either side.
@@ -400,10 +401,13 @@ pub fn run(args: Args) -> CliResult {
             args.epsilon
         )));
     }
-    if !(args.smoothing.is_finite() && args.smoothing >= 0.0) {
+    let smoothing = args
+        .smoothing
+        .map_or(PlanOptions::default().smoothing, f64::to_radians);
+    if !(smoothing.is_finite() && smoothing >= 0.0) {
         return Err(CliError::Input(format!(
             "--smoothing: must be a finite number of degrees ≥ 0, got {}",
-            args.smoothing
+            smoothing.to_degrees()
         )));
     }
     if !(args.corner_angle.is_finite() && args.corner_angle > 0.0) {
@@ -493,7 +497,7 @@ pub fn run(args: Args) -> CliResult {
                 MetricArg::Directional => Metric::Directional,
             },
             epsilon: args.epsilon,
-            smoothing: args.smoothing.to_radians(),
+            smoothing,
             // One quintic cannot pass a sharp corner, so with it the corners are smoothed over.
             corner_angle: match args.speed {
                 SpeedArg::RestAtCorners => args.corner_angle.to_radians(),
