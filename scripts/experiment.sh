@@ -2,15 +2,13 @@
 # Thesis chapter 4 on the emulated testbed, end to end:
 #   1. vibration tests (pluck, strike, slap) on plants/testbed.toml and identification of the
 #      virtual hinge's stiffness (§4.2.3);
-#   2. for testbed-task1 and testbed-task2, the three trajectories of §4.3.2 — Polynomial
-#      (flex simulate), Constrained (flex optimize with the elbow locked) and Optimal
-#      (flex optimize) — each simulated on the planning model and run on the emulated plant
-#      (flex run-experiment);
+#   2. for testbed-task1 and testbed-task2, the three trajectories of §4.3.2 — Polynomial,
+#      Constrained and Optimal — optimised and simulated on the planning model by `flex compare`,
+#      then each run on the emulated plant (flex run-experiment);
 #   3. tables 4.4–4.8 side by side with the thesis's numbers, in docs/experiment-results.md.
 #
-# Usage: scripts/experiment.sh [OUT_DIR]   (default: $CARGO_TARGET_DIR/experiment, outside the tree)
-# Needs python3 for the tables. Until `flex optimize` exists, the Constrained and Optimal rows
-# are reported as missing and the script says so.
+# Usage: [KNOTS=31] [MAX_ITERS=300] scripts/experiment.sh [OUT_DIR]
+#        (default OUT_DIR: $CARGO_TARGET_DIR/experiment, outside the tree). Needs python3.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 TARGET=${CARGO_TARGET_DIR:-target}
@@ -27,29 +25,16 @@ done
 "$FLEX" identify "$OUT"/vibration/{pluck,strike,slap}.csv --model models/testbed.toml \
   --out "$OUT/identify" --free hinge.stiffness
 
-have_optimize=0
-if "$FLEX" optimize --help >/dev/null 2>&1; then have_optimize=1; fi
-
-# 2. Trajectories: model (planning-model simulation) and experiment (emulated plant).
+# 2. Trajectories: `flex compare` optimises Constrained and Optimal and simulates all three
+#    on the planning model (tables 4.5/4.7); each is then run on the emulated plant.
+#    KNOTS and MAX_ITERS (environment) shorten the optimisations; default: the tasks' own.
 for task in testbed-task1 testbed-task2; do
   base="$OUT/$task"
-  "$FLEX" simulate "tasks/$task.toml" --trajectory polynomial --out "$base/polynomial/model" --samples 401
-  if [ "$have_optimize" = 1 ]; then
-    # Constrained: the same task with the elbow held (thesis §4.3.2: the elbow's degree of
-    # freedom removed), written next to the results with the model path made absolute.
-    mkdir -p "$base/constrained"
-    sed -e "s|^model = \"\\.\\./|model = \"$PWD/|" -e 's|^locked = \[\]|locked = ["elbow"]|' \
-      "tasks/$task.toml" > "$base/constrained/task.toml"
-    grep -q '^locked = \["elbow"\]' "$base/constrained/task.toml" \
-      || { echo "cannot make the constrained task from tasks/$task.toml" >&2; exit 1; }
-    "$FLEX" optimize "$base/constrained/task.toml" --out "$base/constrained/model"
-    "$FLEX" optimize "tasks/$task.toml" --out "$base/optimal/model"
-  fi
+  "$FLEX" compare "tasks/$task.toml" --out "$base/model" ${KNOTS:+--knots "$KNOTS"} \
+    ${MAX_ITERS:+--max-iters "$MAX_ITERS"}
   for kind in polynomial constrained optimal; do
-    traj="$base/$kind/model/trajectory.csv"
-    [ -f "$traj" ] || continue
-    "$FLEX" run-experiment "tasks/$task.toml" --trajectory "$traj" --plant "$PLANT" \
-      --out "$base/$kind/experiment"
+    "$FLEX" run-experiment "tasks/$task.toml" --trajectory "$base/model/$kind/trajectory.csv" \
+      --plant "$PLANT" --out "$base/$kind/experiment"
   done
 done
 
@@ -79,6 +64,11 @@ exp = {"testbed-task1": {"polynomial": [1.42e-4, 3.21e-3, 1.29e-9, 3.35e-3],
                          "constrained": [1.71e-3, 1.81e-3, 1.06e-9, 3.51e-3],
                          "optimal": [1.73e-3, 5.09e-4, 3.14e-8, 2.24e-3]}}
 def load(task, kind, part):
+    if part == "model":
+        p = os.path.join(out, task, "model", "compare.json")
+        if not os.path.exists(p):
+            return None
+        return next((t for t in json.load(open(p))["trajectories"] if t["name"].lower() == kind), None)
     p = os.path.join(out, task, kind, part, "summary.json")
     return json.load(open(p)) if os.path.exists(p) else None
 def costs(s):
@@ -122,7 +112,10 @@ for table, part, ref in [("4.5", "model", sim["testbed-task1"]), ("4.6", "experi
         best = min(kinds, key=lambda k: got[k]["cost"]["strain"])
         L += ["", f"Lowest measured strain cost: **{names[best]}** (thesis: Optimal)."]
 if missing:
-    L += ["", "Missing (no `flex optimize` yet, or a failed step): " + ", ".join(missing) + "."]
+    L += ["", "Missing (a failed step): " + ", ".join(missing) + "."]
+knots = os.environ.get("KNOTS")
+if knots:
+    L += ["", f"Optimised with {knots} knots (KNOTS), not the tasks' own."]
 os.makedirs("docs", exist_ok=True)
 open("docs/experiment-results.md", "w").write("\n".join(L) + "\n")
 print("wrote docs/experiment-results.md")

@@ -146,6 +146,31 @@ fn replay_reproduces_log() {
             assert!(close(*a, *b), "{a} vs {b} at t = {}", r.t);
         }
     }
+    // The same log through its CSV form (what `run-experiment` writes as log.csv).
+    let csv = std::env::temp_dir().join(format!("flex-replay-{}.csv", std::process::id()));
+    std::fs::write(
+        &csv,
+        flex_experiment::records::to_csv(&log.header(), log.row_values()),
+    )
+    .unwrap();
+    let mut from_file =
+        ReplayPlant::read(&csv, &["shoulder", "elbow"], log.gauges.clone(), 0.01).unwrap();
+    let _ = std::fs::remove_file(&csv);
+    for r in log.rows.iter().skip(1).take(50) {
+        let m = from_file.step(&[0.0, 0.0]).unwrap();
+        for (a, b) in
+            r.q.iter()
+                .chain(&r.moments)
+                .zip(m.angles.iter().chain(&m.moments))
+        {
+            // The CSV keeps 13 significant digits.
+            assert!(
+                (a - b).abs() <= 1e-11 * a.abs().max(1e-3),
+                "{a} vs {b} at t = {}",
+                r.t
+            );
+        }
+    }
     let gains = PdGains::testbed();
     for (k, cmd) in replay.commands().iter().enumerate() {
         let r = &log.rows[k];
