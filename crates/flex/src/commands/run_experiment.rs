@@ -152,10 +152,12 @@ fn run_motion(args: &Args, traj_path: &Path) -> CliResult {
             kd: g.kd.clone(),
         },
         (None, Some(g)) => g.clone(),
-        (None, None) => return Err(CliError::Input(format!(
+        (None, None) => {
+            return Err(CliError::Input(format!(
             "no PD gains: add a [controller] table (kp, kd by joint) to {} or to the plant file",
             task_path.display()
-        ))),
+        )))
+        }
     };
     let name_refs: Vec<&str> = names.iter().map(String::as_str).collect();
     let traj = DesiredTrajectory::read(traj_path, &name_refs).map_err(cli_error)?;
