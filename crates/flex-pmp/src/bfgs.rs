@@ -27,7 +27,10 @@ pub trait Objective {
 pub struct Settings {
     /// Iteration limit (MAXITERS).
     pub max_iters: usize,
-    /// Stop when an iteration lowers J by less than `tol·|J|` (relative decrease).
+    /// Stop when the last [`TOL_WINDOW`] iterations together lowered J by less than
+    /// `TOL_WINDOW·tol·|J|` (mean relative decrease per iteration below `tol`). A window rather
+    /// than one iteration, because on these problems BFGS often makes a few small steps before
+    /// a large one (leaving a saddle, turning a corner of the path).
     pub tol: f64,
     /// Stop when ‖∇J‖ ≤ `gtol·‖∇J(x₀)‖` (relative gradient reduction).
     pub gtol: f64,
@@ -40,8 +43,8 @@ pub struct Settings {
 impl Default for Settings {
     fn default() -> Self {
         Settings {
-            max_iters: 200,
-            tol: 1e-9,
+            max_iters: 300,
+            tol: 1e-6,
             gtol: 1e-6,
             memory: None,
             initial_step: 0.1,
@@ -227,6 +230,9 @@ impl InverseHessian {
         }
     }
 }
+
+/// Iterations over which the decrease of J is measured for [`Settings::tol`].
+pub const TOL_WINDOW: usize = 10;
 
 /// Strong-Wolfe constants: sufficient decrease c₁ and curvature c₂ (the usual quasi-Newton
 /// values, N&W §3.1).
@@ -420,6 +426,8 @@ pub fn minimize<O: Objective>(
     let mut d = vec![0.0; n];
     let mut iterations = 0;
     let mut restarted = false;
+    let mut history: VecDeque<f64> = VecDeque::with_capacity(TOL_WINDOW + 1);
+    history.push_back(f);
     let stop = loop {
         if norm(&g) <= settings.gtol * g0 {
             break Stop::GradientTolerance;
@@ -479,7 +487,6 @@ pub fn minimize<O: Objective>(
         }
         let y: Vec<f64> = g_new.iter().zip(&g).map(|(a, b)| a - b).collect();
         hinv.update(&s, &y);
-        let decrease = f - trial.value;
         x = x_new;
         g = g_new;
         f = trial.value;
@@ -496,7 +503,15 @@ pub fn minimize<O: Objective>(
         if !callback(&report) {
             break Stop::Interrupted;
         }
-        if decrease <= settings.tol * f.abs() {
+        history.push_back(f);
+        if history.len() > TOL_WINDOW + 1 {
+            history.pop_front();
+        }
+        let window = history.len() - 1;
+        let decrease = history.front().copied().unwrap_or(f) - f;
+        if (window == TOL_WINDOW || !(decrease > 0.0))
+            && decrease <= window as f64 * settings.tol * f.abs()
+        {
             break Stop::FunctionTolerance;
         }
     };

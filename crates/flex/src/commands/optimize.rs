@@ -39,8 +39,9 @@ pub struct Args {
     /// Iteration limit of each knot level (MAXITERS).
     #[arg(long, default_value_t = 300)]
     pub max_iters: usize,
-    /// Stop a level when an iteration lowers J by less than this fraction of J.
-    #[arg(long, default_value_t = 1e-9)]
+    /// Stop a level when J falls by less than this fraction per iteration, on average over the
+    /// last 10 iterations.
+    #[arg(long, default_value_t = 1e-6)]
     pub tol: f64,
     /// Stop a level when ‖∇J‖ falls below this fraction of its first value.
     #[arg(long, default_value_t = 1e-6)]
@@ -54,6 +55,11 @@ pub struct Args {
     /// Continue from the checkpoint in this directory (written by an earlier run).
     #[arg(long)]
     pub resume: Option<PathBuf>,
+    /// Initial guess: `polynomial` (the quintic's accelerations) or `coupling-map` (the
+    /// least-coupling path of the first two moving joints' Coupling Map, with the quintic's speed
+    /// along it, at rest at its corners).
+    #[arg(long, default_value = "polynomial", value_parser = ["polynomial", "coupling-map"])]
+    pub init: String,
 }
 
 /// What the checkpoint holds: enough to restart the optimisation where it was.
@@ -173,13 +179,76 @@ fn read_checkpoint(dir: &Path, problem: &Problem, s: &Settings) -> CliResult<Sta
     })
 }
 
+/// The optimiser's first level started on the Coupling Map's least-coupling path (issue 5's
+/// planner): a 201×201 map over ±180° of the first two moving joints, the λ_max metric, and the
+/// quintic's speed on each piece between the path's corners.
+pub fn coupling_map_start(problem: &Problem, s: &Settings) -> CliResult<Start> {
+    use flex_coupling::{plan, CouplingMap, MapSpec, PathTrajectory, PlanOptions, Speed};
+    if s.mode == Mode::Line {
+        return Err(input_error(
+            "--init coupling-map: the constrained mode has no path to plan".into(),
+        ));
+    }
+    if problem.moving.len() < 2 {
+        return Err(input_error(format!(
+            "--init coupling-map: {} moves fewer than two joints",
+            problem.task.path.display()
+        )));
+    }
+    let (i, j) = (problem.moving[0], problem.moving[1]);
+    let pi = std::f64::consts::PI;
+    let task = &problem.task;
+    let range = |k: usize| {
+        (
+            task.start[k].min(task.goal[k]).min(-pi),
+            task.start[k].max(task.goal[k]).max(pi),
+        )
+    };
+    let fail = |e: flex_coupling::CouplingError| {
+        failed(&task.path, format!("coupling-map initial guess: {e}"))
+    };
+    let map = CouplingMap::compute(
+        &problem.model,
+        MapSpec {
+            joints: [i, j],
+            ranges: [range(i), range(j)],
+            grid: [201, 201],
+            base: task.start.clone(),
+        },
+    )
+    .map_err(fail)?;
+    let path = plan(
+        &map,
+        [task.start[i], task.start[j]],
+        [task.goal[i], task.goal[j]],
+        &PlanOptions::default(),
+    )
+    .map_err(fail)?;
+    let history = PathTrajectory::from_plan(
+        &path,
+        Speed::RestAtCorners,
+        &task.start,
+        &task.goal,
+        task.duration,
+    )
+    .map_err(fail)?;
+    let knots = s.levels()[0];
+    let basis = SplineBasis::new(task.duration, knots).map_err(|e| failed(&task.path, e))?;
+    let times = basis.interior_knot_times();
+    let values = history
+        .accelerations_of(&times, &problem.moving)
+        .map_err(fail)?;
+    Ok(Start { knots, values })
+}
+
 /// Runs `flex optimize`.
 pub fn run(args: Args) -> CliResult {
     let problem = load_problem(&args.task, args.knots, args.constrained)?;
     let s = settings(&args, &problem)?;
-    let start = match &args.resume {
-        Some(dir) => Some(read_checkpoint(dir, &problem, &s)?),
-        None => None,
+    let start = match (&args.resume, args.init.as_str()) {
+        (Some(dir), _) => Some(read_checkpoint(dir, &problem, &s)?),
+        (None, "coupling-map") => Some(coupling_map_start(&problem, &s)?),
+        (None, _) => None,
     };
     ensure_dir(&args.out)?;
     let started = Instant::now();
