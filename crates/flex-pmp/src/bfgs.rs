@@ -509,7 +509,7 @@ pub fn minimize<O: Objective>(
         }
         let window = history.len() - 1;
         let decrease = history.front().copied().unwrap_or(f) - f;
-        if (window == TOL_WINDOW || !(decrease > 0.0))
+        if (window == TOL_WINDOW || decrease.is_nan() || decrease <= 0.0)
             && decrease <= window as f64 * settings.tol * f.abs()
         {
             break Stop::FunctionTolerance;
