@@ -2,36 +2,10 @@
 //! testbed task and the emulated plant, and on broken inputs (exit code 2, one-line errors).
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::process::Output;
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-fn flex(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_flex"))
-        .args(args)
-        .current_dir(root())
-        .output()
-        .expect("run flex")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn temp_dir(tag: &str) -> PathBuf {
-    static NEXT: AtomicUsize = AtomicUsize::new(0);
-    let d = std::env::temp_dir().join(format!(
-        "flex-cli-experiment-{tag}-{}-{}",
-        std::process::id(),
-        NEXT.fetch_add(1, Ordering::Relaxed)
-    ));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+mod common;
+use common::{flex, stderr, temp_dir};
 
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()

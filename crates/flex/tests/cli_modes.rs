@@ -1,38 +1,10 @@
 //! `flex modes` as a user runs it: the built binary on the benchmark models and on broken ones.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::process::Output;
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-/// Runs `flex` from the repository root (so relative paths read as a user types them).
-fn flex(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_flex"))
-        .args(args)
-        .current_dir(root())
-        .output()
-        .expect("run flex")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-/// A fresh directory of its own under the system temp dir.
-fn temp_dir(tag: &str) -> PathBuf {
-    static NEXT: AtomicUsize = AtomicUsize::new(0);
-    let d = std::env::temp_dir().join(format!(
-        "flex-cli-modes-{tag}-{}-{}",
-        std::process::id(),
-        NEXT.fetch_add(1, Ordering::Relaxed)
-    ));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+mod common;
+use common::{flex, root, stderr, temp_dir};
 
 fn frequencies(o: &Output) -> Vec<f64> {
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap_or_else(|e| {

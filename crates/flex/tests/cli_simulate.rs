@@ -6,44 +6,17 @@ use flex_multibody::Model;
 use flex_pmp::quintic::{quintic, quintic_knot_accelerations};
 use flex_pmp::spline::SplineBasis;
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::path::Path;
+use std::process::Output;
+
+mod common;
+use common::{flex, root, stderr, temp_dir};
 
 const TASK: &str = "tasks/testbed-task1.toml";
 /// testbed-task1: T = 4 s, N = 400 knots, shoulder 0° → 120°, elbow at 0°, γ = 1e-10.
 const T: f64 = 4.0;
 const KNOTS: usize = 400;
 const GAMMA: f64 = 1e-10;
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-fn flex(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_flex"))
-        .args(args)
-        .current_dir(root())
-        .output()
-        .expect("run flex")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-/// A fresh directory of its own under the system temp dir.
-fn temp_dir(tag: &str) -> PathBuf {
-    static NEXT: AtomicUsize = AtomicUsize::new(0);
-    let d = std::env::temp_dir().join(format!(
-        "flex-cli-simulate-{tag}-{}-{}",
-        std::process::id(),
-        NEXT.fetch_add(1, Ordering::Relaxed)
-    ));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
 
 fn simulate(trajectory: &str, out: &Path, extra: &[&str]) -> Output {
     let mut args = vec![
