@@ -6,7 +6,7 @@ use crate::params::Param;
 use crate::plant::GaugeSite;
 use flex_multibody::desc::{ChainDesc, LinkDesc};
 use flex_multibody::file::source::{KeyPath, Source};
-use flex_multibody::file::{parse_model, FileError};
+use flex_multibody::file::{load_referenced_model, FileError};
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -104,17 +104,7 @@ pub fn parse_plant(text: &str, path: &Path) -> Result<EmulatedConfig, FileError>
         &model_key,
         "path of the truth model's base model file",
     )?;
-    let model_path = path
-        .parent()
-        .unwrap_or_else(|| Path::new(""))
-        .join(&model_name);
-    let model_text = std::fs::read_to_string(&model_path).map_err(|e| {
-        src.error(
-            &model_key,
-            format!("cannot read model file {}: {e}", model_path.display()),
-        )
-    })?;
-    let mut truth = parse_model(&model_text, &model_path)?;
+    let (_, mut truth) = load_referenced_model(&src, &model_key, &model_name)?;
 
     let rate = match raw.control_rate {
         Some(r) => src.positive(&root.key("control_rate"), r, "Hz")?,

@@ -68,6 +68,30 @@ pub fn load_model(path: &Path) -> Result<ChainDesc, FileError> {
     parse_model(&text, path)
 }
 
+/// Loads the model file that another file (a task, a plant) names under `key`, as
+/// `model_name` relative to that file's directory: returns the model's path and description.
+/// An unreadable model file is an error at `key` of the naming file; the model's own errors
+/// name the model file.
+pub fn load_referenced_model(
+    src: &source::Source,
+    key: &source::KeyPath,
+    model_name: &str,
+) -> Result<(std::path::PathBuf, ChainDesc), FileError> {
+    let model_path = src
+        .path()
+        .parent()
+        .unwrap_or_else(|| Path::new(""))
+        .join(model_name);
+    let text = std::fs::read_to_string(&model_path).map_err(|e| {
+        src.error(
+            key,
+            format!("cannot read model file {}: {e}", model_path.display()),
+        )
+    })?;
+    let model = parse_model(&text, &model_path)?;
+    Ok((model_path, model))
+}
+
 /// Parses and validates model-file text; `path` is used only in messages and, through its file
 /// stem, as the default model name.
 pub fn parse_model(text: &str, path: &Path) -> Result<ChainDesc, FileError> {

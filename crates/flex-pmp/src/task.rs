@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 
 use flex_multibody::desc::ChainDesc;
 use flex_multibody::file::source::{KeyPath, Source};
-use flex_multibody::file::{parse_model, FileError};
+use flex_multibody::file::{load_referenced_model, FileError};
 use serde::Deserialize;
 
 /// Default relative tolerance of the integrator.
@@ -193,17 +193,7 @@ pub fn parse_task(text: &str, path: &Path) -> Result<Task, FileError> {
         &model_key,
         "path of the model file, relative to this task file",
     )?;
-    let model_path = path
-        .parent()
-        .unwrap_or_else(|| Path::new(""))
-        .join(&model_name);
-    let model_text = std::fs::read_to_string(&model_path).map_err(|e| {
-        src.error(
-            &model_key,
-            format!("cannot read model file {}: {e}", model_path.display()),
-        )
-    })?;
-    let model = parse_model(&model_text, &model_path)?;
+    let (model_path, model) = load_referenced_model(&src, &model_key, &model_name)?;
 
     let names: Vec<&str> = model.joints.iter().map(|j| j.name.as_str()).collect();
     let joint_index = |key: &KeyPath, name: &str| -> Result<usize, FileError> {
