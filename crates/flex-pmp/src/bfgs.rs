@@ -287,6 +287,21 @@ impl<O: Objective> Line<'_, O> {
         }
     }
 
+    /// φ and φ' at α, and whether the strong curvature condition |φ'(α)| ≤ −c₂ φ'(0) holds;
+    /// None if the gradient evaluation fails.
+    fn curvature_trial(&mut self, alpha: f64) -> Option<(Trial, bool)> {
+        let (value, slope) = self.slope(alpha)?;
+        let wolfe = slope.abs() <= -C2 * self.slope0;
+        Some((
+            Trial {
+                alpha,
+                value,
+                slope,
+            },
+            wolfe,
+        ))
+    }
+
     fn armijo(&self, alpha: f64, v: f64) -> bool {
         v <= self.f0 + C1 * alpha * self.slope0
     }
@@ -309,19 +324,11 @@ impl<O: Objective> Line<'_, O> {
             if !self.armijo(alpha, v) || (i > 0 && v >= lo.value) {
                 return self.zoom(lo, alpha, v, MAX_TRIALS - i);
             }
-            let (v, s) = self.slope(alpha)?;
-            if s.abs() <= -C2 * self.slope0 {
-                return Some(Trial {
-                    alpha,
-                    value: v,
-                    slope: s,
-                });
+            let (here, wolfe) = self.curvature_trial(alpha)?;
+            if wolfe {
+                return Some(here);
             }
-            let here = Trial {
-                alpha,
-                value: v,
-                slope: s,
-            };
+            let s = here.slope;
             if s >= 0.0 {
                 return self.zoom_ordered(here, lo, MAX_TRIALS - i);
             }
@@ -368,19 +375,11 @@ impl<O: Objective> Line<'_, O> {
                 };
                 continue;
             }
-            let (v, s) = self.slope(alpha)?;
-            if s.abs() <= -C2 * self.slope0 {
-                return Some(Trial {
-                    alpha,
-                    value: v,
-                    slope: s,
-                });
+            let (here, wolfe) = self.curvature_trial(alpha)?;
+            if wolfe {
+                return Some(here);
             }
-            let here = Trial {
-                alpha,
-                value: v,
-                slope: s,
-            };
+            let s = here.slope;
             if s * (hi.alpha - lo.alpha) >= 0.0 {
                 hi = std::mem::replace(&mut lo, here);
             } else {
