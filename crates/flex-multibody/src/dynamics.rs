@@ -19,6 +19,13 @@ pub enum DynamicsError {
     /// A non-finite value (NaN or infinity) appeared in the state, the input or the result.
     #[error("non-finite value in the {0}")]
     NonFinite(&'static str),
+    /// An index (of a link, a beam) beyond what the model has.
+    #[error("{what} {index} does not exist: the model has {len}")]
+    Index {
+        what: &'static str,
+        index: usize,
+        len: usize,
+    },
     /// An argument of the wrong length.
     #[error("{what} has length {got}, expected {expected}")]
     Dimension {

@@ -343,7 +343,13 @@ impl Model {
     ) -> Result<Vector3<f64>, DynamicsError> {
         let zeros = vec![0.0; self.n_coords()];
         self.check_coords(q, &zeros)?;
-        check_len("link index bound", link.min(self.n_rigid()), link)?;
+        if link >= self.n_rigid() {
+            return Err(DynamicsError::Index {
+                what: "link",
+                index: link,
+                len: self.n_rigid(),
+            });
+        }
         ws.f.set_coords(q, &zeros);
         frames(self, &mut ws.f);
         let (frame, off) = self.link_tip[link];
@@ -360,7 +366,11 @@ impl Model {
     ) -> Result<Vector3<f64>, DynamicsError> {
         let zeros = vec![0.0; self.n_coords()];
         self.check_coords(q, &zeros)?;
-        let b = &self.beams[beam];
+        let b = self.beams.get(beam).ok_or(DynamicsError::Index {
+            what: "beam",
+            index: beam,
+            len: self.beams.len(),
+        })?;
         let first = b.first_coord;
         let qb = nalgebra::DVector::from_column_slice(&q[first..first + b.fem.dofs()]);
         let w = b

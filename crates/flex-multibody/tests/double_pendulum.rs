@@ -86,3 +86,21 @@ fn inverse_and_forward_dynamics_are_inverse_of_each_other() {
     assert_relative_eq!(qdd[0], u[0], max_relative = 1e-12);
     assert_relative_eq!(qdd[1], u[1], max_relative = 1e-12);
 }
+
+#[test]
+fn positions_of_tips_and_bad_indices() {
+    let model = pendulum(0.5, 1.0, 0.4, 0.6);
+    let mut ws = model.workspace();
+    let q = [std::f64::consts::FRAC_PI_2, -std::f64::consts::FRAC_PI_2];
+    let p = model.link_tip_position(&mut ws, &q, 1).unwrap();
+    // Up 0.5 along y, then 0.4 along x.
+    assert!(
+        (p.x - 0.4).abs() < 1e-12 && (p.y - 0.5).abs() < 1e-12 && p.z.abs() < 1e-12,
+        "{p}"
+    );
+    assert!(matches!(
+        model.link_tip_position(&mut ws, &q, 2),
+        Err(flex_multibody::DynamicsError::Index { .. })
+    ));
+    assert!(model.beam_point_position(&mut ws, &q, 0, 0.1).is_err());
+}
