@@ -239,9 +239,10 @@ fn bad_inputs_exit_2() {
             "bounds",
         ),
         (
+            // remspatial's task has no [controller] table, and no plant file is given.
             flex(&[
                 "run-experiment",
-                "tasks/testbed-task1.toml",
+                "tasks/remspatial.toml",
                 "--trajectory",
                 s(&good),
                 "--out",
