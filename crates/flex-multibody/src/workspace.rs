@@ -121,20 +121,47 @@ impl Model {
         fx: &mut DMatrix<f64>,
         fu: &mut DMatrix<f64>,
     ) -> Result<(), DynamicsError> {
+        check_len("∂f/∂u rows", fu.nrows(), self.n_state())?;
+        check_len("∂f/∂u columns", fu.ncols(), self.n_rigid())?;
+        self.jacobian_columns(ws, x, u, xdot, fx, Some(fu))
+    }
+
+    /// ∂f/∂x alone (n × n), exact as in [`Model::state_jacobians`] but without the m passes for
+    /// ∂f/∂u: what the costate equation needs at every right-hand side.
+    pub fn state_jacobian_x(
+        &self,
+        ws: &mut Workspace,
+        x: &[f64],
+        u: &[f64],
+        xdot: &mut [f64],
+        fx: &mut DMatrix<f64>,
+    ) -> Result<(), DynamicsError> {
+        self.jacobian_columns(ws, x, u, xdot, fx, None)
+    }
+
+    /// One dual-number pass per column of ∂f/∂x, and of ∂f/∂u when `fu` is given.
+    fn jacobian_columns(
+        &self,
+        ws: &mut Workspace,
+        x: &[f64],
+        u: &[f64],
+        xdot: &mut [f64],
+        fx: &mut DMatrix<f64>,
+        mut fu: Option<&mut DMatrix<f64>>,
+    ) -> Result<(), DynamicsError> {
         self.check_state(x, u)?;
         let (n, m) = (self.n_state(), self.n_rigid());
         check_len("ẋ", xdot.len(), n)?;
         check_len("∂f/∂x rows", fx.nrows(), n)?;
         check_len("∂f/∂x columns", fx.ncols(), n)?;
-        check_len("∂f/∂u rows", fu.nrows(), n)?;
-        check_len("∂f/∂u columns", fu.ncols(), m)?;
         for i in 0..n {
             ws.xd[i] = Dual64::from(x[i]);
         }
         for i in 0..m {
             ws.ud[i] = Dual64::from(u[i]);
         }
-        for col in 0..n + m {
+        let columns = if fu.is_some() { n + m } else { n };
+        for col in 0..columns {
             if col < n {
                 ws.xd[col].eps = 1.0;
             } else {
@@ -145,7 +172,7 @@ impl Model {
                 let v = ws.ad.xdot[r];
                 if col < n {
                     fx[(r, col)] = v.eps;
-                } else {
+                } else if let Some(fu) = fu.as_deref_mut() {
                     fu[(r, col - n)] = v.eps;
                 }
                 if col == 0 {
@@ -158,10 +185,8 @@ impl Model {
                 ws.ud[col - n].eps = 0.0;
             }
         }
-        if !all_finite(xdot)
-            || !fx.iter().all(|v| v.is_finite())
-            || !fu.iter().all(|v| v.is_finite())
-        {
+        let fu_finite = fu.is_none_or(|fu| fu.iter().all(|v| v.is_finite()));
+        if !all_finite(xdot) || !fx.iter().all(|v| v.is_finite()) || !fu_finite {
             return Err(DynamicsError::NonFinite("Jacobian"));
         }
         Ok(())

@@ -23,7 +23,6 @@ pub struct CostateOde<'a, I: JointInput> {
     xdot: Vec<f64>,
     qx: Vec<f64>,
     fx: DMatrix<f64>,
-    fu: DMatrix<f64>,
 }
 
 impl<'a, I: JointInput> CostateOde<'a, I> {
@@ -40,24 +39,16 @@ impl<'a, I: JointInput> CostateOde<'a, I> {
             xdot: vec![0.0; n],
             qx: vec![0.0; n],
             fx: DMatrix::zeros(n, n),
-            fu: DMatrix::zeros(n, m),
         }
     }
 
-    /// ∂f/∂x and ∂f/∂u at time t along the forward trajectory.
+    /// ∂f/∂x at time t along the forward trajectory.
     fn linearise(&mut self, t: f64) -> Result<(), CallbackError> {
         self.forward.eval(t, &mut self.x);
         self.input.accel(t, &mut self.u);
         self.problem
             .model
-            .state_jacobians(
-                &mut self.ws,
-                &self.x,
-                &self.u,
-                &mut self.xdot,
-                &mut self.fx,
-                &mut self.fu,
-            )
+            .state_jacobian_x(&mut self.ws, &self.x, &self.u, &mut self.xdot, &mut self.fx)
             .map_err(|e| CallbackError::Fatal(e.to_string()))
     }
 }
