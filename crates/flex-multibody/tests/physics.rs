@@ -79,7 +79,10 @@ fn jacobians_match_central_differences() {
             model
                 .state_jacobian_x(&mut ws, &x, &u, &mut xdot_only, &mut fx_only)
                 .unwrap();
-            assert_eq!(fx_only, fx, "{name}: ∂f/∂x alone differs from the full Jacobian's");
+            assert_eq!(
+                fx_only, fx,
+                "{name}: ∂f/∂x alone differs from the full Jacobian's"
+            );
             let mut f0 = vec![0.0; n];
             model.state_derivative(&mut ws, &x, &u, &mut f0).unwrap();
             // The dual pass runs the same arithmetic on the real parts, but its sin/cos and
