@@ -26,6 +26,14 @@ pub enum DynamicsError {
         index: usize,
         len: usize,
     },
+    /// A value outside the range it must lie in.
+    #[error("{what} {value} is outside [{min}, {max}]")]
+    OutOfRange {
+        what: &'static str,
+        value: f64,
+        min: f64,
+        max: f64,
+    },
     /// An argument of the wrong length.
     #[error("{what} has length {got}, expected {expected}")]
     Dimension {

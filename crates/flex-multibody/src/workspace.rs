@@ -366,8 +366,6 @@ impl Model {
         q: &[f64],
         link: usize,
     ) -> Result<Vector3<f64>, DynamicsError> {
-        let zeros = vec![0.0; self.n_coords()];
-        self.check_coords(q, &zeros)?;
         if link >= self.n_rigid() {
             return Err(DynamicsError::Index {
                 what: "link",
@@ -375,8 +373,7 @@ impl Model {
                 len: self.n_rigid(),
             });
         }
-        ws.f.set_coords(q, &zeros);
-        frames(self, &mut ws.f);
+        self.pose_frames(ws, q)?;
         let (frame, off) = self.link_tip[link];
         Ok(dynamics::point_in_frame(&ws.f, frame, &off))
     }
@@ -389,8 +386,7 @@ impl Model {
         beam: usize,
         x: f64,
     ) -> Result<Vector3<f64>, DynamicsError> {
-        let zeros = vec![0.0; self.n_coords()];
-        self.check_coords(q, &zeros)?;
+        check_len("q", q.len(), self.n_coords())?;
         let b = self.beams.get(beam).ok_or(DynamicsError::Index {
             what: "beam",
             index: beam,
@@ -398,16 +394,35 @@ impl Model {
         })?;
         let first = b.first_coord;
         let qb = nalgebra::DVector::from_column_slice(&q[first..first + b.fem.dofs()]);
+        if !(0.0..=b.fem.length).contains(&x) {
+            return Err(DynamicsError::OutOfRange {
+                what: "position along the beam (m)",
+                value: x,
+                min: 0.0,
+                max: b.fem.length,
+            });
+        }
+        self.pose_frames(ws, q)?;
         let w = b
             .fem
             .deflection(x, &qb)
             .map_err(|_| DynamicsError::NonFinite("beam position"))?;
-        ws.f.set_coords(q, &zeros);
-        frames(self, &mut ws.f);
         Ok(dynamics::point_in_frame(
             &ws.f,
             b.root_frame,
             &(b.dir * x + b.bend * w),
         ))
+    }
+
+    /// Frame poses at configuration q (rates zero), for position queries; allocates nothing.
+    fn pose_frames(&self, ws: &mut Workspace, q: &[f64]) -> Result<(), DynamicsError> {
+        check_len("q", q.len(), self.n_coords())?;
+        if !all_finite(q) {
+            return Err(DynamicsError::NonFinite("coordinates"));
+        }
+        ws.f.q.copy_from_slice(q);
+        ws.f.qd.fill(0.0);
+        frames(self, &mut ws.f);
+        Ok(())
     }
 }

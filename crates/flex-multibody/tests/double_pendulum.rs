@@ -102,5 +102,8 @@ fn positions_of_tips_and_bad_indices() {
         model.link_tip_position(&mut ws, &q, 2),
         Err(flex_multibody::DynamicsError::Index { .. })
     ));
-    assert!(model.beam_point_position(&mut ws, &q, 0, 0.1).is_err());
+    assert!(matches!(
+        model.beam_point_position(&mut ws, &q, 0, 0.1),
+        Err(flex_multibody::DynamicsError::Index { .. })
+    ));
 }

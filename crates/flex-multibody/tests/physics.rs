@@ -264,3 +264,29 @@ fn testbed_tangential_acceleration_does_not_bend_a_radially_bending_link() {
         "q2 = 90°: elastic acceleration {radial}"
     );
 }
+
+#[test]
+fn beam_points_follow_the_deflection_and_reject_positions_off_the_beam() {
+    let model = benchmark("remspatial");
+    let mut ws = model.workspace();
+    // Shoulder and elbow at 0, tip deflection 0.01 m along the bending direction (y).
+    let mut q = vec![0.0; model.n_coords()];
+    let b = &model.beams()[0];
+    q[b.first_coord] = 0.01;
+    let tip = model
+        .beam_point_position(&mut ws, &q, 0, b.fem.length)
+        .unwrap();
+    assert!(
+        (tip.x - (0.53 + 0.5)).abs() < 1e-12 && (tip.y - 0.01).abs() < 1e-12,
+        "{tip}"
+    );
+    let root = model.beam_point_position(&mut ws, &q, 0, 0.0).unwrap();
+    assert!(
+        (root.x - 0.53).abs() < 1e-12 && root.y.abs() < 1e-12,
+        "{root}"
+    );
+    assert!(matches!(
+        model.beam_point_position(&mut ws, &q, 0, 0.6),
+        Err(flex_multibody::DynamicsError::OutOfRange { .. })
+    ));
+}
