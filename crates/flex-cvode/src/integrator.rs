@@ -117,7 +117,7 @@ impl Integrator {
 
         let lmm = match self.options.method {
             Method::Bdf => sun::CV_BDF,
-            Method::Adams => sun::CV_ADAMS,
+            Method::Adams | Method::AdamsNewton => sun::CV_ADAMS,
         };
         self.mem = self.non_null(sun::CVodeCreate(lmm, self.ctx), "CVodeCreate")?;
         // Tolerances and solvers can only be attached after CVodeInit; each solve re-inits.
@@ -139,7 +139,7 @@ impl Integrator {
             }
         }
         match self.options.method {
-            Method::Bdf => {
+            Method::Bdf | Method::AdamsNewton => {
                 self.matrix =
                     self.non_null(sun::SUNDenseMatrix(n, n, self.ctx), "SUNDenseMatrix")?;
                 self.linsol = self.non_null(
@@ -382,7 +382,7 @@ impl Integrator {
             Ok::<usize, CvodeError>(usize::try_from(v).unwrap_or(0))
         };
         let jac_evals = match self.options.method {
-            Method::Bdf => {
+            Method::Bdf | Method::AdamsNewton => {
                 let mut v: c_long = 0;
                 self.check_ls(
                     sun::CVodeGetNumJacEvals(self.mem, &mut v),

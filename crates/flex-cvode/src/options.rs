@@ -11,6 +11,11 @@ pub enum Method {
     /// Adams–Moulton of orders 1–12 with fixed-point (functional) iteration; no Jacobian. For
     /// non-stiff systems, where it needs fewer right-hand-side evaluations than BDF.
     Adams,
+    /// Adams–Moulton of orders 1–12 with Newton iteration and the dense direct linear solver
+    /// with the system's exact Jacobian, as for [`Method::Bdf`]. For oscillatory, mildly stiff
+    /// systems, where fixed-point iteration would limit the step to h·‖∂f/∂y‖ ≲ 1 and the high
+    /// orders of Adams then take longer steps than BDF's at most fifth order.
+    AdamsNewton,
 }
 
 /// The absolute tolerance: one value for all components or one per component.

@@ -42,7 +42,11 @@ fn node_error(sol: &flex_cvode::Solution, exact: impl Fn(f64) -> Vec<f64>) -> f6
 fn harmonic_oscillator_matches_cos_sin() {
     let mut sys = Harmonic { omega: 2.0 };
     let period = std::f64::consts::PI;
-    for (method, periods) in [(Method::Bdf, 2.0), (Method::Adams, 5.0)] {
+    for (method, periods) in [
+        (Method::Bdf, 2.0),
+        (Method::Adams, 5.0),
+        (Method::AdamsNewton, 5.0),
+    ] {
         let t_end = periods * period;
         let mut integ = Integrator::new(2, tight(method)).unwrap();
         let sol = integ.solve(&mut sys, 0.0, &[1.0, 0.0], t_end).unwrap();
@@ -74,7 +78,7 @@ fn harmonic_oscillator_matches_cos_sin() {
         }
         assert!(e_deriv < 1e-7, "{method:?} derivative error {e_deriv:e}");
         match method {
-            Method::Bdf => assert!(sol.stats().jac_evals > 0),
+            Method::Bdf | Method::AdamsNewton => assert!(sol.stats().jac_evals > 0),
             Method::Adams => assert_eq!(sol.stats().jac_evals, 0),
         }
     }

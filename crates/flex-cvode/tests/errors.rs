@@ -110,6 +110,7 @@ fn fatal_callback_error_reaches_the_caller() {
         (Method::Bdf, false),
         (Method::Adams, false),
         (Method::Bdf, true),
+        (Method::AdamsNewton, true),
     ] {
         let mut sys = Faulty::new(Fault::Fatal, in_jacobian);
         match solve(&mut sys, method) {
@@ -178,6 +179,7 @@ fn recoverable_error_once_is_retried() {
         (Method::Bdf, false),
         (Method::Adams, false),
         (Method::Bdf, true),
+        (Method::AdamsNewton, true),
     ] {
         let mut plain = Faulty::new(Fault::RecoverableOnce, in_jacobian);
         plain.t_star = f64::INFINITY;

@@ -98,7 +98,7 @@ fn main() {
     }
 
     let mut runs = Vec::new();
-    for method in [Method::Bdf, Method::Adams] {
+    for method in [Method::Bdf, Method::Adams, Method::AdamsNewton] {
         let mut options = integrator_options(&problem);
         options.method = method;
         let mut integ = Integrator::new(n, options).expect("integrator");
