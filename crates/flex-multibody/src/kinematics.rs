@@ -58,6 +58,21 @@ pub struct Data<S: RealField + Copy> {
     pub(crate) full: DMatrix<S>,
     pub(crate) rhs_full: DVector<S>,
     pub(crate) xdot: Vec<S>,
+    /// Per frame: the angular and linear velocity under virtual rates (`motion_pass`).
+    pub(crate) omega_virt: Vec<Vector3<S>>,
+    pub(crate) vel_virt: Vec<Vector3<S>>,
+    /// Per frame, kept by `motion_pass` for the reverse sweep: the rotation relative to the
+    /// parent and the origin offset in world axes.
+    pub(crate) rel_rot: Vec<Matrix3<S>>,
+    pub(crate) dvec: Vec<Vector3<S>>,
+    /// Adjoints (reverse-mode sensitivities of one scalar) of rot, omega, alpha, acc, omega_virt
+    /// and vel_virt.
+    pub(crate) bar_rot: Vec<Matrix3<S>>,
+    pub(crate) bar_omega: Vec<Vector3<S>>,
+    pub(crate) bar_alpha: Vec<Vector3<S>>,
+    pub(crate) bar_acc: Vec<Vector3<S>>,
+    pub(crate) bar_omega_virt: Vec<Vector3<S>>,
+    pub(crate) bar_vel_virt: Vec<Vector3<S>>,
 }
 
 impl<S: RealField + Copy> Data<S> {
@@ -88,6 +103,16 @@ impl<S: RealField + Copy> Data<S> {
             full: DMatrix::zeros(n, n),
             rhs_full: DVector::zeros(n),
             xdot: vec![S::zero(); 2 * n],
+            omega_virt: vec![z; nf],
+            vel_virt: vec![z; nf],
+            rel_rot: vec![Matrix3::identity(); nf],
+            dvec: vec![z; nf],
+            bar_rot: vec![Matrix3::zeros(); nf],
+            bar_omega: vec![z; nf],
+            bar_alpha: vec![z; nf],
+            bar_acc: vec![z; nf],
+            bar_omega_virt: vec![z; nf],
+            bar_vel_virt: vec![z; nf],
         }
     }
 
@@ -175,5 +200,83 @@ pub(crate) fn frames<S: RealField + Copy>(model: &Model, d: &mut Data<S>) {
                 d.p_vel[k * n + w] += rp * cv::<S>(&bend);
             }
         }
+    }
+}
+
+/// Poses, velocities and the *full* accelerations (q̈ = `qdd` included) of every frame into
+/// `rot`, `pos`, `omega`, `vel`, `alpha`, `acc`, and the velocities under the virtual rates
+/// `w_virt` into `omega_virt`, `vel_virt`, from `data.q`, `data.qd`. Unlike [`frames`] it forms no
+/// partial velocities: every quantity is already contracted with q̇, q̈ or the virtual rates, so
+/// one pass is O(frames) rather than O(frames · n) — what makes the costate's (∂f/∂x)ᵀ p cheap.
+pub(crate) fn motion_pass<S: RealField + Copy>(
+    model: &Model,
+    d: &mut Data<S>,
+    qdd: &[f64],
+    w_virt: &[f64],
+) {
+    let two: S = c(2.0);
+    for (k, fr) in model.frames.iter().enumerate() {
+        let z = Vector3::zeros();
+        let (rp, pp, wp, vp, ap, aap, wvp, vvp) = match fr.parent {
+            Some(p) => (
+                d.rot[p],
+                d.pos[p],
+                d.omega[p],
+                d.vel[p],
+                d.alpha[p],
+                d.acc[p],
+                d.omega_virt[p],
+                d.vel_virt[p],
+            ),
+            None => (Matrix3::identity(), z, z, z, z, z, z, z),
+        };
+        // Relative rotation and offset, and per unit rate the relative angular (`ax`) and
+        // linear (`lin`) velocity this frame's own coordinates contribute.
+        let (rl, local, ax, rate_w, lin, rate_v) = match fr.motion {
+            Motion::Revolute { axis, coord } => (
+                rotation(&axis, d.q[coord]),
+                cv::<S>(&fr.offset),
+                rp * cv::<S>(&axis),
+                coord,
+                z,
+                None,
+            ),
+            Motion::BeamTip {
+                dir,
+                bend,
+                normal,
+                length,
+                w,
+                theta,
+            } => {
+                let b = cv::<S>(&bend);
+                let local = cv::<S>(&fr.offset) + cv::<S>(&dir) * c::<S>(length) + b * d.q[w];
+                (
+                    rotation(&normal, d.q[theta]),
+                    local,
+                    rp * cv::<S>(&normal),
+                    theta,
+                    rp * b,
+                    Some(w),
+                )
+            }
+        };
+        let rel_w = ax * d.qd[rate_w];
+        let (rel_v, rel_a, rel_virt) = match rate_v {
+            Some(i) => (lin * d.qd[i], lin * c::<S>(qdd[i]), lin * c::<S>(w_virt[i])),
+            None => (z, z, z),
+        };
+        let dvec = rp * local;
+        d.rot[k] = rp * rl;
+        d.rel_rot[k] = rl;
+        d.dvec[k] = dvec;
+        d.pos[k] = pp + dvec;
+        d.omega[k] = wp + rel_w;
+        d.vel[k] = vp + wp.cross(&dvec) + rel_v;
+        d.alpha[k] = ap + wp.cross(&rel_w) + ax * c::<S>(qdd[rate_w]);
+        d.acc[k] =
+            aap + ap.cross(&dvec) + wp.cross(&wp.cross(&dvec)) + wp.cross(&rel_v) * two + rel_a;
+        d.omega_virt[k] = wvp + ax * c::<S>(w_virt[rate_w]);
+        d.vel_virt[k] = vvp + wvp.cross(&dvec) + rel_virt;
     }
 }

@@ -9,6 +9,7 @@
 // for that reason rather than rewritten as iterator chains.
 #![allow(clippy::needless_range_loop)]
 
+mod adjoint;
 pub mod desc;
 mod dynamics;
 pub mod file;

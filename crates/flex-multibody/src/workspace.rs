@@ -1,6 +1,7 @@
 //! The public evaluation interface: a [`Workspace`] (per-thread scratch, Pinocchio's `Data`)
 //! and the dynamics queries on [`Model`].
 
+use crate::adjoint;
 use crate::dynamics::{self, check_len, mass_and_bias, DynamicsError};
 use crate::kinematics::{frames, Data};
 use crate::model::Model;
@@ -17,6 +18,9 @@ pub struct Workspace {
     xd: Vec<Dual64>,
     ud: Vec<Dual64>,
     forces: Vec<f64>,
+    /// q̈ and the virtual velocity (0, M_ee⁻¹ p_q̇e) of [`Model::state_jacobian_transpose_product`].
+    qdd: Vec<f64>,
+    w_virt: Vec<f64>,
 }
 
 /// The energies of a configuration and motion, J.
@@ -52,6 +56,8 @@ impl Model {
             xd: vec![Dual64::from(0.0); self.n_state()],
             ud: vec![Dual64::from(0.0); self.n_rigid()],
             forces: vec![0.0; self.n_coords()],
+            qdd: vec![0.0; self.n_coords()],
+            w_virt: vec![0.0; self.n_coords()],
         }
     }
 
@@ -188,6 +194,65 @@ impl Model {
         let fu_finite = fu.is_none_or(|fu| fu.iter().all(|v| v.is_finite()));
         if !all_finite(xdot) || !fx.iter().all(|v| v.is_finite()) || !fu_finite {
             return Err(DynamicsError::NonFinite("Jacobian"));
+        }
+        Ok(())
+    }
+
+    /// (∂f/∂x)ᵀ p for a costate p (length n) at state x and input u, into `out` (length n),
+    /// exactly and without forming ∂f/∂x; also writes f(x, u) into `xdot`. The kinematic rows
+    /// contribute p_q to the rate entries; the elastic rows g = q̈_e contribute
+    /// −∇ₓ[wᵀ r_e(q, q̇, q̈)] with w = M_ee⁻¹ p_q̇e (see the `adjoint` module), by one
+    /// hand-written reverse-mode sweep of that scalar: about the cost of a few evaluations of f,
+    /// where ∂f/∂x costs 2n dual-number passes of f.
+    pub fn state_jacobian_transpose_product(
+        &self,
+        ws: &mut Workspace,
+        x: &[f64],
+        u: &[f64],
+        p: &[f64],
+        xdot: &mut [f64],
+        out: &mut [f64],
+    ) -> Result<(), DynamicsError> {
+        self.check_state(x, u)?;
+        let (m, s) = (self.n_rigid(), self.n_elastic());
+        let nc = m + s;
+        check_len("costate", p.len(), 2 * nc)?;
+        check_len("ẋ", xdot.len(), 2 * nc)?;
+        check_len("output", out.len(), 2 * nc)?;
+        if !all_finite(p) {
+            return Err(DynamicsError::NonFinite("costate"));
+        }
+        dynamics::state_derivative(self, &mut ws.f, x, u)?;
+        xdot.copy_from_slice(&ws.f.xdot);
+        if s == 0 {
+            // Only f_q = q̇ depends on x: its transpose moves p_q onto the rate entries.
+            out[..nc].fill(0.0);
+            out[nc..].copy_from_slice(&p[..nc]);
+            return Ok(());
+        }
+        let d = &mut ws.f;
+        for a in 0..s {
+            d.rhs_e[a] = p[nc + m + a];
+            for b in 0..s {
+                d.mee[(a, b)] = d.mass[(m + a, m + b)];
+            }
+        }
+        dynamics::cholesky_solve_in_place(&mut d.mee, &mut d.rhs_e)?;
+        ws.qdd[..m].copy_from_slice(u);
+        ws.qdd[m..].copy_from_slice(&d.xdot[nc + m..]);
+        ws.w_virt[..m].fill(0.0);
+        for a in 0..s {
+            ws.w_virt[m + a] = d.rhs_e[a];
+        }
+        let (q_bar, qd_bar) = out.split_at_mut(nc);
+        adjoint::virtual_power_gradient(self, &mut ws.f, &ws.qdd, &ws.w_virt, q_bar, qd_bar);
+        // (∂f/∂x)ᵀp = [−∇_q s; p_q − ∇_q̇ s]
+        for i in 0..nc {
+            q_bar[i] = -q_bar[i];
+            qd_bar[i] = p[i] - qd_bar[i];
+        }
+        if !all_finite(xdot) || !all_finite(out) {
+            return Err(DynamicsError::NonFinite("costate derivative"));
         }
         Ok(())
     }

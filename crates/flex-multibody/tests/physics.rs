@@ -114,6 +114,53 @@ fn jacobians_match_central_differences() {
     }
 }
 
+/// (∂f/∂x)ᵀ p without forming ∂f/∂x equals the transpose of the dual-number Jacobian applied to
+/// p, and its f equals `state_derivative`'s.
+#[test]
+fn jacobian_transpose_product_equals_the_jacobians_transpose() {
+    let mut rng = Rng::new(7);
+    for name in BENCHMARKS {
+        let model = benchmark(name);
+        let mut ws = model.workspace();
+        let (n, m) = (model.n_state(), model.n_rigid());
+        for _ in 0..5 {
+            let x = random_state(&model, &mut rng);
+            let u: Vec<f64> = (0..m).map(|_| rng.uniform(-2.0, 2.0)).collect();
+            let p: Vec<f64> = (0..n).map(|_| rng.uniform(-1.0, 1.0)).collect();
+            let (mut xdot, mut fx) = (vec![0.0; n], DMatrix::zeros(n, n));
+            model
+                .state_jacobian_x(&mut ws, &x, &u, &mut xdot, &mut fx)
+                .unwrap();
+            let expected = fx.transpose() * nalgebra::DVector::from_column_slice(&p);
+            let (mut f, mut out) = (vec![0.0; n], vec![0.0; n]);
+            model
+                .state_jacobian_transpose_product(&mut ws, &x, &u, &p, &mut f, &mut out)
+                .unwrap();
+            let mut f0 = vec![0.0; n];
+            model.state_derivative(&mut ws, &x, &u, &mut f0).unwrap();
+            assert_eq!(f, f0, "{name}: f");
+            // Both are exact (reverse sweep against dual numbers); they differ by round-off of
+            // different operation orders and of M_ee⁻¹ applied before rather than after the
+            // differentiation, relative to |∂f/∂x|ᵀ|p| for each entry (measured ≤ 1.2e-11). An
+            // entry that is exactly zero by symmetry (∂f/∂q1 for a vertical shoulder axis) comes
+            // out as the round-off of cancelling terms, hence the floor of 1e-6 of the largest
+            // entry's scale.
+            let scale = fx.abs().transpose() * nalgebra::DVector::from_column_slice(&p).abs();
+            let floor = 1e-6 * scale.max();
+            for i in 0..n {
+                let err = (out[i] - expected[i]).abs();
+                assert!(
+                    err <= 1e-10 * scale[i].max(floor),
+                    "{name}: entry {i}: {} vs {} (scale {:e})",
+                    out[i],
+                    expected[i],
+                    scale[i]
+                );
+            }
+        }
+    }
+}
+
 /// Highest natural frequency (rad/s) at the zero configuration, for choosing an RK4 step.
 fn highest_frequency(model: &Model) -> f64 {
     let mut ws = model.workspace();

@@ -63,5 +63,19 @@ fn main() {
             .unwrap();
     }
     let tj = t3.elapsed().as_secs_f64() / (k / 10) as f64;
-    println!("f: {:.2} us, Jacobians: {:.2} us", tf * 1e6, tj * 1e6);
+    let pc = vec![0.3; n];
+    let mut out = vec![0.0; n];
+    let t4 = Instant::now();
+    for _ in 0..k / 10 {
+        p.model
+            .state_jacobian_transpose_product(&mut ws, &xs, &u, &pc, &mut xd, &mut out)
+            .unwrap();
+    }
+    let tv = t4.elapsed().as_secs_f64() / (k / 10) as f64;
+    println!(
+        "f: {:.2} us, Jacobians: {:.2} us, (df/dx)^T p: {:.2} us",
+        tf * 1e6,
+        tj * 1e6,
+        tv * 1e6
+    );
 }

@@ -59,16 +59,23 @@ impl<I: JointInput> OdeSystem for CostateOde<'_, I> {
     }
 
     fn rhs(&mut self, t: f64, p: &[f64], pdot: &mut [f64]) -> Result<(), CallbackError> {
-        self.linearise(t)?;
+        self.forward.eval(t, &mut self.x);
+        self.input.accel(t, &mut self.u);
+        // (∂f/∂x)ᵀ p without forming ∂f/∂x: ~2n cheap dual passes instead of 2n passes of f.
+        self.problem
+            .model
+            .state_jacobian_transpose_product(
+                &mut self.ws,
+                &self.x,
+                &self.u,
+                p,
+                &mut self.xdot,
+                pdot,
+            )
+            .map_err(|e| CallbackError::Fatal(e.to_string()))?;
         self.problem.strain_rate_gradient(&self.x, &mut self.qx);
-        let n = p.len();
-        for i in 0..n {
-            let col = self.fx.column(i);
-            let mut v = self.qx[i];
-            for r in 0..n {
-                v += col[r] * p[r];
-            }
-            pdot[i] = -v;
+        for (pd, q) in pdot.iter_mut().zip(&self.qx) {
+            *pd = -(*pd + q);
         }
         Ok(())
     }

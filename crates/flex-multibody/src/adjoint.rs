@@ -1,0 +1,290 @@
+//! The transposed state Jacobian applied to a costate, (∂f/∂x)ᵀ p, without forming ∂f/∂x: what
+//! the costate equation ṗ = −Qx − (∂f/∂x)ᵀ p (thesis eq. 3.6) needs at every right-hand side.
+//!
+//! f's elastic-acceleration rows g(x) = q̈_e are defined implicitly by the elastic rows of the
+//! equations of motion, r_e(q, q̇, q̈) = [M q̈ + h + K q]_e = 0 with q̈ = (u, g(x)). Differentiating
+//! at fixed u gives ∂g/∂x = −M_ee⁻¹ ∂r_e/∂x|_q̈, so with w = M_ee⁻¹ p_q̇e
+//!
+//! (∂g/∂x)ᵀ p_q̇e = −∇ₓ [wᵀ r_e(q, q̇, q̈)]  at fixed q̈ and w,
+//!
+//! the gradient of one scalar: the virtual power of the inertial, gravity and elastic forces in
+//! the virtual velocity (0, w). That scalar costs O(frames + bodies) (one kinematic pass already
+//! contracted with q̇, q̈ and w, then one dot product per body), where f costs O(bodies · n²) for
+//! the mass matrix plus a Cholesky solve, so its 2n forward-mode passes are several times cheaper
+//! than the 2n passes of f that ∂f/∂x takes.
+
+use crate::kinematics::{c, cv, motion_pass, Data};
+use crate::model::{Model, Motion};
+use nalgebra::{Matrix3, RealField, Vector3};
+
+/// wᵀ [M(q) q̈ + h(q, q̇) + K q]_e for the coordinates and rates already in `d` (`set_coords`):
+/// the virtual power (W) of the inertial, gravity and elastic forces in the virtual velocity
+/// `w_full` (length m + s, zero on the joints), at accelerations `qdd` (length m + s; rad/s²,
+/// m/s²). The same forces as `dynamics::mass_and_bias` projects, but contracted with w and q̈
+/// instead of forming M.
+pub(crate) fn virtual_power<S: RealField + Copy>(
+    model: &Model,
+    d: &mut Data<S>,
+    qdd: &[f64],
+    w_full: &[f64],
+) -> S {
+    motion_pass(model, d, qdd, w_full);
+    let g = cv::<S>(&model.gravity);
+    let two: S = c(2.0);
+    let mut power = S::zero();
+    for b in &model.bodies {
+        let k = b.frame;
+        let rho = d.rot[k] * cv::<S>(&b.com);
+        let (w, al) = (d.omega[k], d.alpha[k]);
+        let iw = d.rot[k] * b.inertia.map(c::<S>) * d.rot[k].transpose();
+        let acc = d.acc[k] + al.cross(&rho) + w.cross(&w.cross(&rho)) - g;
+        let v_virt = d.vel_virt[k] + d.omega_virt[k].cross(&rho);
+        let torque = iw * al + w.cross(&(iw * w));
+        power += v_virt.dot(&acc) * c::<S>(b.mass) + d.omega_virt[k].dot(&torque);
+    }
+    for p in &model.points {
+        let k = p.frame;
+        let (mut wdef, mut wdot, mut wddot, mut wvirt) = (S::zero(), S::zero(), 0.0, 0.0);
+        for &(idx, coef) in &p.shape[..p.nshape] {
+            wdef += d.q[idx] * c::<S>(coef);
+            wdot += d.qd[idx] * c::<S>(coef);
+            wddot += qdd[idx] * coef;
+            wvirt += w_full[idx] * coef;
+        }
+        let bw = d.rot[k] * cv::<S>(&p.bend);
+        let rho = d.rot[k] * cv::<S>(&p.axial) + bw * wdef;
+        let (w, al) = (d.omega[k], d.alpha[k]);
+        let acc = d.acc[k]
+            + al.cross(&rho)
+            + w.cross(&w.cross(&rho))
+            + w.cross(&bw) * (wdot * two)
+            + bw * c::<S>(wddot)
+            - g;
+        let v_virt = d.vel_virt[k] + d.omega_virt[k].cross(&rho) + bw * c::<S>(wvirt);
+        power += v_virt.dot(&acc) * c::<S>(p.mass);
+    }
+    // Elastic forces: wᵀ K q_e.
+    let (m, s) = (model.n_rigid(), model.n_elastic());
+    let k = model.stiffness();
+    for a in 0..s {
+        if w_full[m + a] == 0.0 {
+            continue;
+        }
+        let mut f = S::zero();
+        for b in 0..s {
+            let kab = k[(a, b)];
+            if kab != 0.0 {
+                f += d.q[m + b] * c::<S>(kab);
+            }
+        }
+        power += f * c::<S>(w_full[m + a]);
+    }
+    power
+}
+
+/// Reverse-mode gradient of [`virtual_power`] with respect to q and q̇ at fixed `qdd` and
+/// `w_full`, for the coordinates and rates in `d`: accumulates ∂s/∂q into `q_bar` and ∂s/∂q̇ into
+/// `qd_bar` (both length m + s, zeroed here) and returns s (W).
+///
+/// Hand-written rather than taped: the forward sweep is `virtual_power` itself, and the reverse
+/// sweep applies the adjoint of each line of it (for u = a × b with adjoint ū: ā += b × ū,
+/// b̄ += ū × a; for u = R v: R̄ += ū vᵀ, v̄ += Rᵀū), bodies first, then frames leaf to root.
+/// One sweep costs a few forward passes, where forward-mode needs 2n; it is tested against
+/// the dual-number gradient and the Jacobian.
+pub(crate) fn virtual_power_gradient(
+    model: &Model,
+    d: &mut Data<f64>,
+    qdd: &[f64],
+    w_full: &[f64],
+    q_bar: &mut [f64],
+    qd_bar: &mut [f64],
+) -> f64 {
+    let power = virtual_power(model, d, qdd, w_full);
+    let z = Vector3::zeros();
+    for k in 0..d.rot.len() {
+        d.bar_rot[k] = Matrix3::zeros();
+        d.bar_omega[k] = z;
+        d.bar_alpha[k] = z;
+        d.bar_acc[k] = z;
+        d.bar_omega_virt[k] = z;
+        d.bar_vel_virt[k] = z;
+    }
+    q_bar.fill(0.0);
+    qd_bar.fill(0.0);
+    let g = model.gravity;
+
+    // Adjoint of acc = a + α×ρ + ω×(ω×ρ) − g for the adjoint `acc_bar`: into the frame's bars,
+    // returning ρ̄'s contribution.
+    let acc_adjoint = |d: &mut Data<f64>, k: usize, rho: &Vector3<f64>, acc_bar: &Vector3<f64>| {
+        let (w, al) = (d.omega[k], d.alpha[k]);
+        d.bar_acc[k] += acc_bar;
+        d.bar_alpha[k] += rho.cross(acc_bar);
+        let mut rho_bar = acc_bar.cross(&al);
+        let nu = w.cross(rho);
+        let nu_bar = acc_bar.cross(&w);
+        d.bar_omega[k] += nu.cross(acc_bar) + rho.cross(&nu_bar);
+        rho_bar += nu_bar.cross(&w);
+        rho_bar
+    };
+
+    for b in &model.bodies {
+        let k = b.frame;
+        let r = d.rot[k];
+        let rho = r * b.com;
+        let (w, al, wv) = (d.omega[k], d.alpha[k], d.omega_virt[k]);
+        let iw = r * b.inertia * r.transpose();
+        let acc = d.acc[k] + al.cross(&rho) + w.cross(&w.cross(&rho)) - g;
+        let v = d.vel_virt[k] + wv.cross(&rho);
+        let l = iw * w;
+        let torque = iw * al + w.cross(&l);
+        // s_b = m V·acc + Ω·T
+        let v_bar = acc * b.mass;
+        let acc_bar = v * b.mass;
+        d.bar_vel_virt[k] += v_bar;
+        d.bar_omega_virt[k] += rho.cross(&v_bar) + torque;
+        let mut rho_bar = v_bar.cross(&wv);
+        rho_bar += acc_adjoint(d, k, &rho, &acc_bar);
+        // T = I_w α + ω × (I_w ω), T̄ = Ω
+        let t_bar = wv;
+        d.bar_alpha[k] += iw * t_bar;
+        let mut iw_bar = t_bar * al.transpose();
+        d.bar_omega[k] += l.cross(&t_bar);
+        let l_bar = t_bar.cross(&w);
+        iw_bar += l_bar * w.transpose();
+        d.bar_omega[k] += iw * l_bar;
+        // I_w = R I Rᵀ, ρ = R c
+        d.bar_rot[k] += (iw_bar + iw_bar.transpose()) * r * b.inertia + rho_bar * b.com.transpose();
+    }
+    for p in &model.points {
+        let k = p.frame;
+        let (mut wdef, mut wdot, mut wddot, mut wvirt) = (0.0, 0.0, 0.0, 0.0);
+        for &(idx, coef) in &p.shape[..p.nshape] {
+            wdef += d.q[idx] * coef;
+            wdot += d.qd[idx] * coef;
+            wddot += qdd[idx] * coef;
+            wvirt += w_full[idx] * coef;
+        }
+        let r = d.rot[k];
+        let bw = r * p.bend;
+        let rho = r * p.axial + bw * wdef;
+        let (w, al, wv) = (d.omega[k], d.alpha[k], d.omega_virt[k]);
+        let acc = d.acc[k]
+            + al.cross(&rho)
+            + w.cross(&w.cross(&rho))
+            + w.cross(&bw) * (2.0 * wdot)
+            + bw * wddot
+            - g;
+        let v = d.vel_virt[k] + wv.cross(&rho) + bw * wvirt;
+        let v_bar = acc * p.mass;
+        let acc_bar = v * p.mass;
+        d.bar_vel_virt[k] += v_bar;
+        d.bar_omega_virt[k] += rho.cross(&v_bar);
+        let mut rho_bar = v_bar.cross(&wv);
+        let mut bw_bar = v_bar * wvirt;
+        rho_bar += acc_adjoint(d, k, &rho, &acc_bar);
+        d.bar_omega[k] += bw.cross(&acc_bar) * (2.0 * wdot);
+        bw_bar += acc_bar.cross(&w) * (2.0 * wdot) + acc_bar * wddot;
+        let wdot_bar = 2.0 * acc_bar.dot(&w.cross(&bw));
+        // ρ = R axial + bw wdef, bw = R bend
+        bw_bar += rho_bar * wdef;
+        let wdef_bar = rho_bar.dot(&bw);
+        d.bar_rot[k] += rho_bar * p.axial.transpose() + bw_bar * p.bend.transpose();
+        for &(idx, coef) in &p.shape[..p.nshape] {
+            q_bar[idx] += coef * wdef_bar;
+            qd_bar[idx] += coef * wdot_bar;
+        }
+    }
+    // wᵀ K q_e
+    let (m, s) = (model.n_rigid(), model.n_elastic());
+    let stiff = model.stiffness();
+    for a in 0..s {
+        let wa = w_full[m + a];
+        if wa != 0.0 {
+            for b in 0..s {
+                q_bar[m + b] += stiff[(a, b)] * wa;
+            }
+        }
+    }
+
+    for (k, fr) in model.frames.iter().enumerate().rev() {
+        let (rp, wp, ap, wvp) = match fr.parent {
+            Some(p) => (d.rot[p], d.omega[p], d.alpha[p], d.omega_virt[p]),
+            None => (Matrix3::identity(), z, z, z),
+        };
+        let (axis, rate, local, lin) = match fr.motion {
+            Motion::Revolute { axis, coord } => (axis, coord, fr.offset, None),
+            Motion::BeamTip {
+                dir,
+                bend,
+                normal,
+                length,
+                w,
+                theta,
+            } => (
+                normal,
+                theta,
+                fr.offset + dir * length + bend * d.q[w],
+                Some((bend, w)),
+            ),
+        };
+        let (rb, wb, alb, ab, wvb, vvb) = (
+            d.bar_rot[k],
+            d.bar_omega[k],
+            d.bar_alpha[k],
+            d.bar_acc[k],
+            d.bar_omega_virt[k],
+            d.bar_vel_virt[k],
+        );
+        let ax = rp * axis;
+        let dv = d.dvec[k];
+        let rl = d.rel_rot[k];
+        let mut rp_bar = rb * rl.transpose();
+        // R_k = R_p rl(θ): ∂rl/∂θ = [axis]× rl.
+        let rl_bar = rp.transpose() * rb;
+        q_bar[rate] += rl_bar.dot(&(axis.cross_matrix() * rl));
+        // ω_k = ω_p + A q̇
+        let mut wp_bar = wb;
+        let mut ax_bar = wb * d.qd[rate];
+        qd_bar[rate] += wb.dot(&ax);
+        // α_k = α_p + ω_p × (A q̇) + A q̈
+        let mut ap_bar = alb;
+        let rel_w = ax * d.qd[rate];
+        wp_bar += rel_w.cross(&alb);
+        let rel_w_bar = alb.cross(&wp);
+        ax_bar += rel_w_bar * d.qd[rate] + alb * qdd[rate];
+        qd_bar[rate] += rel_w_bar.dot(&ax);
+        // a_k = a_p + α_p × d + ω_p × (ω_p × d) [+ 2 ω_p × B q̇_w + B q̈_w]
+        let aap_bar = ab;
+        ap_bar += dv.cross(&ab);
+        let mut dv_bar = ab.cross(&ap);
+        let nu = wp.cross(&dv);
+        let nu_bar = ab.cross(&wp);
+        wp_bar += nu.cross(&ab) + dv.cross(&nu_bar);
+        dv_bar += nu_bar.cross(&wp);
+        // Ω_k = Ω_p + A w_virt, V_k = V_p + Ω_p × d [+ B w_virt]
+        let wvp_bar = wvb + dv.cross(&vvb);
+        ax_bar += wvb * w_full[rate];
+        dv_bar += vvb.cross(&wvp);
+        if let Some((bend, wi)) = lin {
+            let bv = rp * bend;
+            let rel_v = bv * d.qd[wi];
+            wp_bar += rel_v.cross(&ab) * 2.0;
+            let rel_v_bar = ab.cross(&wp) * 2.0;
+            let bv_bar = rel_v_bar * d.qd[wi] + ab * qdd[wi] + vvb * w_full[wi];
+            qd_bar[wi] += rel_v_bar.dot(&bv);
+            // d = R_p local with local ∋ bend·q_w
+            q_bar[wi] += dv_bar.dot(&bv);
+            rp_bar += bv_bar * bend.transpose();
+        }
+        rp_bar += dv_bar * local.transpose() + ax_bar * axis.transpose();
+        if let Some(p) = fr.parent {
+            d.bar_rot[p] += rp_bar;
+            d.bar_omega[p] += wp_bar;
+            d.bar_alpha[p] += ap_bar;
+            d.bar_acc[p] += aap_bar;
+            d.bar_omega_virt[p] += wvp_bar;
+            d.bar_vel_virt[p] += vvb;
+        }
+    }
+    power
+}
