@@ -9,6 +9,7 @@
 //! L-BFGS two-loop recursion are their eq. (6.17) and Algorithm 7.4. The tests check them on
 //! quadratics (closed-form minimiser, finite termination) and the Rosenbrock function.
 
+use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
 use std::collections::VecDeque;
 
 /// An objective for [`minimize`]. Evaluations may fail (a simulation that cannot be carried
@@ -20,6 +21,137 @@ pub trait Objective {
     fn value(&mut self, x: &[f64]) -> Result<f64, String>;
     /// J(x) and ∇J(x) into `grad`.
     fn value_and_gradient(&mut self, x: &[f64], grad: &mut [f64]) -> Result<f64, String>;
+    /// A part of ∇²J known in closed form, for preconditioning (see [`KnownCurvature`]); `None`
+    /// (the default): plain BFGS from a scaled identity.
+    fn known_curvature(&self) -> Option<KnownCurvature> {
+        None
+    }
+}
+
+/// A positive semi-definite part C = Eᵀ W E of the Hessian known in closed form, of low rank r
+/// (E: r × n, W: r × r symmetric positive definite) — for the trajectory problem, the final
+/// joint angles and rates, which are linear in the knot values.
+///
+/// Why: the first BFGS update scales the identity by yᵀs/yᵀy, the curvature along the first
+/// step, which C's few stiff directions dominate; every other direction then starts with a
+/// curvature estimate many orders of magnitude too large (on the testbed, ~40 against ~3e-4 for
+/// the strain directions), and BFGS spends hundreds of iterations correcting it. Starting instead
+/// from (C + μI)⁻¹, with μ the curvature left after removing C along the first step, removes
+/// that disparity (measured: the preconditioned Hessian's spread falls from ~4e6 to ~500 plus
+/// two outliers that BFGS learns in a couple of updates).
+#[derive(Debug, Clone, PartialEq)]
+pub struct KnownCurvature {
+    /// The r rows of E, each of length n.
+    pub rows: Vec<Vec<f64>>,
+    /// W, r × r, row-major.
+    pub weight: Vec<f64>,
+}
+
+/// (C + μI)⁻¹ by the Woodbury identity, (1/μ)(I − Eᵀ(μW⁻¹ + EEᵀ)⁻¹E): O(n·r) per product.
+struct Preconditioner {
+    rows: Vec<Vec<f64>>,
+    weight: DMatrix<f64>,
+    w_inv: DMatrix<f64>,
+    mu: f64,
+    /// Cholesky factor of μW⁻¹ + EEᵀ.
+    factor: Option<Cholesky<f64, Dyn>>,
+}
+
+impl Preconditioner {
+    /// None if W is not symmetric positive definite or E's rows have the wrong length.
+    fn new(known: KnownCurvature, n: usize) -> Option<Self> {
+        let r = known.rows.len();
+        if r == 0 || known.weight.len() != r * r || known.rows.iter().any(|e| e.len() != n) {
+            return None;
+        }
+        let weight = DMatrix::from_row_slice(r, r, &known.weight);
+        let w_inv = weight.clone().cholesky()?.inverse();
+        // A start for μ far below C's eigenvalues (≤ its trace), so that the first step avoids
+        // C's stiff directions; the first curvature pair then sets it (`set_mu`).
+        let trace: f64 = (0..r)
+            .map(|i| {
+                (0..r)
+                    .map(|j| weight[(i, j)] * dot(&known.rows[i], &known.rows[j]))
+                    .sum::<f64>()
+            })
+            .sum::<f64>()
+            .abs();
+        let mut p = Preconditioner {
+            rows: known.rows,
+            weight,
+            w_inv,
+            mu: 1e-6 * trace.max(1e-300),
+            factor: None,
+        };
+        if p.set_mu(p.mu) {
+            Some(p)
+        } else {
+            None
+        }
+    }
+
+    fn set_mu(&mut self, mu: f64) -> bool {
+        let r = self.rows.len();
+        let mut m = &self.w_inv * mu;
+        for i in 0..r {
+            for j in 0..r {
+                m[(i, j)] += dot(&self.rows[i], &self.rows[j]);
+            }
+        }
+        match m.cholesky() {
+            Some(f) if mu.is_finite() && mu > 0.0 => {
+                self.mu = mu;
+                self.factor = Some(f);
+                true
+            }
+            _ => false,
+        }
+    }
+
+    /// sᵀ C s.
+    fn curvature(&self, s: &[f64]) -> f64 {
+        let es = DVector::from_iterator(self.rows.len(), self.rows.iter().map(|e| dot(e, s)));
+        es.dot(&(&self.weight * &es))
+    }
+
+    /// out = (C + μI)⁻¹ g.
+    fn apply(&self, g: &[f64], out: &mut [f64]) {
+        let r = self.rows.len();
+        let mut eg = DVector::from_iterator(r, self.rows.iter().map(|e| dot(e, g)));
+        if let Some(f) = &self.factor {
+            f.solve_mut(&mut eg);
+        }
+        for (i, o) in out.iter_mut().enumerate() {
+            let mut v = g[i];
+            for k in 0..r {
+                v -= self.rows[k][i] * eg[k];
+            }
+            *o = v / self.mu;
+        }
+    }
+
+    /// h = (C + μI)⁻¹ as a dense row-major n × n matrix.
+    fn dense(&self, h: &mut [f64], n: usize) {
+        let mut col = vec![0.0; n];
+        let mut e = vec![0.0; n];
+        for j in 0..n {
+            e[j] = 1.0;
+            self.apply(&e, &mut col);
+            e[j] = 0.0;
+            for i in 0..n {
+                h[i * n + j] = col[i];
+            }
+        }
+    }
+
+    /// μ from a curvature pair: what yᵀs/sᵀs leaves after C's share, if that is positive.
+    fn fit(&mut self, s: &[f64], y: &[f64]) {
+        let ss = dot(s, s);
+        let mu = (dot(y, s) - self.curvature(s)) / ss;
+        if mu.is_finite() && mu > 0.0 {
+            self.set_mu(mu);
+        }
+    }
 }
 
 /// Settings of [`minimize`].
@@ -38,6 +170,9 @@ pub struct Settings {
     pub memory: Option<usize>,
     /// Size (max-norm, units of x) of the first step and of the step after a restart.
     pub initial_step: f64,
+    /// Start from the objective's [`Objective::known_curvature`], if it has one, rather than
+    /// from a scaled identity.
+    pub precondition: bool,
 }
 
 impl Default for Settings {
@@ -48,6 +183,7 @@ impl Default for Settings {
             gtol: 1e-6,
             memory: None,
             initial_step: 0.1,
+            precondition: true,
         }
     }
 }
@@ -108,12 +244,19 @@ fn max_abs(a: &[f64]) -> f64 {
     a.iter().fold(0.0, |m, v| m.max(v.abs()))
 }
 
-/// The inverse-Hessian approximation: dense or limited-memory.
-enum InverseHessian {
+/// The inverse-Hessian approximation: dense or limited-memory, started from a scaled identity
+/// or from a [`Preconditioner`].
+struct InverseHessian {
+    kind: Kind,
+    pre: Option<Preconditioner>,
+    /// No update since the last reset: H is the start matrix.
+    fresh: bool,
+}
+
+enum Kind {
     Dense {
         h: Vec<f64>,
         n: usize,
-        fresh: bool,
     },
     Limited {
         pairs: VecDeque<(Vec<f64>, Vec<f64>, f64)>,
@@ -122,51 +265,56 @@ enum InverseHessian {
 }
 
 impl InverseHessian {
-    fn new(n: usize, memory: Option<usize>) -> Self {
-        match memory {
-            None => {
-                let mut h = vec![0.0; n * n];
-                for i in 0..n {
-                    h[i * n + i] = 1.0;
-                }
-                InverseHessian::Dense { h, n, fresh: true }
-            }
-            Some(k) => InverseHessian::Limited {
+    fn new(n: usize, memory: Option<usize>, pre: Option<Preconditioner>) -> Self {
+        let kind = match memory {
+            None => Kind::Dense {
+                h: vec![0.0; n * n],
+                n,
+            },
+            Some(k) => Kind::Limited {
                 pairs: VecDeque::new(),
                 memory: k.max(1),
             },
-        }
+        };
+        let mut ih = InverseHessian {
+            kind,
+            pre,
+            fresh: true,
+        };
+        ih.reset();
+        ih
     }
 
+    /// Back to the start matrix: the identity, or (C + μI)⁻¹ with the current μ.
     fn reset(&mut self) {
-        match self {
-            InverseHessian::Dense { h, n, fresh } => {
-                h.fill(0.0);
-                for i in 0..*n {
-                    h[i * *n + i] = 1.0;
+        match &mut self.kind {
+            Kind::Dense { h, n } => match &self.pre {
+                Some(p) => p.dense(h, *n),
+                None => {
+                    h.fill(0.0);
+                    for i in 0..*n {
+                        h[i * *n + i] = 1.0;
+                    }
                 }
-                *fresh = true;
-            }
-            InverseHessian::Limited { pairs, .. } => pairs.clear(),
+            },
+            Kind::Limited { pairs, .. } => pairs.clear(),
         }
+        self.fresh = true;
     }
 
-    fn is_identity(&self) -> bool {
-        match self {
-            InverseHessian::Dense { fresh, .. } => *fresh,
-            InverseHessian::Limited { pairs, .. } => pairs.is_empty(),
-        }
+    fn is_fresh(&self) -> bool {
+        self.fresh
     }
 
     /// d = −H g.
     fn direction(&self, g: &[f64], d: &mut [f64]) {
-        match self {
-            InverseHessian::Dense { h, n, .. } => {
+        match &self.kind {
+            Kind::Dense { h, n } => {
                 for i in 0..*n {
                     d[i] = -dot(&h[i * n..(i + 1) * n], g);
                 }
             }
-            InverseHessian::Limited { pairs, .. } => {
+            Kind::Limited { pairs, .. } => {
                 let mut q: Vec<f64> = g.to_vec();
                 let mut alpha = Vec::with_capacity(pairs.len());
                 for (s, y, rho) in pairs.iter().rev() {
@@ -176,9 +324,17 @@ impl InverseHessian {
                     }
                     alpha.push(a);
                 }
-                if let Some((s, y, _)) = pairs.back() {
-                    let gamma = dot(s, y) / dot(y, y);
-                    q.iter_mut().for_each(|v| *v *= gamma);
+                match (&self.pre, pairs.back()) {
+                    (Some(p), _) => {
+                        let mut r = vec![0.0; q.len()];
+                        p.apply(&q, &mut r);
+                        q = r;
+                    }
+                    (None, Some((s, y, _))) => {
+                        let gamma = dot(s, y) / dot(y, y);
+                        q.iter_mut().for_each(|v| *v *= gamma);
+                    }
+                    (None, None) => {}
                 }
                 for ((s, y, rho), a) in pairs.iter().zip(alpha.iter().rev()) {
                     let b = rho * dot(y, &q);
@@ -201,15 +357,25 @@ impl InverseHessian {
             return;
         }
         let rho = 1.0 / ys;
-        match self {
-            InverseHessian::Dense { h, n, fresh } => {
+        let fresh = std::mem::replace(&mut self.fresh, false);
+        match &mut self.kind {
+            Kind::Dense { h, n } => {
                 let n = *n;
-                if *fresh {
-                    // Scale the identity before the first update (N&W eq. 6.20) so that the
-                    // next step has the right length.
-                    let gamma = ys / dot(y, y);
-                    h.iter_mut().for_each(|v| *v *= gamma);
-                    *fresh = false;
+                if fresh {
+                    match &mut self.pre {
+                        // Fit μ to the curvature seen along the first step, then restart
+                        // from (C + μI)⁻¹.
+                        Some(p) => {
+                            p.fit(s, y);
+                            p.dense(h, n);
+                        }
+                        // Scale the identity before the first update (N&W eq. 6.20) so that
+                        // the next step has the right length.
+                        None => {
+                            let gamma = ys / dot(y, y);
+                            h.iter_mut().for_each(|v| *v *= gamma);
+                        }
+                    }
                 }
                 // H⁺ = (I − ρ s yᵀ) H (I − ρ y sᵀ) + ρ s sᵀ, expanded with hy = H y.
                 let hy: Vec<f64> = (0..n).map(|i| dot(&h[i * n..(i + 1) * n], y)).collect();
@@ -221,7 +387,11 @@ impl InverseHessian {
                     }
                 }
             }
-            InverseHessian::Limited { pairs, memory } => {
+            Kind::Limited { pairs, memory } => {
+                // μ follows the newest pair, as the identity's scale does in plain L-BFGS.
+                if let Some(p) = &mut self.pre {
+                    p.fit(s, y);
+                }
                 if pairs.len() == *memory {
                     pairs.pop_front();
                 }
@@ -421,7 +591,13 @@ pub fn minimize<O: Objective>(
     }
     let mut evaluations = 1;
     let g0 = norm(&g).max(1e-300);
-    let mut hinv = InverseHessian::new(n, settings.memory);
+    let pre = if settings.precondition {
+        obj.known_curvature()
+            .and_then(|k| Preconditioner::new(k, n))
+    } else {
+        None
+    };
+    let mut hinv = InverseHessian::new(n, settings.memory, pre);
     let mut d = vec![0.0; n];
     let mut iterations = 0;
     let mut restarted = false;
@@ -441,7 +617,7 @@ pub fn minimize<O: Objective>(
             hinv.direction(&g, &mut d);
             slope = dot(&g, &d);
         }
-        let alpha0 = if hinv.is_identity() {
+        let alpha0 = if hinv.is_fresh() {
             settings.initial_step / max_abs(&d).max(1e-300)
         } else {
             1.0
@@ -460,7 +636,7 @@ pub fn minimize<O: Objective>(
         evaluations += line.evaluations;
         let (xt, gt) = (line.xt, line.gt);
         let Some(trial) = trial else {
-            if hinv.is_identity() {
+            if hinv.is_fresh() {
                 break Stop::LineSearchFailed;
             }
             hinv.reset();
@@ -587,10 +763,17 @@ mod tests {
                 gtol: 1e-7,
                 memory,
                 initial_step: 1.0,
+                precondition: true,
             };
             let out = minimize(&mut q, &vec![0.0; 30], &settings, |_| true).unwrap();
             // With tol = 0 the run may also end when J stops decreasing at round-off.
-            assert!(out.stop.converged(), "{memory:?}: {:?}", out.stop);
+            assert!(
+                out.stop.converged(),
+                "{memory:?}: {:?} after {} iterations, |g| {:e}",
+                out.stop,
+                out.iterations,
+                norm(&out.gradient)
+            );
             let err = out
                 .x
                 .iter()
@@ -612,9 +795,149 @@ mod tests {
             gtol: 1e-12,
             memory: None,
             initial_step: 1.0,
+            precondition: true,
         };
         let out = minimize(&mut q, &[0.0; 6], &settings, |_| true).unwrap();
         assert!(out.iterations <= 15, "{} iterations", out.iterations);
+    }
+
+    /// J = ½ xᵀ (EᵀWE + D) x − bᵀx: a stiff rank-2 part known in closed form on top of a
+    /// spread diagonal, like the final-state penalty over the strain in the trajectory problem.
+    struct StiffLowRank {
+        q: Quadratic,
+        known: KnownCurvature,
+        report_known: bool,
+    }
+
+    impl Objective for StiffLowRank {
+        fn dim(&self) -> usize {
+            self.q.n
+        }
+        fn value(&mut self, x: &[f64]) -> Result<f64, String> {
+            self.q.value(x)
+        }
+        fn value_and_gradient(&mut self, x: &[f64], g: &mut [f64]) -> Result<f64, String> {
+            self.q.value_and_gradient(x, g)
+        }
+        fn known_curvature(&self) -> Option<KnownCurvature> {
+            self.report_known.then(|| self.known.clone())
+        }
+    }
+
+    fn stiff_low_rank(n: usize, report_known: bool) -> StiffLowRank {
+        let rows: Vec<Vec<f64>> = vec![
+            (0..n).map(|i| (n - i) as f64 / n as f64).collect(),
+            vec![1.0; n],
+        ];
+        let weight = vec![4.0, 0.3, 0.3, 0.5];
+        let mut a = vec![0.0; n * n];
+        for i in 0..n {
+            for j in 0..n {
+                for k in 0..2 {
+                    for l in 0..2 {
+                        a[i * n + j] += rows[k][i] * weight[k * 2 + l] * rows[l][j];
+                    }
+                }
+            }
+            // Curvatures 1e-2 … 1e-4 off the known part, whose own reach ~1e2.
+            a[i * n + i] += 1e-2 * (1e-2_f64).powf(i as f64 / (n - 1) as f64);
+        }
+        let b = (0..n).map(|i| 1e-3 * (i as f64 * 0.7).sin()).collect();
+        StiffLowRank {
+            q: Quadratic { a, b, n },
+            known: KnownCurvature { rows, weight },
+            report_known,
+        }
+    }
+
+    #[test]
+    fn preconditioner_applies_the_inverse_of_c_plus_mu() {
+        let n = 12;
+        let obj = stiff_low_rank(n, true);
+        let mut p = Preconditioner::new(obj.known.clone(), n).unwrap();
+        assert!(p.set_mu(2.5e-4));
+        let e = DMatrix::from_fn(2, n, |k, i| obj.known.rows[k][i]);
+        let w = DMatrix::from_row_slice(2, 2, &obj.known.weight);
+        let c = e.transpose() * w * e + DMatrix::identity(n, n) * 2.5e-4;
+        let g: Vec<f64> = (0..n).map(|i| (i as f64).cos()).collect();
+        let expected = c
+            .clone()
+            .lu()
+            .solve(&DVector::from_column_slice(&g))
+            .unwrap();
+        let mut out = vec![0.0; n];
+        p.apply(&g, &mut out);
+        for i in 0..n {
+            // Woodbury against LU of an SPD matrix with condition ~1e6: round-off ~1e-10.
+            assert!(
+                (out[i] - expected[i]).abs() <= 1e-9 * expected.amax(),
+                "{i}: {} vs {}",
+                out[i],
+                expected[i]
+            );
+        }
+        let s: Vec<f64> = (0..n).map(|i| 0.1 * i as f64).collect();
+        let sv = DVector::from_column_slice(&s);
+        let csv = (&c * &sv).dot(&sv) - 2.5e-4 * sv.dot(&sv);
+        assert!((p.curvature(&s) - csv).abs() <= 1e-12 * csv.abs());
+    }
+
+    #[test]
+    fn known_curvature_cuts_iterations_on_a_stiff_quadratic() {
+        let n = 40;
+        let mut runs = Vec::new();
+        for (memory, report) in [
+            (None, false),
+            (None, true),
+            (Some(10), false),
+            (Some(10), true),
+        ] {
+            let mut obj = stiff_low_rank(n, report);
+            let exact = solve_dense(&obj.q);
+            let settings = Settings {
+                max_iters: 2000,
+                tol: 0.0,
+                // J's round-off (~|x|²‖A‖ε) stays below the decrease still needed at this
+                // gradient (~(gtol·|g₀|)²/λ_min) only for gtol ≳ 1e-5.
+                gtol: 1e-4,
+                memory,
+                initial_step: 1.0,
+                precondition: true,
+            };
+            let out = minimize(&mut obj, &vec![0.0; n], &settings, |_| true).unwrap();
+            runs.push((out.stop, out.iterations));
+            if !report {
+                // The plain method may stall (a failed line search) on this problem.
+                continue;
+            }
+            assert!(
+                out.stop.converged(),
+                "{memory:?}: {:?} after {} iterations, |g| {:e}",
+                out.stop,
+                out.iterations,
+                norm(&out.gradient)
+            );
+            let err = out
+                .x
+                .iter()
+                .zip(&exact)
+                .fold(0.0_f64, |m, (a, b)| m.max((a - b).abs()));
+            let scale = exact.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+            // ‖x − x*‖ ≤ ‖A⁻¹‖‖g‖ ≤ 1e-4‖g₀‖/λ_min ≈ 5e-3, against |x*| ~ |b|/λ_min ~ 10.
+            assert!(
+                err <= 1e-3 * scale,
+                "{memory:?}: error {err:e} of {scale:e}"
+            );
+        }
+        println!(
+            "(stop, iterations): dense plain, dense known, L-BFGS plain, L-BFGS known: {runs:?}"
+        );
+        for (plain, known) in [(runs[0], runs[1]), (runs[2], runs[3])] {
+            assert!(
+                !plain.0.converged() || known.1 < plain.1,
+                "plain {plain:?}, with the known curvature {known:?}"
+            );
+        }
     }
 
     struct Rosenbrock {
@@ -652,9 +975,16 @@ mod tests {
                 gtol: 1e-10,
                 memory,
                 initial_step: 5.0,
+                precondition: true,
             };
             let out = minimize(&mut r, &[-1.2, 1.0], &settings, |_| true).unwrap();
-            assert!(out.stop.converged(), "{memory:?}: {:?}", out.stop);
+            assert!(
+                out.stop.converged(),
+                "{memory:?}: {:?} after {} iterations, |g| {:e}",
+                out.stop,
+                out.iterations,
+                norm(&out.gradient)
+            );
             assert!(
                 (out.x[0] - 1.0).abs() < 1e-6 && (out.x[1] - 1.0).abs() < 1e-6,
                 "{:?}",

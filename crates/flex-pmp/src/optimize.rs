@@ -1,7 +1,7 @@
 //! The PMP trajectory optimiser (thesis ch. 3): J(U) over the knot values of the input splines,
 //! its gradient from the costate and the Hamiltonian, BFGS with restart, and knot refinement.
 
-use crate::bfgs::{self, Objective, Stop};
+use crate::bfgs::{self, KnownCurvature, Objective, Stop};
 use crate::costate::{costate, Hamiltonian};
 use crate::input::{JointInput, LineInput, SplineInput};
 use crate::problem::{Costs, Problem};
@@ -291,6 +291,46 @@ impl Objective for Evaluator<'_> {
         self.gradient_at(x, grad)
             .map(|c| c.total)
             .map_err(|e| e.to_string())
+    }
+
+    /// The final-joint-state part of J: from rest, q_j(T) = q_j(0) + ∫(T − t) u_j dt and
+    /// q̇_j(T) = ∫ u_j dt are linear in the knot values, so ½ x_eᵀ P x_e restricted to them has
+    /// the Hessian Eᵀ W E with E's rows ∂q_j(T)/∂U and ∂q̇_j(T)/∂U, and W the joint rows and
+    /// columns of P. (The elastic final state and the strain depend nonlinearly on U and are
+    /// left to BFGS.)
+    fn known_curvature(&self) -> Option<KnownCurvature> {
+        let t_end = self.problem.task.duration;
+        let nk = self.basis.knot_count();
+        // ∫(T − t) φ_k and ∫ φ_k: exact with 4 Gauss points (cubic × linear).
+        let (mut a, mut b) = (vec![0.0; nk], vec![0.0; nk]);
+        self.basis.adjoint(|t| t_end - t, 4, &mut a).ok()?;
+        self.basis.adjoint(|_| 1.0, 4, &mut b).ok()?;
+        let (m, nc) = (self.problem.model.n_rigid(), self.problem.model.n_coords());
+        let ch = self.channels;
+        // ∂u_j/∂(channel c): 1 for the joint a free channel drives, the line's direction.
+        let du = |j: usize, c: usize| match &self.param {
+            Param::Free(_) => f64::from(u8::from(self.problem.moving[c] == j)),
+            Param::Line(p) => p.direction()[j],
+        };
+        let mut rows = Vec::with_capacity(2 * m);
+        for w in [&a, &b] {
+            for j in 0..m {
+                let mut e = vec![0.0; nk * ch];
+                for k in 0..nk {
+                    for c in 0..ch {
+                        e[k * ch + c] = w[k] * du(j, c);
+                    }
+                }
+                rows.push(e);
+            }
+        }
+        let idx: Vec<usize> = (0..m).chain(nc..nc + m).collect();
+        let weight = idx
+            .iter()
+            .flat_map(|&i| idx.iter().map(move |&j| (i, j)))
+            .map(|(i, j)| self.problem.p[(i, j)])
+            .collect();
+        Some(KnownCurvature { rows, weight })
     }
 }
 
