@@ -49,6 +49,10 @@ pub struct Args {
     /// Use L-BFGS with this many correction pairs instead of dense BFGS.
     #[arg(long)]
     pub lbfgs: Option<usize>,
+    /// Start BFGS from a scaled identity instead of the exact curvature of the final joint
+    /// state (docs/method.md, "Preconditioning").
+    #[arg(long)]
+    pub no_precondition: bool,
     /// Solve at the final knot count only (no coarse-to-fine refinement).
     #[arg(long)]
     pub no_refine: bool,
@@ -119,6 +123,7 @@ fn settings(args: &Args, problem: &Problem) -> CliResult<Settings> {
         tol: args.tol,
         gtol: args.gtol,
         memory: args.lbfgs,
+        precondition: !args.no_precondition,
         ..bfgs::Settings::default()
     };
     s.refine = !args.no_refine;
