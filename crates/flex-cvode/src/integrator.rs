@@ -150,6 +150,15 @@ impl Integrator {
                 self.check_ls(flag, "CVodeSetLinearSolver")?;
                 let flag = sun::CVodeSetJacFn(self.mem, Some(callbacks::jacobian));
                 self.check_ls(flag, "CVodeSetJacFn")?;
+                // `validate` bounded both by i32::MAX, so the casts are exact.
+                if let Some(k) = self.options.jac_eval_frequency {
+                    let flag = sun::CVodeSetJacEvalFrequency(self.mem, k as c_long);
+                    self.check_ls(flag, "CVodeSetJacEvalFrequency")?;
+                }
+                if let Some(k) = self.options.lsetup_frequency {
+                    let flag = sun::CVodeSetLSetupFrequency(self.mem, k as c_long);
+                    self.check(flag, "CVodeSetLSetupFrequency")?;
+                }
             }
             Method::Adams => {
                 // m = 0: plain fixed-point iteration, no Anderson acceleration.
@@ -162,6 +171,10 @@ impl Integrator {
                     "CVodeSetNonlinearSolver",
                 )?;
             }
+        }
+        if let Some(q) = self.options.max_order {
+            // `validate` bounded q by 12.
+            self.check(sun::CVodeSetMaxOrd(self.mem, q as c_int), "CVodeSetMaxOrd")?;
         }
         if let Some(h) = self.options.max_step {
             self.check(sun::CVodeSetMaxStep(self.mem, h), "CVodeSetMaxStep")?;

@@ -18,6 +18,16 @@ pub enum Method {
     AdamsNewton,
 }
 
+impl Method {
+    /// The highest order CVODE implements for this method: 5 for BDF, 12 for Adams–Moulton.
+    pub fn max_order(self) -> usize {
+        match self {
+            Method::Bdf => 5,
+            Method::Adams | Method::AdamsNewton => 12,
+        }
+    }
+}
+
 /// The absolute tolerance: one value for all components or one per component.
 #[derive(Debug, Clone, PartialEq)]
 pub enum AbsTol {
@@ -54,10 +64,24 @@ pub struct Options {
     /// |h| of the first step, in time units (> 0; its sign follows the direction of the solve);
     /// `None`: CVODE estimates it.
     pub init_step: Option<f64>,
+    /// Highest order the method may use: 1–5 for [`Method::Bdf`], 1–12 for the Adams methods;
+    /// `None`: the method's maximum. A lower cap can pay on small systems: CVODE's predictor
+    /// costs q(q+1)/2 vector operations per step at order q, which at n = 8 and q = 12 is as
+    /// much as a cheap right-hand side.
+    pub max_order: Option<usize>,
+    /// Most steps between Jacobian evaluations (CVODE's `msbj`, ≥ 1; only for the Newton
+    /// methods); `None`: CVODE's default, 51. CVODE also re-evaluates the Jacobian whenever the
+    /// Newton iteration fails to converge with a stale one, so a larger value only saves
+    /// Jacobians where the old one still converges.
+    pub jac_eval_frequency: Option<usize>,
+    /// Most steps between linear-solver setups, i.e. refactorisations of I − γJ (CVODE's
+    /// `msbp`, ≥ 1; only for the Newton methods); `None`: CVODE's default, 20.
+    pub lsetup_frequency: Option<usize>,
 }
 
 impl Default for Options {
-    /// BDF, rtol = 1e-6, atol = 1e-9, at most 100 000 steps, no step-size bounds.
+    /// BDF, rtol = 1e-6, atol = 1e-9, at most 100 000 steps, no step-size bounds, CVODE's
+    /// defaults for the maximum order and the Jacobian and setup frequencies.
     fn default() -> Self {
         Options {
             method: Method::Bdf,
@@ -66,6 +90,9 @@ impl Default for Options {
             max_steps: 100_000,
             max_step: None,
             init_step: None,
+            max_order: None,
+            jac_eval_frequency: None,
+            lsetup_frequency: None,
         }
     }
 }
@@ -117,6 +144,33 @@ impl Options {
                 if !(h.is_finite() && h > 0.0) {
                     return bad(format!("{name} must be finite and > 0, got {h}"));
                 }
+            }
+        }
+        if let Some(q) = self.max_order {
+            let top = self.method.max_order();
+            if !(1..=top).contains(&q) {
+                return bad(format!(
+                    "max_order must be in 1..={top} for {:?}, got {q}",
+                    self.method
+                ));
+            }
+        }
+        for (name, v) in [
+            ("jac_eval_frequency", self.jac_eval_frequency),
+            ("lsetup_frequency", self.lsetup_frequency),
+        ] {
+            match v {
+                Some(0) => return bad(format!("{name} must be at least 1 step, got 0")),
+                // CVODE takes a C long; anything near that is a caller bug, not a setting.
+                Some(k) if k > i32::MAX as usize => {
+                    return bad(format!("{name} must be at most {}, got {k}", i32::MAX))
+                }
+                Some(_) if self.method == Method::Adams => {
+                    return bad(format!(
+                        "{name} applies only to the Newton methods (Bdf, AdamsNewton), not Adams"
+                    ))
+                }
+                _ => {}
             }
         }
         Ok(())

@@ -294,6 +294,38 @@ fn invalid_options_are_rejected() {
     expect_invalid(with(&|o| o.max_step = Some(0.0)), "max_step");
     expect_invalid(with(&|o| o.init_step = Some(f64::INFINITY)), "init_step");
     expect_invalid(Integrator::new(0, Options::default()), "dimension");
+    // Orders beyond what CVODE implements for the method (BDF 5, Adams 12), and order 0.
+    expect_invalid(with(&|o| o.max_order = Some(0)), "max_order");
+    expect_invalid(with(&|o| o.max_order = Some(6)), "max_order");
+    let adams = |f: &dyn Fn(&mut Options)| {
+        let mut o = Options::new(Method::AdamsNewton, 1e-6, 1e-9);
+        f(&mut o);
+        Integrator::new(2, o)
+    };
+    expect_invalid(adams(&|o| o.max_order = Some(13)), "max_order");
+    expect_invalid(
+        with(&|o| o.jac_eval_frequency = Some(0)),
+        "jac_eval_frequency",
+    );
+    expect_invalid(with(&|o| o.lsetup_frequency = Some(0)), "lsetup_frequency");
+    // Fixed-point Adams has no Jacobian or linear solver to set up.
+    let fixed_point = |f: &dyn Fn(&mut Options)| {
+        let mut o = Options::new(Method::Adams, 1e-6, 1e-9);
+        f(&mut o);
+        Integrator::new(2, o)
+    };
+    expect_invalid(
+        fixed_point(&|o| o.jac_eval_frequency = Some(10)),
+        "jac_eval_frequency",
+    );
+    // The extremes that are valid are accepted.
+    assert!(adams(&|o| o.max_order = Some(12)).is_ok());
+    assert!(with(&|o| o.max_order = Some(1)).is_ok());
+    assert!(adams(&|o| {
+        o.jac_eval_frequency = Some(1);
+        o.lsetup_frequency = Some(1000)
+    })
+    .is_ok());
 }
 
 #[test]

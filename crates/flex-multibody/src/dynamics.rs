@@ -63,13 +63,45 @@ pub(crate) fn check_len(
 /// Fills `d.mass` and `d.h` from `d.q`, `d.qd` (the frames pass included).
 pub(crate) fn mass_and_bias<S: RealField + Copy>(model: &Model, d: &mut Data<S>) {
     frames(model, d);
+    mass_and_bias_rows(model, d, 0);
     let n = d.n;
-    d.mass.fill(S::zero());
-    d.h.fill(S::zero());
+    for i in 0..n {
+        for j in 0..i {
+            d.mass[(j, i)] = d.mass[(i, j)];
+        }
+    }
+}
+
+/// Fills only the elastic rows m..n of M (the lower triangle: M_er and M_ee's entries (i, j),
+/// j ≤ i) and of h, from `d.q`, `d.qd` (the frames pass included). The state equation needs
+/// nothing else: rows 0..m (M_rr, h_r) are only needed for the joint torques. Other entries of
+/// `d.mass` and `d.h` are left as they were.
+pub(crate) fn elastic_mass_and_bias<S: RealField + Copy>(model: &Model, d: &mut Data<S>) {
+    frames(model, d);
+    mass_and_bias_rows(model, d, model.n_rigid());
+}
+
+/// Rows `first..n` of the lower triangle of M and of h, after a frames pass.
+///
+/// A rigid body contributes to row i only through its partial velocities for coordinate i, which
+/// are exactly zero when coordinate i does not move its frame; so for the elastic rows
+/// (`first` = m) a body on a frame no elastic coordinate moves adds exact zeros and is skipped.
+fn mass_and_bias_rows<S: RealField + Copy>(model: &Model, d: &mut Data<S>, first: usize) {
+    let n = d.n;
+    for i in first..n {
+        d.h[i] = S::zero();
+        for j in 0..=i {
+            d.mass[(i, j)] = S::zero();
+        }
+    }
     let g = cv::<S>(&model.gravity);
     let two: S = c(2.0);
+    let skip_rigid_frames = first == model.n_rigid();
     for b in &model.bodies {
         let k = b.frame;
+        if skip_rigid_frames && !model.frames_moved_by_elastic[k] {
+            continue;
+        }
         let rho = d.rot[k] * cv::<S>(&b.com);
         let (w, al) = (d.omega[k], d.alpha[k]);
         let m: S = c(b.mass);
@@ -81,7 +113,7 @@ pub(crate) fn mass_and_bias<S: RealField + Copy>(model: &Model, d: &mut Data<S>)
             d.jw[j] = d.p_omega[k * n + j];
             d.iw_jw[j] = iw * d.jw[j];
         }
-        for i in 0..n {
+        for i in first..n {
             d.h[i] += d.jv[i].dot(&a_bias) * m + d.jw[i].dot(&t_bias);
             for j in 0..=i {
                 let mij = d.jv[i].dot(&d.jv[j]) * m + d.jw[i].dot(&d.iw_jw[j]);
@@ -109,16 +141,11 @@ pub(crate) fn mass_and_bias<S: RealField + Copy>(model: &Model, d: &mut Data<S>)
         for &(idx, coef) in &p.shape[..p.nshape] {
             d.jv[idx] += bw * c::<S>(coef);
         }
-        for i in 0..n {
+        for i in first..n {
             d.h[i] += d.jv[i].dot(&a_bias) * m;
             for j in 0..=i {
                 d.mass[(i, j)] += d.jv[i].dot(&d.jv[j]) * m;
             }
-        }
-    }
-    for i in 0..n {
-        for j in 0..i {
-            d.mass[(j, i)] = d.mass[(i, j)];
         }
     }
 }
@@ -168,8 +195,37 @@ pub(crate) fn cholesky_solve_in_place<S: RealField + Copy>(
 }
 
 /// The state derivative ẋ = f(x, u) of eq. (2.16) into `d.xdot`, for x = (q_r, q_e, q̇_r, q̇_e)
-/// and u = q̈_r.
+/// and u = q̈_r; leaves the whole M and h in `d.mass` and `d.h` (for the joint torques).
 pub(crate) fn state_derivative<S: RealField + Copy>(
+    model: &Model,
+    d: &mut Data<S>,
+    x: &[S],
+    u: &[S],
+) -> Result<(), DynamicsError> {
+    let n = model.n_coords();
+    d.set_coords(&x[..n], &x[n..]);
+    mass_and_bias(model, d);
+    elastic_accelerations(model, d, x, u)
+}
+
+/// ẋ = f(x, u) as [`state_derivative`], computing only the elastic rows of M and h
+/// ([`elastic_mass_and_bias`]): the same result to rounding, for the right-hand side of the
+/// forward simulation. `d.mass` and `d.h` hold only their elastic rows afterwards.
+pub(crate) fn elastic_state_derivative<S: RealField + Copy>(
+    model: &Model,
+    d: &mut Data<S>,
+    x: &[S],
+    u: &[S],
+) -> Result<(), DynamicsError> {
+    let n = model.n_coords();
+    d.set_coords(&x[..n], &x[n..]);
+    elastic_mass_and_bias(model, d);
+    elastic_accelerations(model, d, x, u)
+}
+
+/// The rest of eq. (2.16) once the elastic rows of M (lower triangle) and h are in `d`:
+/// ẋ = (q̇_r, q̇_e, u, q̈_e) with M_ee q̈_e = −(M_er u + h_e + K q_e).
+fn elastic_accelerations<S: RealField + Copy>(
     model: &Model,
     d: &mut Data<S>,
     x: &[S],
@@ -177,14 +233,11 @@ pub(crate) fn state_derivative<S: RealField + Copy>(
 ) -> Result<(), DynamicsError> {
     let (m, s) = (model.n_rigid(), model.n_elastic());
     let n = m + s;
-    d.set_coords(&x[..n], &x[n..]);
-    mass_and_bias(model, d);
     d.xdot[..n].copy_from_slice(&x[n..]);
     d.xdot[n..n + m].copy_from_slice(u);
     if s == 0 {
         return Ok(());
     }
-    // M_ee q̈_e = −(M_reᵀ u + h_e + K q_e)
     let mut kq = std::mem::replace(&mut d.rhs_full, DVector::zeros(0));
     kq.fill(S::zero());
     add_stiffness_force(model, &x[..n], &mut kq);
@@ -194,8 +247,9 @@ pub(crate) fn state_derivative<S: RealField + Copy>(
             r += d.mass[(m + a, i)] * u[i];
         }
         d.rhs_e[a] = -r;
+        // Only the lower triangle is filled in the elastic-rows case; M_ee is symmetric.
         for b in 0..s {
-            d.mee[(a, b)] = d.mass[(m + a, m + b)];
+            d.mee[(a, b)] = d.mass[(m + a.max(b), m + a.min(b))];
         }
     }
     d.rhs_full = kq;

@@ -87,6 +87,9 @@ pub struct Model {
     m: usize,
     s: usize,
     pub(crate) frames: Vec<FrameDef>,
+    /// Per frame: whether an elastic coordinate moves it (its own motion or an ancestor's), i.e.
+    /// whether a body fixed in it can have non-zero partial velocities for elastic coordinates.
+    pub(crate) frames_moved_by_elastic: Vec<bool>,
     pub(crate) bodies: Vec<RigidBody>,
     pub(crate) points: Vec<MassPoint>,
     pub(crate) beams: Vec<BeamInfo>,
@@ -123,6 +126,7 @@ impl Model {
             m,
             s,
             frames: Vec::new(),
+            frames_moved_by_elastic: Vec::new(),
             bodies: Vec::new(),
             points: Vec::new(),
             beams: Vec::new(),
@@ -181,6 +185,12 @@ impl Model {
     }
 
     fn push_frame(&mut self, parent: Option<usize>, offset: Vector3<f64>, motion: Motion) -> usize {
+        let own = match motion {
+            Motion::Revolute { coord, .. } => coord >= self.m,
+            Motion::BeamTip { .. } => true,
+        };
+        let inherited = parent.is_some_and(|p| self.frames_moved_by_elastic[p]);
+        self.frames_moved_by_elastic.push(own || inherited);
         self.frames.push(FrameDef {
             parent,
             offset,

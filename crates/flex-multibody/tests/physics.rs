@@ -26,6 +26,50 @@ fn mass_matrix_is_symmetric_positive_definite() {
     }
 }
 
+/// The state equation computes only the elastic rows of M and h; it must equal eq. (2.16) solved
+/// with the whole M and h from `mass_and_nonlinear`: q̈_e = −M_ee⁻¹(M_er u + h_e + K q_e).
+#[test]
+fn state_derivative_equals_the_full_mass_matrix_solve() {
+    let mut rng = Rng::new(7);
+    for name in BENCHMARKS {
+        let model = benchmark(name);
+        let mut ws = model.workspace();
+        let (m, s) = (model.n_rigid(), model.n_elastic());
+        let nc = m + s;
+        let mut xdot = vec![0.0; 2 * nc];
+        for _ in 0..20 {
+            let x = random_state(&model, &mut rng);
+            let u: Vec<f64> = (0..m).map(|_| rng.uniform(-5.0, 5.0)).collect();
+            model.state_derivative(&mut ws, &x, &u, &mut xdot).unwrap();
+            let (mass, h) = model
+                .mass_and_nonlinear(&mut ws, &x[..nc], &x[nc..])
+                .unwrap();
+            let mee = mass.view((m, m), (s, s)).into_owned();
+            let mer = mass.view((m, 0), (s, m)).into_owned();
+            let qe = nalgebra::DVector::from_column_slice(&x[m..nc]);
+            let rhs = -(mer * nalgebra::DVector::from_column_slice(&u)
+                + h.rows(m, s)
+                + model.stiffness() * qe);
+            let qdd_e = mee.cholesky().expect("M_ee positive definite").solve(&rhs);
+            // The kinematic rows are copies, so exactly equal.
+            assert_eq!(&xdot[..nc], &x[nc..], "{name}: q̇ rows");
+            assert_eq!(&xdot[nc..nc + m], &u[..], "{name}: u rows");
+            // The elastic rows of M and h are computed by the same operations in both paths, so
+            // they differ at most by the rounding of the two s × s solves: 1e-14 relative.
+            let scale = qdd_e.amax();
+            for a in 0..s {
+                let err = (xdot[nc + m + a] - qdd_e[a]).abs();
+                assert!(
+                    err <= 1e-14 * scale,
+                    "{name}: q̈_e[{a}] = {} vs {}, error {err:e} of scale {scale:e}",
+                    xdot[nc + m + a],
+                    qdd_e[a]
+                );
+            }
+        }
+    }
+}
+
 /// Central finite differences of f in every state and input direction.
 fn fd_jacobian(model: &Model, x: &[f64], u: &[f64]) -> (DMatrix<f64>, DMatrix<f64>) {
     let (n, m) = (model.n_state(), model.n_rigid());

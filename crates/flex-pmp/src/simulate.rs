@@ -27,7 +27,8 @@ pub fn integrator_options(problem: &Problem) -> Options {
 }
 
 /// The state equation as an ODE for CVODE, with ∂f/∂x from the multibody crate's exact
-/// (dual-number) Jacobian for the Newton iteration.
+/// (dual-number) Jacobian for the Newton iteration (∂f/∂u is not needed: u is a given function
+/// of t).
 pub struct StateOde<'a, I: JointInput> {
     problem: &'a Problem,
     input: &'a I,
@@ -35,7 +36,6 @@ pub struct StateOde<'a, I: JointInput> {
     u: Vec<f64>,
     xdot: Vec<f64>,
     fx: DMatrix<f64>,
-    fu: DMatrix<f64>,
 }
 
 impl<'a, I: JointInput> StateOde<'a, I> {
@@ -49,7 +49,6 @@ impl<'a, I: JointInput> StateOde<'a, I> {
             u: vec![0.0; m],
             xdot: vec![0.0; n],
             fx: DMatrix::zeros(n, n),
-            fu: DMatrix::zeros(n, m),
         }
     }
 }
@@ -83,14 +82,7 @@ impl<I: JointInput> OdeSystem for StateOde<'_, I> {
         self.input.accel(t, &mut self.u);
         self.problem
             .model
-            .state_jacobians(
-                &mut self.ws,
-                y,
-                &self.u,
-                &mut self.xdot,
-                &mut self.fx,
-                &mut self.fu,
-            )
+            .state_jacobian_x(&mut self.ws, y, &self.u, &mut self.xdot, &mut self.fx)
             .map_err(recoverable)?;
         // Both are column-major.
         jac.copy_from_slice(self.fx.as_slice());

@@ -76,6 +76,23 @@ fn main() {
     if let Some(a) = flag("--atol") {
         task.integrator.atol = a.parse().expect("--atol X");
     }
+    // `--max-order Q`, `--msbj K`, `--msbp K`: CVODE's order cap and Jacobian / setup
+    // frequencies for every method that takes them, to sweep the settings.
+    let parse_opt = |name: &str| flag(name).map(|s| s.parse::<usize>().expect("integer"));
+    let (max_order, msbj, msbp) = (
+        parse_opt("--max-order"),
+        parse_opt("--msbj"),
+        parse_opt("--msbp"),
+    );
+    let tune = |o: &mut flex_cvode::Options| {
+        if o.method != Method::Adams {
+            o.jac_eval_frequency = msbj.or(o.jac_eval_frequency);
+            o.lsetup_frequency = msbp.or(o.lsetup_frequency);
+        }
+        o.max_order = max_order
+            .map(|q| q.min(o.method.max_order()))
+            .or(o.max_order);
+    };
     let problem = Problem::new(task).expect("problem");
     let input = QuinticInput::new(&problem).expect("quintic");
     let t_end = problem.task.duration;
@@ -85,11 +102,12 @@ fn main() {
     // `--profile bdf|adams`: only repeat the solve, for `perf record` (docs/performance.md).
     if let Some(name) = flag("--profile") {
         let mut options = integrator_options(&problem);
-        options.method = if name == "adams" {
-            Method::Adams
-        } else {
-            Method::Bdf
+        options.method = match name.as_str() {
+            "adams" => Method::Adams,
+            "adams-newton" => Method::AdamsNewton,
+            _ => Method::Bdf,
         };
+        tune(&mut options);
         let mut integ = Integrator::new(n, options).expect("integrator");
         for _ in 0..reps {
             black_box(simulate(&problem, &input, &mut integ).expect("simulate"));
@@ -101,6 +119,7 @@ fn main() {
     for method in [Method::Bdf, Method::Adams, Method::AdamsNewton] {
         let mut options = integrator_options(&problem);
         options.method = method;
+        tune(&mut options);
         let mut integ = Integrator::new(n, options).expect("integrator");
         // One unmeasured run warms caches and the allocator.
         let sol = simulate(&problem, &input, &mut integ).expect("simulate");
