@@ -40,6 +40,10 @@ pub struct Integrator {
     errors: Box<ErrorSink>,
     /// Receives f(t0, y0) during each solve (kept to avoid allocating it per solve).
     first_rhs: Vec<f64>,
+    /// Stored points of the longest successful solve so far: the next solution reserves that
+    /// much (plus a margin), since repeated solves of one problem take similar step counts and
+    /// growing by doubling would copy the whole record about log2(points) times.
+    points_hint: usize,
 }
 
 // SAFETY: every SUNDIALS object here is serial, owned by this Integrator alone and used only
@@ -92,6 +96,7 @@ impl Integrator {
             nls: ptr::null_mut(),
             errors: Box::new(ErrorSink::default()),
             first_rhs: vec![0.0; dim],
+            points_hint: 0,
         };
         // On any early return `it` is dropped, freeing whatever was allocated so far.
         unsafe { it.configure(n)? };
@@ -297,7 +302,10 @@ impl Integrator {
             "CVodeSetUserData",
         )?;
 
-        let mut solution = Solution::new(n);
+        // A 1/8 margin covers the step-count changes between an optimiser's iterations; beyond
+        // it the Vecs double once.
+        let hint = self.points_hint + self.points_hint / 8;
+        let mut solution = Solution::with_capacity(n, hint);
         let mut steps = 0usize;
         let mut t_reached = t0;
         loop {
@@ -365,6 +373,7 @@ impl Integrator {
             }
         }
         solution.set_stats(self.stats()?);
+        self.points_hint = self.points_hint.max(solution.len());
         Ok(solution)
     }
 

@@ -46,14 +46,16 @@ pub struct Solution {
 }
 
 impl Solution {
-    pub(crate) fn new(dim: usize) -> Self {
+    /// An empty solution with room for `points` stored points, so that recording them never
+    /// reallocates (each reallocation copies everything stored so far).
+    pub(crate) fn with_capacity(dim: usize, points: usize) -> Self {
         Solution {
             dim,
-            times: Vec::new(),
-            states: Vec::new(),
-            derivatives: Vec::new(),
-            second: Vec::new(),
-            has_second: Vec::new(),
+            times: Vec::with_capacity(points),
+            states: Vec::with_capacity(points * dim),
+            derivatives: Vec::with_capacity(points * dim),
+            second: Vec::with_capacity(points * dim),
+            has_second: Vec::with_capacity(points),
             stats: Stats::default(),
         }
     }
@@ -307,7 +309,7 @@ mod tests {
         let p = |t: f64| 1.0 - 2.0 * t + 0.5 * t * t + 0.25 * t * t * t;
         let dp = |t: f64| -2.0 + t + 0.75 * t * t;
         for times in [vec![0.0, 0.3, 1.1, 2.0], vec![2.0, 1.1, 0.3, 0.0]] {
-            let mut sol = Solution::new(1);
+            let mut sol = Solution::with_capacity(1, 0);
             for &t in &times {
                 sol.push(t, &[p(t)], &[dp(t)], None);
             }
@@ -340,7 +342,7 @@ mod tests {
         let dp = |t: f64| -1.0 + 0.4 * t - 2.1 * t.powi(2) + 0.4 * t.powi(3) + 0.25 * t.powi(4);
         let ddp = |t: f64| 0.4 - 4.2 * t + 1.2 * t.powi(2) + t.powi(3);
         let times = [0.0, 0.4, 1.0, 1.7];
-        let mut sol = Solution::new(1);
+        let mut sol = Solution::with_capacity(1, 0);
         for (k, &t) in times.iter().enumerate() {
             // No ÿ at the first point, as after CVODE's first (order-1) step.
             let a = [ddp(t)];

@@ -32,8 +32,12 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
+/// The counter is global, so the tests take turns (the harness runs them on parallel threads).
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 #[test]
 fn solve_allocates_only_for_the_solution() {
+    let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     for method in [Method::Bdf, Method::Adams] {
         let mut sys = Harmonic { omega: 2.0 };
         let mut integ = Integrator::new(2, Options::new(method, 1e-10, 1e-12)).unwrap();
@@ -49,5 +53,30 @@ fn solve_allocates_only_for_the_solution() {
         );
         assert!(count <= bound, "{count} allocations, bound {bound}");
         assert!(sol.stats().rhs_evals > 10 * bound);
+    }
+}
+
+/// A repeated solve reserves the previous solve's length, so its Solution is allocated once per
+/// stored array (times, states, ẏ, ÿ, flags) and never regrown.
+#[test]
+fn a_repeated_solve_allocates_its_solution_once() {
+    let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    for method in [Method::Bdf, Method::Adams, Method::AdamsNewton] {
+        let mut sys = Harmonic { omega: 2.0 };
+        let mut integ = Integrator::new(2, Options::new(method, 1e-10, 1e-12)).unwrap();
+        let first = integ.solve(&mut sys, 0.0, &[1.0, 0.0], 20.0).unwrap();
+        let before = ALLOCATIONS.load(Ordering::Relaxed);
+        let again = integ.solve(&mut sys, 0.0, &[1.0, 0.0], 20.0).unwrap();
+        let count = ALLOCATIONS.load(Ordering::Relaxed) - before;
+        assert_eq!(
+            again.len(),
+            first.len(),
+            "{method:?}: same problem, same steps"
+        );
+        assert!(first.len() > 100, "{method:?}: {} points", first.len());
+        assert_eq!(
+            count, 5,
+            "{method:?}: {count} allocations for the second solve"
+        );
     }
 }

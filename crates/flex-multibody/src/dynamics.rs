@@ -8,7 +8,7 @@
 
 use crate::kinematics::{c, cv, frames, Data};
 use crate::model::Model;
-use nalgebra::{Cholesky, DMatrix, DVector, RealField, Vector3};
+use nalgebra::{DMatrix, DVector, RealField, Vector3};
 
 /// A dynamics evaluation that cannot produce a finite result.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -170,28 +170,50 @@ pub(crate) fn add_stiffness_force<S: RealField + Copy>(
     }
 }
 
-/// Solves `a x = b` in place by Cholesky, moving `a` into the factorisation and back so that no
-/// memory is allocated. `a` is overwritten by its factor.
+/// Solves `a x = b` in place by Cholesky (a = L Lᵀ), for a symmetric positive-definite `a` of
+/// which only the lower triangle is read; `a`'s lower triangle is overwritten by L and `b` by
+/// x. Written out rather than through nalgebra's `Cholesky`, whose setup dominates for the
+/// 2 × 2 to 7 × 7 matrices here; allocates nothing.
 pub(crate) fn cholesky_solve_in_place<S: RealField + Copy>(
     a: &mut DMatrix<S>,
     b: &mut DVector<S>,
 ) -> Result<(), DynamicsError> {
-    let shape = a.shape();
-    let taken = std::mem::replace(a, DMatrix::zeros(0, 0));
-    let (r, ok) = match Cholesky::new(taken) {
-        Some(ch) => {
-            ch.solve_mut(b);
-            (ch.unpack_dirty(), true)
+    let n = a.nrows();
+    for j in 0..n {
+        let mut djj = a[(j, j)];
+        for k in 0..j {
+            djj -= a[(j, k)] * a[(j, k)];
         }
-        // Only the failure path allocates: the factorisation consumed the buffer.
-        None => (DMatrix::zeros(shape.0, shape.1), false),
-    };
-    *a = r;
-    if ok {
-        Ok(())
-    } else {
-        Err(DynamicsError::NotPositiveDefinite)
+        // `!(> 0)` also rejects NaN.
+        if !(djj > S::zero()) {
+            return Err(DynamicsError::NotPositiveDefinite);
+        }
+        let ljj = djj.sqrt();
+        a[(j, j)] = ljj;
+        for i in j + 1..n {
+            let mut v = a[(i, j)];
+            for k in 0..j {
+                v -= a[(i, k)] * a[(j, k)];
+            }
+            a[(i, j)] = v / ljj;
+        }
     }
+    // L y = b, then Lᵀ x = y.
+    for i in 0..n {
+        let mut v = b[i];
+        for k in 0..i {
+            v -= a[(i, k)] * b[k];
+        }
+        b[i] = v / a[(i, i)];
+    }
+    for i in (0..n).rev() {
+        let mut v = b[i];
+        for k in i + 1..n {
+            v -= a[(k, i)] * b[k];
+        }
+        b[i] = v / a[(i, i)];
+    }
+    Ok(())
 }
 
 /// The state derivative ẋ = f(x, u) of eq. (2.16) into `d.xdot`, for x = (q_r, q_e, q̇_r, q̇_e)
@@ -291,4 +313,48 @@ pub(crate) fn point_in_frame<S: RealField + Copy>(
     local: &Vector3<S>,
 ) -> Vector3<S> {
     d.pos[frame] + d.rot[frame] * local
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The hand-written Cholesky solve agrees with nalgebra's on SPD matrices of the sizes the
+    /// models have (1 to 7), reading only the lower triangle, and rejects indefinite and NaN
+    /// matrices.
+    #[test]
+    fn cholesky_solve_matches_nalgebra_and_rejects_non_spd() {
+        for n in 1..=7 {
+            // A = BᵀB + I with a fixed, non-symmetric B: SPD with condition number ~ 10².
+            let b = DMatrix::from_fn(n, n, |i, j| ((3 * i + 5 * j) % 7) as f64 / 7.0 - 0.4);
+            let a = b.transpose() * &b + DMatrix::identity(n, n);
+            let rhs = DVector::from_fn(n, |i, _| 1.0 + i as f64);
+            let reference = a.clone().cholesky().expect("SPD").solve(&rhs);
+            let mut work = a.clone();
+            // Garbage above the diagonal must not matter.
+            for i in 0..n {
+                for j in i + 1..n {
+                    work[(i, j)] = 1e3;
+                }
+            }
+            let mut x = rhs.clone();
+            cholesky_solve_in_place(&mut work, &mut x).expect("SPD");
+            // Two backward-stable solves of a well-conditioned system: agreement to ~1e-15
+            // relative; 1e-13 leaves room for the condition number.
+            let err = (&x - &reference).amax();
+            assert!(err <= 1e-13 * reference.amax(), "n = {n}: error {err:e}");
+        }
+        let mut indefinite = DMatrix::from_row_slice(2, 2, &[1.0, 2.0, 2.0, 1.0]);
+        let mut x = DVector::from_element(2, 1.0);
+        assert_eq!(
+            cholesky_solve_in_place(&mut indefinite, &mut x),
+            Err(DynamicsError::NotPositiveDefinite)
+        );
+        let mut nan = DMatrix::from_element(1, 1, f64::NAN);
+        let mut y = DVector::from_element(1, 1.0);
+        assert_eq!(
+            cholesky_solve_in_place(&mut nan, &mut y),
+            Err(DynamicsError::NotPositiveDefinite)
+        );
+    }
 }

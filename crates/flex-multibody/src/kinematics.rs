@@ -23,8 +23,15 @@ pub(crate) fn cv<S: RealField + Copy>(v: &Vector3<f64>) -> Vector3<S> {
 /// Rotation by `angle` (rad) about the unit `axis` (Rodrigues' formula; exact, not linearised).
 pub(crate) fn rotation<S: RealField + Copy>(axis: &Vector3<f64>, angle: S) -> Matrix3<S> {
     let (s, co) = angle.sin_cos();
-    let k = cv::<S>(axis).cross_matrix();
-    Matrix3::identity() + k * s + k * k * (S::one() - co)
+    // K and K² are constants of the model: form them in f64, so that only the two scalings are
+    // in S (for dual numbers K·K would cost 27 dual products).
+    let k = axis.cross_matrix();
+    let k2 = k * k;
+    let one_minus_cos = S::one() - co;
+    Matrix3::from_fn(|i, j| {
+        let id = if i == j { S::one() } else { S::zero() };
+        id + c::<S>(k[(i, j)]) * s + c::<S>(k2[(i, j)]) * one_minus_cos
+    })
 }
 
 /// Per-evaluation scratch space for one scalar type. Sized once for a model; evaluations
@@ -52,7 +59,7 @@ pub struct Data<S: RealField + Copy> {
     /// Mass matrix M(q) (n × n) and nonlinear terms h(q, q̇) (inertial and gravity; not K q_e).
     pub(crate) mass: DMatrix<S>,
     pub(crate) h: DVector<S>,
-    /// M_ee block, moved into a Cholesky factorisation and back without allocating.
+    /// M_ee block, factorised in place by Cholesky (no allocation).
     pub(crate) mee: DMatrix<S>,
     pub(crate) rhs_e: DVector<S>,
     pub(crate) full: DMatrix<S>,
