@@ -184,8 +184,8 @@ pub(crate) fn cholesky_solve_in_place<S: RealField + Copy>(
         for k in 0..j {
             djj -= a[(j, k)] * a[(j, k)];
         }
-        // `!(> 0)` also rejects NaN.
-        if !(djj > S::zero()) {
+        // Not greater than zero, or incomparable (NaN): not positive definite.
+        if djj.partial_cmp(&S::zero()) != Some(std::cmp::Ordering::Greater) {
             return Err(DynamicsError::NotPositiveDefinite);
         }
         let ljj = djj.sqrt();
