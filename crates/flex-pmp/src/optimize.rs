@@ -300,9 +300,11 @@ impl Objective for Evaluator<'_> {
 /// the looser costate halves the cost of a gradient. With the default rtol 1e-8 the costate's
 /// 1e-6 still gives gradients that agree with finite differences of J to ~1e-6.
 pub fn costate_options(problem: &Problem) -> flex_cvode::Options {
-    let mut o = integrator_options(problem);
-    o.rtol *= 100.0;
-    o.atol = flex_cvode::AbsTol::Scalar(problem.task.integrator.atol * 100.0);
+    // Built from the task's tolerances, not from `integrator_options`: the forward method and
+    // its solver settings (docs/performance.md) were tuned for the state equation only.
+    let s = &problem.task.integrator;
+    let mut o = flex_cvode::Options::new(flex_cvode::Method::Bdf, s.rtol * 100.0, s.atol * 100.0);
+    o.max_steps = s.max_steps;
     o
 }
 

@@ -18,11 +18,51 @@ pub enum SimError {
     Dynamics(#[from] DynamicsError),
 }
 
-/// CVODE settings for a problem: BDF with the exact Jacobian, the task's tolerances.
+/// CVODE settings for the forward simulation of a problem: the task's method (default
+/// [`Method::AdamsNewton`]), tolerances and step limit, with the solver settings of
+/// [`method_options`].
 pub fn integrator_options(problem: &Problem) -> Options {
+    method_options(problem, problem.task.integrator.method)
+}
+
+/// Highest Adams order of the forward simulation. The state equation's 8–14 components make
+/// CVODE's own work per step (a predictor of q(q+1)/2 vector sums, the order-q corrector
+/// coefficients) comparable to a right-hand side, so order 12 costs more per step than it saves
+/// in steps; 7 was the fastest cap on remspatial and testbed-task1 (8 on remgravity-fast, by
+/// 7 %), measured in docs/performance.md.
+pub const ADAMS_MAX_ORDER: usize = 7;
+
+/// Most steps between Jacobian evaluations of the forward simulation's Newton methods (CVODE's
+/// default is 51). ∂f/∂x of the state equation changes only with the configuration, slowly
+/// compared with the step size, and CVODE re-evaluates it anyway whenever Newton fails to
+/// converge with the old one, so a stale Jacobian costs at most a few extra iterations, not
+/// accuracy (the error test is on the converged corrector).
+pub const JAC_EVAL_FREQUENCY: usize = 1000;
+
+/// Most steps between refactorisations of I − γJ (CVODE's default is 20); CVODE still
+/// refactorises whenever γ = h·β₀ has changed by more than 30 %.
+pub const LSETUP_FREQUENCY: usize = 100;
+
+/// The forward simulation's CVODE settings with `method` in place of the task's: the task's
+/// tolerances and step limit, and for the Newton methods the Jacobian and setup frequencies
+/// [`JAC_EVAL_FREQUENCY`], [`LSETUP_FREQUENCY`]; Adams orders are capped at
+/// [`ADAMS_MAX_ORDER`].
+pub fn method_options(problem: &Problem, method: Method) -> Options {
     let s = &problem.task.integrator;
-    let mut o = Options::new(Method::Bdf, s.rtol, s.atol);
+    let mut o = Options::new(method, s.rtol, s.atol);
     o.max_steps = s.max_steps;
+    match method {
+        Method::Bdf => {
+            o.jac_eval_frequency = Some(JAC_EVAL_FREQUENCY);
+            o.lsetup_frequency = Some(LSETUP_FREQUENCY);
+        }
+        Method::AdamsNewton => {
+            o.max_order = Some(ADAMS_MAX_ORDER);
+            o.jac_eval_frequency = Some(JAC_EVAL_FREQUENCY);
+            o.lsetup_frequency = Some(LSETUP_FREQUENCY);
+        }
+        Method::Adams => o.max_order = Some(ADAMS_MAX_ORDER),
+    }
     o
 }
 

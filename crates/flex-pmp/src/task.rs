@@ -9,6 +9,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use flex_cvode::Method;
 use flex_multibody::desc::ChainDesc;
 use flex_multibody::file::source::{KeyPath, Source};
 use flex_multibody::file::{load_referenced_model, FileError};
@@ -20,6 +21,17 @@ pub const DEFAULT_RTOL: f64 = 1e-8;
 pub const DEFAULT_ATOL: f64 = 1e-10;
 /// Default limit on integrator steps per integration.
 pub const DEFAULT_MAX_STEPS: usize = 200_000;
+/// Default method of the forward simulation: Adams–Moulton with Newton iteration and the exact
+/// Jacobian, the fastest of the three on every benchmark task at the default tolerances
+/// (docs/performance.md, "Simulation").
+pub const DEFAULT_METHOD: Method = Method::AdamsNewton;
+
+/// The task-file spellings of the methods, in the order the error message lists them.
+const METHOD_NAMES: [(&str, Method); 3] = [
+    ("bdf", Method::Bdf),
+    ("adams", Method::Adams),
+    ("adams-newton", Method::AdamsNewton),
+];
 
 /// A validated task.
 #[derive(Debug, Clone, PartialEq)]
@@ -66,6 +78,9 @@ pub struct ControllerGains {
 /// Integrator settings of a task.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct IntegratorSettings {
+    /// CVODE method of the forward simulation (task key `method`: "bdf", "adams" or
+    /// "adams-newton"); the costate has its own (`optimize::costate_options`).
+    pub method: Method,
     /// Relative tolerance (> 0).
     pub rtol: f64,
     /// Absolute tolerance, in the units of each state component (> 0).
@@ -77,6 +92,7 @@ pub struct IntegratorSettings {
 impl Default for IntegratorSettings {
     fn default() -> Self {
         Self {
+            method: DEFAULT_METHOD,
             rtol: DEFAULT_RTOL,
             atol: DEFAULT_ATOL,
             max_steps: DEFAULT_MAX_STEPS,
@@ -119,6 +135,7 @@ struct RawController {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawIntegrator {
+    method: Option<String>,
     rtol: Option<f64>,
     atol: Option<f64>,
     max_steps: Option<usize>,
@@ -170,6 +187,22 @@ pub fn parse_task(text: &str, path: &Path) -> Result<Task, FileError> {
         None => IntegratorSettings::default(),
         Some(ri) => {
             let k = root.key("integrator");
+            let method = match ri.method {
+                None => DEFAULT_METHOD,
+                Some(name) => match METHOD_NAMES.iter().find(|(n, _)| *n == name) {
+                    Some(&(_, m)) => m,
+                    None => {
+                        let names: Vec<String> = METHOD_NAMES
+                            .iter()
+                            .map(|(n, _)| format!("\"{n}\""))
+                            .collect();
+                        return Err(src.error(
+                            &k.key("method"),
+                            format!("must be one of {}, got \"{name}\"", names.join(", ")),
+                        ));
+                    }
+                },
+            };
             let rtol = src.positive(&k.key("rtol"), ri.rtol.unwrap_or(DEFAULT_RTOL), "")?;
             let atol = src.positive(&k.key("atol"), ri.atol.unwrap_or(DEFAULT_ATOL), "")?;
             let max_steps = ri.max_steps.unwrap_or(DEFAULT_MAX_STEPS);
@@ -180,6 +213,7 @@ pub fn parse_task(text: &str, path: &Path) -> Result<Task, FileError> {
                 ));
             }
             IntegratorSettings {
+                method,
                 rtol,
                 atol,
                 max_steps,

@@ -137,6 +137,7 @@ fn laura_sara_locks_laura_and_the_wrist() {
 fn integrator_defaults_and_overrides() {
     let d = IntegratorSettings::default();
     assert_eq!((d.rtol, d.atol, d.max_steps), (1e-8, 1e-10, 200_000));
+    assert_eq!(d.method, flex_cvode::Method::AdamsNewton);
     // parse_task resolves the model relative to the path it is given.
     let path = root().join("tasks/inline.toml");
     let text = r#"
@@ -160,6 +161,18 @@ atol = 1e-6
     assert_angles(&t.start, &[0.0, 0.0]);
     assert_angles(&t.goal, &[0.0, 45.0]);
     assert_eq!(t.duration, 2.0);
+    assert_eq!(t.integrator.method, flex_cvode::Method::AdamsNewton);
+    // Each method's spelling; the other keys keep their defaults.
+    for (name, method) in [
+        ("bdf", flex_cvode::Method::Bdf),
+        ("adams", flex_cvode::Method::Adams),
+        ("adams-newton", flex_cvode::Method::AdamsNewton),
+    ] {
+        let text = text.replace("atol = 1e-6", &format!("method = \"{name}\""));
+        let t = parse_task(&text, &path).unwrap();
+        assert_eq!(t.integrator.method, method, "{name}");
+        assert_eq!(t.integrator.atol, 1e-10, "{name}");
+    }
 }
 
 /// Each non-empty line of `<name>.expected` must occur in the message; a first line starting

@@ -1,15 +1,20 @@
 //! Simulation speed: the `remspatial` task along the quintic (thesis eq. 4.1), at the task's
-//! tolerances (rtol 1e-8, atol 1e-10), with BDF (exact Jacobian) and with Adams.
+//! tolerances (rtol 1e-8, atol 1e-10), with BDF, Adams (fixed point) and Adams–Newton, each with
+//! the forward simulation's solver settings (`flex_pmp::simulate::method_options`).
 //!
-//! Run: `cargo bench -p flex --bench simulate [-- --reps N --task PATH --rtol X --atol X --profile bdf|adams]`. Reports the median
-//! wall time of `simulate` (and of `simulate` + `analyse`, what `flex simulate` does), simulated
-//! seconds per wall second, CVODE's counters, and the per-call cost of the state equation and its
-//! Jacobian, from which it estimates where the time goes. Results are in docs/performance.md.
+//! Run: `cargo bench -p flex --bench simulate [-- --reps N --task PATH --rtol X --atol X
+//! --max-order Q --msbj K --msbp K --cvode-defaults --profile bdf|adams|adams-newton]`.
+//! `--cvode-defaults` drops the order cap and the Jacobian / setup frequencies (CVODE's own
+//! defaults: order 5 or 12, 51 and 20 steps); `--max-order`, `--msbj`, `--msbp` then override
+//! them. Reports the median and fastest wall time of `simulate` (and of `simulate` + `analyse`,
+//! what `flex simulate` does), simulated seconds per wall second, CVODE's counters, and the
+//! per-call cost of the state equation and of its Jacobians, from which it estimates where the
+//! time goes. Results are in docs/performance.md.
 
 use flex_cvode::{Integrator, Method, Stats};
 use flex_pmp::input::{JointInput, QuinticInput};
 use flex_pmp::problem::Problem;
-use flex_pmp::simulate::{analyse, integrator_options, simulate};
+use flex_pmp::simulate::{analyse, integrator_options, method_options, simulate};
 use flex_pmp::task::load_task;
 use nalgebra::DMatrix;
 use std::hint::black_box;
@@ -84,7 +89,13 @@ fn main() {
         parse_opt("--msbj"),
         parse_opt("--msbp"),
     );
+    let cvode_defaults = args.iter().any(|a| a == "--cvode-defaults");
     let tune = |o: &mut flex_cvode::Options| {
+        if cvode_defaults {
+            o.max_order = None;
+            o.jac_eval_frequency = None;
+            o.lsetup_frequency = None;
+        }
         if o.method != Method::Adams {
             o.jac_eval_frequency = msbj.or(o.jac_eval_frequency);
             o.lsetup_frequency = msbp.or(o.lsetup_frequency);
@@ -101,12 +112,12 @@ fn main() {
 
     // `--profile bdf|adams`: only repeat the solve, for `perf record` (docs/performance.md).
     if let Some(name) = flag("--profile") {
-        let mut options = integrator_options(&problem);
-        options.method = match name.as_str() {
+        let method = match name.as_str() {
             "adams" => Method::Adams,
             "adams-newton" => Method::AdamsNewton,
             _ => Method::Bdf,
         };
+        let mut options = method_options(&problem, method);
         tune(&mut options);
         let mut integ = Integrator::new(n, options).expect("integrator");
         for _ in 0..reps {
@@ -117,8 +128,7 @@ fn main() {
 
     let mut runs = Vec::new();
     for method in [Method::Bdf, Method::Adams, Method::AdamsNewton] {
-        let mut options = integrator_options(&problem);
-        options.method = method;
+        let mut options = method_options(&problem, method);
         tune(&mut options);
         let mut integ = Integrator::new(n, options).expect("integrator");
         // One unmeasured run warms caches and the allocator.
@@ -167,7 +177,14 @@ fn main() {
             .expect("rhs");
         black_box(&xdot);
     });
+    // ∂f/∂x alone: what the forward simulation's Newton iteration uses.
     let jac_s = per_call(15, 2_000, || {
+        model
+            .state_jacobian_x(&mut ws, black_box(&x), black_box(&u), &mut xdot, &mut fx)
+            .expect("jac");
+        black_box(&fx);
+    });
+    let jacs_s = per_call(15, 2_000, || {
         model
             .state_jacobians(
                 &mut ws,
@@ -198,7 +215,7 @@ fn main() {
     for r in &runs {
         let est = r.stats.rhs_evals as f64 * rhs_s + r.stats.jac_evals as f64 * jac_s;
         println!(
-            "| {:?} | {:.3} | {:.0} | {:.3} | {:.0} | {:.3} | {:.0} | {} | {} | {} | {:.3} ({:.0} %) | {:.6e} | {:.1e} |",
+            "| {:?} | {:.3} | {:.0} | {:.3} | {:.0} | {:.3} | {:.0} | {} | {} | {} | {:.3} ({:.0} %) | {:.9e} | {:.1e} |",
             r.method,
             1e3 * r.simulate_s,
             t_end / r.simulate_s,
@@ -217,9 +234,10 @@ fn main() {
     }
     println!();
     println!(
-        "per call: state_derivative {:.3} µs, state_jacobians {:.3} µs, inverse_dynamics {:.3} µs",
+        "per call: state_derivative {:.3} µs, state_jacobian_x {:.3} µs, state_jacobians {:.3} µs, inverse_dynamics {:.3} µs",
         1e6 * rhs_s,
         1e6 * jac_s,
+        1e6 * jacs_s,
         1e6 * inv_s
     );
 }

@@ -499,3 +499,29 @@ fn broken_task_exits_2() {
     assert!(!dir.join("o").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// An unknown `[integrator] method` is a task-file error: exit 2, `file:line: key: message`,
+/// nothing written.
+#[test]
+fn unknown_integration_method_exits_2() {
+    let dir = temp_dir("method");
+    let task = "tests/broken/tasks/integrator-method.toml";
+    let o = flex(&[
+        "simulate",
+        task,
+        "--trajectory",
+        "polynomial",
+        "--out",
+        dir.join("o").to_str().unwrap(),
+    ]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains(&format!(
+            "{task}:19: integrator.method: must be one of \"bdf\", \"adams\", \"adams-newton\""
+        )),
+        "{err}"
+    );
+    assert!(!dir.join("o").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
