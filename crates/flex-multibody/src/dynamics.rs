@@ -8,7 +8,7 @@
 
 use crate::kinematics::{c, cv, frames, Data};
 use crate::model::Model;
-use nalgebra::{Cholesky, DMatrix, DVector, RealField, Vector3};
+use nalgebra::{DMatrix, DVector, RealField, Vector3};
 
 /// A dynamics evaluation that cannot produce a finite result.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -63,13 +63,45 @@ pub(crate) fn check_len(
 /// Fills `d.mass` and `d.h` from `d.q`, `d.qd` (the frames pass included).
 pub(crate) fn mass_and_bias<S: RealField + Copy>(model: &Model, d: &mut Data<S>) {
     frames(model, d);
+    mass_and_bias_rows(model, d, 0);
     let n = d.n;
-    d.mass.fill(S::zero());
-    d.h.fill(S::zero());
+    for i in 0..n {
+        for j in 0..i {
+            d.mass[(j, i)] = d.mass[(i, j)];
+        }
+    }
+}
+
+/// Fills only the elastic rows m..n of M (the lower triangle: M_er and M_ee's entries (i, j),
+/// j ≤ i) and of h, from `d.q`, `d.qd` (the frames pass included). The state equation needs
+/// nothing else: rows 0..m (M_rr, h_r) are only needed for the joint torques. Other entries of
+/// `d.mass` and `d.h` are left as they were.
+pub(crate) fn elastic_mass_and_bias<S: RealField + Copy>(model: &Model, d: &mut Data<S>) {
+    frames(model, d);
+    mass_and_bias_rows(model, d, model.n_rigid());
+}
+
+/// Rows `first..n` of the lower triangle of M and of h, after a frames pass.
+///
+/// A rigid body contributes to row i only through its partial velocities for coordinate i, which
+/// are exactly zero when coordinate i does not move its frame; so for the elastic rows
+/// (`first` = m) a body on a frame no elastic coordinate moves adds exact zeros and is skipped.
+fn mass_and_bias_rows<S: RealField + Copy>(model: &Model, d: &mut Data<S>, first: usize) {
+    let n = d.n;
+    for i in first..n {
+        d.h[i] = S::zero();
+        for j in 0..=i {
+            d.mass[(i, j)] = S::zero();
+        }
+    }
     let g = cv::<S>(&model.gravity);
     let two: S = c(2.0);
+    let skip_rigid_frames = first == model.n_rigid();
     for b in &model.bodies {
         let k = b.frame;
+        if skip_rigid_frames && !model.frames_moved_by_elastic[k] {
+            continue;
+        }
         let rho = d.rot[k] * cv::<S>(&b.com);
         let (w, al) = (d.omega[k], d.alpha[k]);
         let m: S = c(b.mass);
@@ -81,7 +113,7 @@ pub(crate) fn mass_and_bias<S: RealField + Copy>(model: &Model, d: &mut Data<S>)
             d.jw[j] = d.p_omega[k * n + j];
             d.iw_jw[j] = iw * d.jw[j];
         }
-        for i in 0..n {
+        for i in first..n {
             d.h[i] += d.jv[i].dot(&a_bias) * m + d.jw[i].dot(&t_bias);
             for j in 0..=i {
                 let mij = d.jv[i].dot(&d.jv[j]) * m + d.jw[i].dot(&d.iw_jw[j]);
@@ -109,16 +141,11 @@ pub(crate) fn mass_and_bias<S: RealField + Copy>(model: &Model, d: &mut Data<S>)
         for &(idx, coef) in &p.shape[..p.nshape] {
             d.jv[idx] += bw * c::<S>(coef);
         }
-        for i in 0..n {
+        for i in first..n {
             d.h[i] += d.jv[i].dot(&a_bias) * m;
             for j in 0..=i {
                 d.mass[(i, j)] += d.jv[i].dot(&d.jv[j]) * m;
             }
-        }
-    }
-    for i in 0..n {
-        for j in 0..i {
-            d.mass[(j, i)] = d.mass[(i, j)];
         }
     }
 }
@@ -143,33 +170,84 @@ pub(crate) fn add_stiffness_force<S: RealField + Copy>(
     }
 }
 
-/// Solves `a x = b` in place by Cholesky, moving `a` into the factorisation and back so that no
-/// memory is allocated. `a` is overwritten by its factor.
+/// Solves `a x = b` in place by Cholesky (a = L Lᵀ), for a symmetric positive-definite `a` of
+/// which only the lower triangle is read; `a`'s lower triangle is overwritten by L and `b` by
+/// x. Written out rather than through nalgebra's `Cholesky`, whose setup dominates for the
+/// 2 × 2 to 7 × 7 matrices here; allocates nothing.
 pub(crate) fn cholesky_solve_in_place<S: RealField + Copy>(
     a: &mut DMatrix<S>,
     b: &mut DVector<S>,
 ) -> Result<(), DynamicsError> {
-    let shape = a.shape();
-    let taken = std::mem::replace(a, DMatrix::zeros(0, 0));
-    let (r, ok) = match Cholesky::new(taken) {
-        Some(ch) => {
-            ch.solve_mut(b);
-            (ch.unpack_dirty(), true)
+    let n = a.nrows();
+    for j in 0..n {
+        let mut djj = a[(j, j)];
+        for k in 0..j {
+            djj -= a[(j, k)] * a[(j, k)];
         }
-        // Only the failure path allocates: the factorisation consumed the buffer.
-        None => (DMatrix::zeros(shape.0, shape.1), false),
-    };
-    *a = r;
-    if ok {
-        Ok(())
-    } else {
-        Err(DynamicsError::NotPositiveDefinite)
+        // Not greater than zero, or incomparable (NaN): not positive definite.
+        if djj.partial_cmp(&S::zero()) != Some(std::cmp::Ordering::Greater) {
+            return Err(DynamicsError::NotPositiveDefinite);
+        }
+        let ljj = djj.sqrt();
+        a[(j, j)] = ljj;
+        for i in j + 1..n {
+            let mut v = a[(i, j)];
+            for k in 0..j {
+                v -= a[(i, k)] * a[(j, k)];
+            }
+            a[(i, j)] = v / ljj;
+        }
     }
+    // L y = b, then Lᵀ x = y.
+    for i in 0..n {
+        let mut v = b[i];
+        for k in 0..i {
+            v -= a[(i, k)] * b[k];
+        }
+        b[i] = v / a[(i, i)];
+    }
+    for i in (0..n).rev() {
+        let mut v = b[i];
+        for k in i + 1..n {
+            v -= a[(k, i)] * b[k];
+        }
+        b[i] = v / a[(i, i)];
+    }
+    Ok(())
 }
 
 /// The state derivative ẋ = f(x, u) of eq. (2.16) into `d.xdot`, for x = (q_r, q_e, q̇_r, q̇_e)
-/// and u = q̈_r.
+/// and u = q̈_r; leaves the whole M and h in `d.mass` and `d.h` (for the joint torques).
 pub(crate) fn state_derivative<S: RealField + Copy>(
+    model: &Model,
+    d: &mut Data<S>,
+    x: &[S],
+    u: &[S],
+) -> Result<(), DynamicsError> {
+    let n = model.n_coords();
+    d.set_coords(&x[..n], &x[n..]);
+    mass_and_bias(model, d);
+    elastic_accelerations(model, d, x, u)
+}
+
+/// ẋ = f(x, u) as [`state_derivative`], computing only the elastic rows of M and h
+/// ([`elastic_mass_and_bias`]): the same result to rounding, for the right-hand side of the
+/// forward simulation. `d.mass` and `d.h` hold only their elastic rows afterwards.
+pub(crate) fn elastic_state_derivative<S: RealField + Copy>(
+    model: &Model,
+    d: &mut Data<S>,
+    x: &[S],
+    u: &[S],
+) -> Result<(), DynamicsError> {
+    let n = model.n_coords();
+    d.set_coords(&x[..n], &x[n..]);
+    elastic_mass_and_bias(model, d);
+    elastic_accelerations(model, d, x, u)
+}
+
+/// The rest of eq. (2.16) once the elastic rows of M (lower triangle) and h are in `d`:
+/// ẋ = (q̇_r, q̇_e, u, q̈_e) with M_ee q̈_e = −(M_er u + h_e + K q_e).
+fn elastic_accelerations<S: RealField + Copy>(
     model: &Model,
     d: &mut Data<S>,
     x: &[S],
@@ -177,14 +255,11 @@ pub(crate) fn state_derivative<S: RealField + Copy>(
 ) -> Result<(), DynamicsError> {
     let (m, s) = (model.n_rigid(), model.n_elastic());
     let n = m + s;
-    d.set_coords(&x[..n], &x[n..]);
-    mass_and_bias(model, d);
     d.xdot[..n].copy_from_slice(&x[n..]);
     d.xdot[n..n + m].copy_from_slice(u);
     if s == 0 {
         return Ok(());
     }
-    // M_ee q̈_e = −(M_reᵀ u + h_e + K q_e)
     let mut kq = std::mem::replace(&mut d.rhs_full, DVector::zeros(0));
     kq.fill(S::zero());
     add_stiffness_force(model, &x[..n], &mut kq);
@@ -194,8 +269,9 @@ pub(crate) fn state_derivative<S: RealField + Copy>(
             r += d.mass[(m + a, i)] * u[i];
         }
         d.rhs_e[a] = -r;
+        // Only the lower triangle is filled in the elastic-rows case; M_ee is symmetric.
         for b in 0..s {
-            d.mee[(a, b)] = d.mass[(m + a, m + b)];
+            d.mee[(a, b)] = d.mass[(m + a.max(b), m + a.min(b))];
         }
     }
     d.rhs_full = kq;
@@ -237,4 +313,48 @@ pub(crate) fn point_in_frame<S: RealField + Copy>(
     local: &Vector3<S>,
 ) -> Vector3<S> {
     d.pos[frame] + d.rot[frame] * local
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The hand-written Cholesky solve agrees with nalgebra's on SPD matrices of the sizes the
+    /// models have (1 to 7), reading only the lower triangle, and rejects indefinite and NaN
+    /// matrices.
+    #[test]
+    fn cholesky_solve_matches_nalgebra_and_rejects_non_spd() {
+        for n in 1..=7 {
+            // A = BᵀB + I with a fixed, non-symmetric B: SPD with condition number ~ 10².
+            let b = DMatrix::from_fn(n, n, |i, j| ((3 * i + 5 * j) % 7) as f64 / 7.0 - 0.4);
+            let a = b.transpose() * &b + DMatrix::identity(n, n);
+            let rhs = DVector::from_fn(n, |i, _| 1.0 + i as f64);
+            let reference = a.clone().cholesky().expect("SPD").solve(&rhs);
+            let mut work = a.clone();
+            // Garbage above the diagonal must not matter.
+            for i in 0..n {
+                for j in i + 1..n {
+                    work[(i, j)] = 1e3;
+                }
+            }
+            let mut x = rhs.clone();
+            cholesky_solve_in_place(&mut work, &mut x).expect("SPD");
+            // Two backward-stable solves of a well-conditioned system: agreement to ~1e-15
+            // relative; 1e-13 leaves room for the condition number.
+            let err = (&x - &reference).amax();
+            assert!(err <= 1e-13 * reference.amax(), "n = {n}: error {err:e}");
+        }
+        let mut indefinite = DMatrix::from_row_slice(2, 2, &[1.0, 2.0, 2.0, 1.0]);
+        let mut x = DVector::from_element(2, 1.0);
+        assert_eq!(
+            cholesky_solve_in_place(&mut indefinite, &mut x),
+            Err(DynamicsError::NotPositiveDefinite)
+        );
+        let mut nan = DMatrix::from_element(1, 1, f64::NAN);
+        let mut y = DVector::from_element(1, 1.0);
+        assert_eq!(
+            cholesky_solve_in_place(&mut nan, &mut y),
+            Err(DynamicsError::NotPositiveDefinite)
+        );
+    }
 }

@@ -334,18 +334,29 @@ impl Objective for Evaluator<'_> {
     }
 }
 
-/// CVODE settings for the costate: Adams–Moulton with Newton iteration and the exact costate
-/// Jacobian, tolerances 100× looser than the state's. The costate oscillates with the arm's
-/// modes as the state does, and Adams' higher orders take longer steps than BDF's (testbed task
-/// 1 at 400 knots: 25 ms per costate against 45 ms with BDF). The gradient only steers the
-/// search (BFGS tolerates relative gradient errors far above 1e-6), while J itself, which decides
-/// acceptance, keeps the task's tolerance; the looser costate halves the cost of a gradient. With the default rtol 1e-8 the costate's
-/// 1e-6 still gives gradients that agree with finite differences of J to ~1e-6.
+/// CVODE settings for the costate: Adams–Moulton (order ≤ 7) with Newton iteration and the
+/// exact costate Jacobian, tolerances 100× looser than the state's. The costate oscillates with
+/// the arm's modes as the state does, and Adams takes longer steps there than BDF (testbed task
+/// 1 at 400 knots: ~17 ms per costate against ~45 ms with BDF and CVODE's defaults). The
+/// gradient only steers the search (BFGS tolerates relative gradient errors far above 1e-6),
+/// while J itself, which decides acceptance, keeps the task's tolerance; with the default rtol
+/// 1e-8 the costate's 1e-6 still gives gradients that agree with finite differences of J to
+/// ~1e-9 (crates/flex-pmp/tests/gradient.rs).
 pub fn costate_options(problem: &Problem) -> flex_cvode::Options {
-    let mut o = integrator_options(problem);
-    o.method = flex_cvode::Method::AdamsNewton;
-    o.rtol *= 100.0;
-    o.atol = flex_cvode::AbsTol::Scalar(problem.task.integrator.atol * 100.0);
+    // Built from the task's tolerances, not from `integrator_options`: the forward method and
+    // its solver settings (docs/performance.md) were tuned for the state equation only.
+    let s = &problem.task.integrator;
+    let mut o = flex_cvode::Options::new(
+        flex_cvode::Method::AdamsNewton,
+        s.rtol * 100.0,
+        s.atol * 100.0,
+    );
+    // The forward solve's order cap and Jacobian reuse pay here too: 27 ms against 34 ms per
+    // gradient on testbed task 1 at 400 knots with CVODE's defaults.
+    o.max_order = Some(crate::simulate::ADAMS_MAX_ORDER);
+    o.jac_eval_frequency = Some(crate::simulate::JAC_EVAL_FREQUENCY);
+    o.lsetup_frequency = Some(crate::simulate::LSETUP_FREQUENCY);
+    o.max_steps = s.max_steps;
     o
 }
 

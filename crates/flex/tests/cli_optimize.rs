@@ -27,7 +27,9 @@ fn optimize_writes_results_and_resumes_from_its_checkpoint() {
         s(&out),
     ];
     let mut args = base.to_vec();
-    args.extend(["--max-iters", "5"]);
+    // tol = gtol = 0: run all 5 iterations (the preconditioned BFGS meets the default
+    // tolerances on 6 unknowns after 4), so that the checkpoint of iteration 5 is written.
+    args.extend(["--max-iters", "5", "--tol", "0", "--gtol", "0"]);
     let o = flex(&args);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     for f in [
