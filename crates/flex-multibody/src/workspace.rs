@@ -223,7 +223,8 @@ impl Model {
         if !all_finite(p) {
             return Err(DynamicsError::NonFinite("costate"));
         }
-        dynamics::state_derivative(self, &mut ws.f, x, u)?;
+        // f and the elastic rows of M (lower triangle), which is all that w = M_ee⁻¹ p_q̇e needs.
+        dynamics::elastic_state_derivative(self, &mut ws.f, x, u)?;
         xdot.copy_from_slice(&ws.f.xdot);
         if s == 0 {
             // Only f_q = q̇ depends on x: its transpose moves p_q onto the rate entries.
@@ -235,7 +236,7 @@ impl Model {
         for a in 0..s {
             d.rhs_e[a] = p[nc + m + a];
             for b in 0..s {
-                d.mee[(a, b)] = d.mass[(m + a, m + b)];
+                d.mee[(a, b)] = d.mass[(m + a.max(b), m + a.min(b))];
             }
         }
         dynamics::cholesky_solve_in_place(&mut d.mee, &mut d.rhs_e)?;
@@ -279,11 +280,12 @@ impl Model {
         }
         let d = &mut ws.f;
         d.set_coords(&x[..nc], &x[nc..]);
-        mass_and_bias(self, d);
+        // Only M_er and M_ee enter: the elastic rows of M (lower triangle).
+        dynamics::elastic_mass_and_bias(self, d);
         for a in 0..s {
             d.rhs_e[a] = p[nc + m + a];
             for b in 0..s {
-                d.mee[(a, b)] = d.mass[(m + a, m + b)];
+                d.mee[(a, b)] = d.mass[(m + a.max(b), m + a.min(b))];
             }
         }
         if s > 0 {
@@ -292,7 +294,7 @@ impl Model {
         for j in 0..m {
             let mut v = p[nc + j];
             for a in 0..s {
-                v -= d.mass[(j, m + a)] * d.rhs_e[a];
+                v -= d.mass[(m + a, j)] * d.rhs_e[a];
             }
             out[j] = v;
         }

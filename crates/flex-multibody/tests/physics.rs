@@ -205,6 +205,43 @@ fn jacobian_transpose_product_equals_the_jacobians_transpose() {
     }
 }
 
+/// (∂f/∂u)ᵀ p, formed analytically from the elastic rows of M, equals the transpose of the
+/// dual-number ∂f/∂u applied to p.
+#[test]
+fn input_jacobian_transpose_product_equals_the_jacobians_transpose() {
+    let mut rng = Rng::new(8);
+    for name in BENCHMARKS {
+        let model = benchmark(name);
+        let mut ws = model.workspace();
+        let (n, m) = (model.n_state(), model.n_rigid());
+        for _ in 0..5 {
+            let x = random_state(&model, &mut rng);
+            let u: Vec<f64> = (0..m).map(|_| rng.uniform(-2.0, 2.0)).collect();
+            let p: Vec<f64> = (0..n).map(|_| rng.uniform(-1.0, 1.0)).collect();
+            let (mut xdot, mut fx, mut fu) =
+                (vec![0.0; n], DMatrix::zeros(n, n), DMatrix::zeros(n, m));
+            model
+                .state_jacobians(&mut ws, &x, &u, &mut xdot, &mut fx, &mut fu)
+                .unwrap();
+            let expected = fu.transpose() * nalgebra::DVector::from_column_slice(&p);
+            let mut out = vec![0.0; m];
+            model
+                .input_jacobian_transpose_product(&mut ws, &x, &p, &mut out)
+                .unwrap();
+            // Both exact; round-off relative to |∂f/∂u|ᵀ|p|.
+            let scale = fu.abs().transpose() * nalgebra::DVector::from_column_slice(&p).abs();
+            for j in 0..m {
+                assert!(
+                    (out[j] - expected[j]).abs() <= 1e-12 * scale[j].max(1e-300),
+                    "{name}: joint {j}: {} vs {}",
+                    out[j],
+                    expected[j]
+                );
+            }
+        }
+    }
+}
+
 /// Highest natural frequency (rad/s) at the zero configuration, for choosing an RK4 step.
 fn highest_frequency(model: &Model) -> f64 {
     let mut ws = model.workspace();

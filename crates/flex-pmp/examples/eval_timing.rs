@@ -40,6 +40,29 @@ fn main() {
     }
     let full = t1.elapsed().as_secs_f64() / reps as f64;
     println!("forward + costs + costate + gradient: {:.1} ms", full * 1e3);
+    // The costate alone, along the last forward solution.
+    let basis = flex_pmp::spline::SplineBasis::new(p.task.duration, knots).expect("basis");
+    let input = flex_pmp::input::SplineInput::new(&p, basis, &x).expect("input");
+    let mut fw_integ = flex_cvode::Integrator::new(
+        p.model.n_state(),
+        flex_pmp::simulate::integrator_options(&p),
+    )
+    .expect("integrator");
+    let fwd = flex_pmp::simulate::simulate(&p, &input, &mut fw_integ).expect("forward");
+    let mut co_integ =
+        flex_cvode::Integrator::new(p.model.n_state(), flex_pmp::optimize::costate_options(&p))
+            .expect("integrator");
+    let t5 = Instant::now();
+    let mut bwd = None;
+    for _ in 0..reps {
+        bwd = Some(flex_pmp::costate::costate(&p, &input, &fwd, &mut co_integ).expect("costate"));
+    }
+    let tc = t5.elapsed().as_secs_f64() / reps as f64;
+    println!(
+        "costate alone: {:.1} ms ({:?})",
+        tc * 1e3,
+        bwd.expect("costate ran").stats()
+    );
     let mut ws = p.workspace();
     let n = p.model.n_state();
     let m = p.model.n_rigid();
