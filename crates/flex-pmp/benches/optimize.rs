@@ -4,7 +4,8 @@
 //! same per refinement level. One core, sequential.
 //!
 //! Run: `cargo bench -p flex-pmp --bench optimize [-- --task PATH ... --gradient exact|thesis
-//! --knots N --max-iters K --no-precondition --trace]`. Without `--task` it runs remspatial (N = 500) and testbed tasks 1
+//! --knots N --max-iters K --no-precondition --trace --coarse-max-iters K --coarse-tol T
+//! --tol T]`. Without `--task` it runs remspatial (N = 500) and testbed tasks 1
 //! and 2 (N = 400). Results are in docs/performance.md.
 
 use flex_pmp::optimize::{optimize, GradientKind, Settings};
@@ -63,6 +64,15 @@ fn main() {
                 s.coarse_max_iters = k;
             }
             let start = Instant::now();
+            if let Some(v) = values("--coarse-max-iters").first() {
+                s.coarse_max_iters = v.parse().expect("--coarse-max-iters K");
+            }
+            if let Some(v) = values("--coarse-tol").first() {
+                s.coarse_tol = Some(v.parse().expect("--coarse-tol T"));
+            }
+            if let Some(v) = values("--tol").first() {
+                s.bfgs.tol = v.parse().expect("--tol T");
+            }
             let trace = args.iter().any(|a| a == "--trace");
             let r = optimize(&problem, &s, None, |p| {
                 if trace && p.iteration % 10 == 0 {

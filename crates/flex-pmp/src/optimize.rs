@@ -50,6 +50,9 @@ pub struct Settings {
     /// Iteration limit of every level but the last: a coarse level only has to bring the
     /// solution near the optimum for the next one.
     pub coarse_max_iters: usize,
+    /// The function tolerance ([`bfgs::Settings::tol`]) of every level but the last, for the
+    /// same reason; `None`: the last level's.
+    pub coarse_tol: Option<f64>,
 }
 
 impl Settings {
@@ -63,6 +66,7 @@ impl Settings {
             refine: true,
             coarse_knots: 15,
             coarse_max_iters: 300,
+            coarse_tol: None,
         }
     }
 
@@ -505,6 +509,9 @@ pub fn optimize(
         let mut level_settings = settings.bfgs.clone();
         if li + 1 < nlevels {
             level_settings.max_iters = level_settings.max_iters.min(settings.coarse_max_iters);
+            if let Some(t) = settings.coarse_tol {
+                level_settings.tol = t;
+            }
         }
         let outcome = bfgs::minimize(&mut ev, &x, &level_settings, |r| {
             let go = callback(&Progress {
