@@ -5,7 +5,7 @@
 //!
 //! Run: `cargo bench -p flex-pmp --bench optimize [-- --task PATH ... --gradient exact|thesis
 //! --knots N --max-iters K --no-precondition --trace --coarse-max-iters K --coarse-tol T
-//! --tol T]`. Without `--task` it runs remspatial (N = 500) and testbed tasks 1
+//! --tol T --refine-ratio R]`. Without `--task` it runs remspatial (N = 500) and testbed tasks 1
 //! and 2 (N = 400). Results are in docs/performance.md.
 
 use flex_pmp::optimize::{optimize, GradientKind, Settings};
@@ -69,6 +69,9 @@ fn main() {
             }
             if let Some(v) = values("--coarse-tol").first() {
                 s.coarse_tol = Some(v.parse().expect("--coarse-tol T"));
+            }
+            if let Some(v) = values("--refine-ratio").first() {
+                s.refine_ratio = v.parse().expect("--refine-ratio R");
             }
             if let Some(v) = values("--tol").first() {
                 s.bfgs.tol = v.parse().expect("--tol T");

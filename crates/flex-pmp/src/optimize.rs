@@ -43,10 +43,13 @@ pub struct Settings {
     /// BFGS settings for each refinement level.
     pub bfgs: bfgs::Settings,
     /// Solve first with few knots and prolong (thesis §3.2.4); the levels are
-    /// `coarse_knots`, 2·N+1, … below `knots`, then `knots`.
+    /// `coarse_knots`, r·(N+1) − 1, … below `knots` (r = `refine_ratio`), then `knots`.
     pub refine: bool,
     /// Knots of the first refinement level.
     pub coarse_knots: usize,
+    /// Knot intervals multiply by this from one level to the next (≥ 2): N + 1 → r·(N + 1),
+    /// so that each level's knots include the previous level's and the prolongation is exact.
+    pub refine_ratio: usize,
     /// Iteration limit of every level but the last: a coarse level only has to bring the
     /// solution near the optimum for the next one.
     pub coarse_max_iters: usize,
@@ -65,6 +68,7 @@ impl Settings {
             bfgs: bfgs::Settings::default(),
             refine: true,
             coarse_knots: 15,
+            refine_ratio: 2,
             coarse_max_iters: 300,
             coarse_tol: None,
         }
@@ -75,9 +79,10 @@ impl Settings {
         let mut levels = Vec::new();
         if self.refine {
             let mut n = self.coarse_knots.max(1);
+            let r = self.refine_ratio.max(2);
             while n < self.knots {
                 levels.push(n);
-                n = 2 * n + 1;
+                n = r * (n + 1) - 1;
             }
         }
         levels.push(self.knots);
@@ -581,4 +586,41 @@ fn prolong(
         }
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn settings(knots: usize, refine_ratio: usize) -> Settings {
+        Settings {
+            knots,
+            mode: Mode::Free,
+            gradient: GradientKind::Exact,
+            bfgs: bfgs::Settings::default(),
+            refine: true,
+            coarse_knots: 15,
+            refine_ratio,
+            coarse_max_iters: 300,
+            coarse_tol: None,
+        }
+    }
+
+    #[test]
+    fn refinement_levels_nest_and_end_at_the_task_knots() {
+        assert_eq!(settings(500, 2).levels(), vec![15, 31, 63, 127, 255, 500]);
+        assert_eq!(settings(400, 4).levels(), vec![15, 63, 255, 400]);
+        assert_eq!(settings(10, 2).levels(), vec![10]);
+        let mut no_refine = settings(400, 2);
+        no_refine.refine = false;
+        assert_eq!(no_refine.levels(), vec![400]);
+        // Every coarse level's knot times t_i = iT/(N+1) are knots of the next level, which
+        // makes the prolongation exact.
+        for r in [2, 3, 4] {
+            let levels = settings(1000, r).levels();
+            for w in levels[..levels.len() - 1].windows(2) {
+                assert_eq!((w[1] + 1) % (w[0] + 1), 0, "ratio {r}: {w:?}");
+            }
+        }
+    }
 }
