@@ -144,10 +144,13 @@ impl Preconditioner {
         }
     }
 
-    /// μ from a curvature pair: what yᵀs/sᵀs leaves after C's share, if that is positive.
+    /// μ from a curvature pair: what yᵀs/sᵀs leaves after C's share, if that is positive, but
+    /// at least 1e-6·yᵀs/sᵀs — when s lies almost in C's range the difference is dominated by
+    /// round-off, and a μ near zero would make the next step in C's null space huge.
     fn fit(&mut self, s: &[f64], y: &[f64]) {
         let ss = dot(s, s);
-        let mu = (dot(y, s) - self.curvature(s)) / ss;
+        let total = dot(y, s) / ss;
+        let mu = (total - self.curvature(s) / ss).max(1e-6 * total);
         if mu.is_finite() && mu > 0.0 {
             self.set_mu(mu);
         }
