@@ -10,8 +10,9 @@
 //! the gradient of one scalar: the virtual power of the inertial, gravity and elastic forces in
 //! the virtual velocity (0, w). That scalar costs O(frames + bodies) (one kinematic pass already
 //! contracted with q̇, q̈ and w, then one dot product per body), where f costs O(bodies · n²) for
-//! the mass matrix plus a Cholesky solve, so its 2n forward-mode passes are several times cheaper
-//! than the 2n passes of f that ∂f/∂x takes.
+//! the mass matrix plus a Cholesky solve; its gradient is taken by one hand-written reverse sweep
+//! ([`virtual_power_gradient`]), about two evaluations of f in all, where ∂f/∂x takes 2n
+//! dual-number passes of f.
 
 use crate::kinematics::{c, cv, motion_pass, Data};
 use crate::model::{Model, Motion};
