@@ -886,6 +886,48 @@ mod tests {
     }
 
     #[test]
+    fn a_singular_or_misshapen_known_curvature_falls_back_to_plain_bfgs() {
+        let n = 10;
+        let good = stiff_low_rank(n, true).known;
+        // W not positive definite (a task with α = 0 or β = 0 has a zero block in P).
+        let singular = KnownCurvature {
+            rows: good.rows.clone(),
+            weight: vec![0.0; 4],
+        };
+        assert!(Preconditioner::new(singular.clone(), n).is_none());
+        let short = KnownCurvature {
+            rows: vec![vec![1.0; n - 1]],
+            weight: vec![1.0],
+        };
+        assert!(Preconditioner::new(short, n).is_none());
+        // minimize then runs as without one and still finds the minimiser.
+        let mut obj = stiff_low_rank(n, true);
+        obj.known = singular;
+        let exact = solve_dense(&obj.q);
+        let settings = Settings {
+            max_iters: 2000,
+            tol: 0.0,
+            gtol: 1e-4,
+            memory: None,
+            initial_step: 1.0,
+            precondition: true,
+        };
+        let out = minimize(&mut obj, &vec![0.0; n], &settings, |_| true).unwrap();
+        let err = out
+            .x
+            .iter()
+            .zip(&exact)
+            .fold(0.0_f64, |m, (a, b)| m.max((a - b).abs()));
+        let scale = exact.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+        // As in the test below: ‖x − x*‖ ≤ 1e-4‖g₀‖/λ_min against |x*| ~ |b|/λ_min.
+        assert!(
+            out.stop.converged() && err <= 1e-3 * scale,
+            "{:?}, error {err:e} of {scale:e}",
+            out.stop
+        );
+    }
+
+    #[test]
     fn known_curvature_cuts_iterations_on_a_stiff_quadratic() {
         let n = 40;
         let mut runs = Vec::new();
