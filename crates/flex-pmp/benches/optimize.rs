@@ -5,7 +5,7 @@
 //!
 //! Run: `cargo bench -p flex-pmp --bench optimize [-- --task PATH ... --gradient exact|thesis
 //! --knots N --max-iters K --no-precondition --trace --coarse-max-iters K --coarse-tol T
-//! --tol T --refine-ratio R]`. Without `--task` it runs remspatial (N = 500) and testbed tasks 1
+//! --tol T --refine-ratio R --transfer-hessian]`. Without `--task` it runs remspatial (N = 500) and testbed tasks 1
 //! and 2 (N = 400). Results are in docs/performance.md.
 
 use flex_pmp::optimize::{optimize, GradientKind, Settings};
@@ -59,6 +59,7 @@ fn main() {
                 s.knots = k;
             }
             s.bfgs.precondition = !args.iter().any(|a| a == "--no-precondition");
+            s.transfer_hessian = args.iter().any(|a| a == "--transfer-hessian");
             if let Some(k) = max_iters {
                 s.bfgs.max_iters = k;
                 s.coarse_max_iters = k;

@@ -227,6 +227,8 @@ pub struct Report<'a> {
 /// The outcome of [`minimize`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct Outcome {
+    /// The final dense inverse-Hessian approximation (row-major n × n); `None` for L-BFGS.
+    pub inverse_hessian: Option<Vec<f64>>,
     pub x: Vec<f64>,
     pub value: f64,
     pub gradient: Vec<f64>,
@@ -303,6 +305,14 @@ impl InverseHessian {
             Kind::Limited { pairs, .. } => pairs.clear(),
         }
         self.fresh = true;
+    }
+
+    /// Starts dense BFGS from `h` (already scaled: the first update does no rescaling).
+    fn start_from(&mut self, h: Vec<f64>) {
+        if let Kind::Dense { h: hd, .. } = &mut self.kind {
+            *hd = h;
+            self.fresh = false;
+        }
     }
 
     fn is_fresh(&self) -> bool {
@@ -575,6 +585,20 @@ pub fn minimize<O: Objective>(
     obj: &mut O,
     x0: &[f64],
     settings: &Settings,
+    callback: impl FnMut(&Report) -> bool,
+) -> Result<Outcome, String> {
+    minimize_from(obj, x0, None, settings, callback)
+}
+
+/// [`minimize`] with dense BFGS started from the inverse-Hessian approximation `h0` (row-major
+/// n × n, symmetric positive definite; e.g. a coarser level's, transferred) instead of the
+/// scaled identity or the preconditioner; a restart still goes back to those. Ignored for
+/// L-BFGS.
+pub fn minimize_from<O: Objective>(
+    obj: &mut O,
+    x0: &[f64],
+    h0: Option<Vec<f64>>,
+    settings: &Settings,
     mut callback: impl FnMut(&Report) -> bool,
 ) -> Result<Outcome, String> {
     let n = obj.dim();
@@ -601,6 +625,14 @@ pub fn minimize<O: Objective>(
         None
     };
     let mut hinv = InverseHessian::new(n, settings.memory, pre);
+    if let Some(h) = h0 {
+        if h.len() != n * n || h.iter().any(|v| !v.is_finite()) {
+            return Err(format!(
+                "the initial inverse Hessian must be {n} × {n} and finite"
+            ));
+        }
+        hinv.start_from(h);
+    }
     let mut d = vec![0.0; n];
     let mut iterations = 0;
     let mut restarted = false;
@@ -693,7 +725,12 @@ pub fn minimize<O: Objective>(
             break Stop::FunctionTolerance;
         }
     };
+    let inverse_hessian = match hinv.kind {
+        Kind::Dense { h, .. } => Some(h),
+        Kind::Limited { .. } => None,
+    };
     Ok(Outcome {
+        inverse_hessian,
         x,
         value: f,
         gradient: g,
@@ -785,6 +822,40 @@ mod tests {
             // ‖x − x*‖ ≤ ‖A⁻¹‖·‖g‖ ≤ (1/λ_min ≈ 1e2)·1e-7·‖g₀‖ ≈ 4e-5.
             assert!(err <= 4e-5, "{memory:?}: max error {err:.2e}");
         }
+    }
+
+    #[test]
+    fn starting_from_the_exact_inverse_hessian_takes_one_newton_step() {
+        let mut q = quadratic(12);
+        let exact = solve_dense(&q);
+        let a = nalgebra::DMatrix::from_row_slice(12, 12, &q.a);
+        let h0 = a.try_inverse().unwrap();
+        let h0: Vec<f64> = (0..12)
+            .flat_map(|i| (0..12).map(move |j| (i, j)))
+            .map(|(i, j)| h0[(i, j)])
+            .collect();
+        let settings = Settings {
+            max_iters: 5,
+            tol: 0.0,
+            gtol: 1e-10,
+            memory: None,
+            initial_step: 1.0,
+            precondition: true,
+        };
+        let out = minimize_from(&mut q, &[0.0; 12], Some(h0), &settings, |_| true).unwrap();
+        // The first step is the Newton step x* − x₀ with α = 1, which Wolfe accepts at once.
+        assert_eq!(out.iterations, 1, "{:?}", out.stop);
+        let err = out
+            .x
+            .iter()
+            .zip(&exact)
+            .fold(0.0_f64, |m, (a, b)| m.max((a - b).abs()));
+        assert!(err <= 1e-12, "error {err:e}");
+        assert!(out.inverse_hessian.is_some());
+        // A wrong shape is an error, not a panic.
+        assert!(
+            minimize_from(&mut q, &[0.0; 12], Some(vec![1.0; 5]), &settings, |_| true).is_err()
+        );
     }
 
     #[test]

@@ -13,6 +13,7 @@ use crate::spline::{SplineBasis, SplineError};
 const GAUSS_POINTS: usize = 4;
 use flex_cvode::{Integrator, Solution};
 use flex_multibody::GravityStiffness;
+use nalgebra::{DMatrix, DVector};
 
 /// What the optimiser varies.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -56,6 +57,10 @@ pub struct Settings {
     /// The function tolerance ([`bfgs::Settings::tol`]) of every level but the last, for the
     /// same reason; `None`: the last level's.
     pub coarse_tol: Option<f64>,
+    /// Start each level's dense BFGS from the previous level's inverse Hessian, prolonged
+    /// ([`transfer_inverse_hessian`]), instead of afresh: lower optima, more forward solves
+    /// (docs/performance.md). Off by default.
+    pub transfer_hessian: bool,
 }
 
 impl Settings {
@@ -71,6 +76,7 @@ impl Settings {
             refine_ratio: 2,
             coarse_max_iters: 300,
             coarse_tol: None,
+            transfer_hessian: false,
         }
     }
 
@@ -498,6 +504,7 @@ pub fn optimize(
     };
     let mut current_knots = first;
     let mut results = Vec::new();
+    let mut hinv: Option<Vec<f64>> = None;
     let (mut total_iters, mut total_evals) = (0, 0);
     let channels = match settings.mode {
         Mode::Free => problem.moving.len(),
@@ -506,6 +513,12 @@ pub fn optimize(
     let nlevels = levels.len();
     for (li, &knots) in levels.iter().enumerate() {
         if knots != current_knots {
+            hinv = match (settings.transfer_hessian, hinv.take()) {
+                (true, Some(h)) => {
+                    transfer_inverse_hessian(problem, current_knots, &h, channels, knots)?
+                }
+                _ => None,
+            };
             x = prolong(problem, current_knots, &x, channels, knots)?;
             current_knots = knots;
         }
@@ -518,7 +531,7 @@ pub fn optimize(
                 level_settings.tol = t;
             }
         }
-        let outcome = bfgs::minimize(&mut ev, &x, &level_settings, |r| {
+        let outcome = bfgs::minimize_from(&mut ev, &x, hinv.take(), &level_settings, |r| {
             let go = callback(&Progress {
                 level: li,
                 knots,
@@ -547,6 +560,7 @@ pub fn optimize(
             gradient_norm: gnorm,
         });
         x = outcome.x;
+        hinv = outcome.inverse_hessian;
         if stopped {
             break;
         }
@@ -563,6 +577,50 @@ pub fn optimize(
         iterations: total_iters,
         evaluations: total_evals,
     })
+}
+
+/// The inverse-Hessian approximation of a level at `from` knots carried to `to` knots. With P
+/// the (linear) prolongation, fine = P·coarse, it is P H_c Pᵀ + τ(I − Π): the first term makes
+/// the fine level's first step the coarse quasi-Newton step prolonged (for a gradient Pᵀ-
+/// consistent with the coarse one), and the directions P cannot produce get τ(I − Π), Π the
+/// orthogonal projector on range(P) and τ the mean of P H_c Pᵀ's non-zero eigenvalues (its
+/// trace over the coarse dimension) — a guess that BFGS then corrects. `None` if PᵀP is
+/// singular. O(n_f² n_c) once per level.
+fn transfer_inverse_hessian(
+    problem: &Problem,
+    from: usize,
+    h_coarse: &[f64],
+    channels: usize,
+    to: usize,
+) -> Result<Option<Vec<f64>>, OptimizeError> {
+    let (nc, nf) = (from * channels, to * channels);
+    let mut p = DMatrix::<f64>::zeros(nf, nc);
+    let mut unit = vec![0.0; nc];
+    for j in 0..nc {
+        unit[j] = 1.0;
+        let col = prolong(problem, from, &unit, channels, to)?;
+        unit[j] = 0.0;
+        p.set_column(j, &DVector::from_vec(col));
+    }
+    let hc = DMatrix::from_row_slice(nc, nc, h_coarse);
+    let a = &p * hc * p.transpose();
+    let Some(ptp_inv) = (p.transpose() * &p).cholesky().map(|c| c.inverse()) else {
+        return Ok(None);
+    };
+    let proj = &p * ptp_inv * p.transpose();
+    let tau = a.trace() / nc as f64;
+    let mut h = a - proj * tau;
+    for i in 0..nf {
+        h[(i, i)] += tau;
+    }
+    // Row-major, symmetrised against round-off.
+    let mut out = vec![0.0; nf * nf];
+    for i in 0..nf {
+        for j in 0..nf {
+            out[i * nf + j] = 0.5 * (h[(i, j)] + h[(j, i)]);
+        }
+    }
+    Ok(Some(out))
 }
 
 /// Knot values of the splines through `values` (at `from` knots) evaluated at `to` knots.
@@ -603,7 +661,56 @@ mod tests {
             refine_ratio,
             coarse_max_iters: 300,
             coarse_tol: None,
+            transfer_hessian: false,
         }
+    }
+
+    #[test]
+    fn transferred_inverse_hessian_prolongs_the_coarse_step() {
+        let path =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tasks/testbed-task1.toml");
+        let problem = Problem::new(crate::task::load_task(&path).unwrap()).unwrap();
+        let (from, to, ch) = (3, 7, problem.moving.len());
+        let nc = from * ch;
+        // Any SPD coarse inverse Hessian.
+        let hc: Vec<f64> = (0..nc * nc)
+            .map(|k| {
+                let (i, j) = (k / nc, k % nc);
+                if i == j {
+                    2.0 + i as f64
+                } else {
+                    0.1 / (1.0 + (i as f64 - j as f64).abs())
+                }
+            })
+            .collect();
+        let h = transfer_inverse_hessian(&problem, from, &hc, ch, to)
+            .unwrap()
+            .unwrap();
+        let nf = to * ch;
+        let hf = DMatrix::from_row_slice(nf, nf, &h);
+        let mut p = DMatrix::<f64>::zeros(nf, nc);
+        for j in 0..nc {
+            let mut e = vec![0.0; nc];
+            e[j] = 1.0;
+            p.set_column(
+                j,
+                &DVector::from_vec(prolong(&problem, from, &e, ch, to).unwrap()),
+            );
+        }
+        // A fine gradient that is Pᵀ-consistent, g_f = P (PᵀP)⁻¹ g_c, gives the coarse step
+        // prolonged: H_f g_f = P H_c g_c.
+        let gc = DVector::from_fn(nc, |i, _| (i as f64 * 0.9).sin());
+        let ptp_inv = (p.transpose() * &p).try_inverse().unwrap();
+        let gf = &p * &ptp_inv * &gc;
+        let step_f = &hf * &gf;
+        let step_c = &p * DMatrix::from_row_slice(nc, nc, &hc) * &gc;
+        assert!(
+            (&step_f - &step_c).amax() <= 1e-10 * step_c.amax(),
+            "{step_f} vs {step_c}"
+        );
+        // Symmetric positive definite.
+        assert!((&hf - hf.transpose()).amax() <= 1e-12 * hf.amax());
+        assert!(hf.symmetric_eigen().eigenvalues.min() > 0.0);
     }
 
     #[test]

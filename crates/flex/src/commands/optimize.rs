@@ -53,6 +53,10 @@ pub struct Args {
     /// state (docs/method.md, "Preconditioning").
     #[arg(long)]
     pub no_precondition: bool,
+    /// Start each refinement level's BFGS from the previous level's inverse Hessian, prolonged:
+    /// lower optima for more forward solves (docs/performance.md).
+    #[arg(long)]
+    pub transfer_hessian: bool,
     /// Solve at the final knot count only (no coarse-to-fine refinement).
     #[arg(long)]
     pub no_refine: bool,
@@ -127,6 +131,7 @@ fn settings(args: &Args, problem: &Problem) -> CliResult<Settings> {
         ..bfgs::Settings::default()
     };
     s.refine = !args.no_refine;
+    s.transfer_hessian = args.transfer_hessian;
     s.coarse_max_iters = args.max_iters;
     Ok(s)
 }
