@@ -23,7 +23,13 @@ fn main() {
             .collect()
     };
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let mut tasks: Vec<PathBuf> = values("--task").into_iter().map(PathBuf::from).collect();
+    // cargo runs benches in the package directory: resolve a relative task path against the
+    // workspace root when it does not exist from there.
+    let mut tasks: Vec<PathBuf> = values("--task")
+        .into_iter()
+        .map(PathBuf::from)
+        .map(|p| if p.exists() { p } else { root.join(p) })
+        .collect();
     if tasks.is_empty() {
         tasks = ["remspatial", "testbed-task1", "testbed-task2"]
             .iter()

@@ -69,9 +69,19 @@ fn main() {
             .cloned()
     };
     let reps: usize = flag("--reps").map_or(10, |s| s.parse().expect("--reps N"));
+    // cargo runs benches in the package directory: a relative `--task` that does not exist from
+    // there is taken relative to the workspace root.
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
     let task_path = flag("--task").map_or_else(
-        || PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tasks/remspatial.toml"),
-        PathBuf::from,
+        || root.join("tasks/remspatial.toml"),
+        |p| {
+            let p = PathBuf::from(p);
+            if p.exists() {
+                p
+            } else {
+                root.join(p)
+            }
+        },
     );
     let mut task = load_task(&task_path).unwrap_or_else(|e| panic!("{e}"));
     // `--rtol X`: another relative tolerance than the task's, to see how the step count scales.
