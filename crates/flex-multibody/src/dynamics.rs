@@ -269,17 +269,32 @@ fn elastic_accelerations<S: RealField + Copy>(
             r += d.mass[(m + a, i)] * u[i];
         }
         d.rhs_e[a] = -r;
-        // Only the lower triangle is filled in the elastic-rows case; M_ee is symmetric.
-        for b in 0..s {
-            d.mee[(a, b)] = d.mass[(m + a.max(b), m + a.min(b))];
-        }
     }
     d.rhs_full = kq;
-    cholesky_solve_in_place(&mut d.mee, &mut d.rhs_e)?;
+    solve_elastic_mass(model, d)?;
     for a in 0..s {
         d.xdot[n + m + a] = d.rhs_e[a];
     }
     Ok(())
+}
+
+/// Solves M_ee w = `d.rhs_e` in place (w into `d.rhs_e`), with M_ee read from the lower triangle
+/// of `d.mass`'s elastic rows — all that [`elastic_mass_and_bias`] fills, and M is symmetric.
+/// `d.mee` holds the factor afterwards. Nothing to do without elastic coordinates.
+pub(crate) fn solve_elastic_mass<S: RealField + Copy>(
+    model: &Model,
+    d: &mut Data<S>,
+) -> Result<(), DynamicsError> {
+    let (m, s) = (model.n_rigid(), model.n_elastic());
+    if s == 0 {
+        return Ok(());
+    }
+    for a in 0..s {
+        for b in 0..s {
+            d.mee[(a, b)] = d.mass[(m + a.max(b), m + a.min(b))];
+        }
+    }
+    cholesky_solve_in_place(&mut d.mee, &mut d.rhs_e)
 }
 
 /// Force-driven accelerations q̈ = M⁻¹(Q − h − [0; K q_e]) into `d.rhs_full`, for generalised

@@ -134,7 +134,8 @@ impl Model {
     }
 
     /// ∂f/∂x alone (n × n), exact as in [`Model::state_jacobians`] but without the m passes for
-    /// ∂f/∂u: what the costate equation needs at every right-hand side.
+    /// ∂f/∂u: what the Newton iterations of the forward solve and of the costate (eq. 3.10)
+    /// need.
     pub fn state_jacobian_x(
         &self,
         ws: &mut Workspace,
@@ -235,11 +236,8 @@ impl Model {
         let d = &mut ws.f;
         for a in 0..s {
             d.rhs_e[a] = p[nc + m + a];
-            for b in 0..s {
-                d.mee[(a, b)] = d.mass[(m + a.max(b), m + a.min(b))];
-            }
         }
-        dynamics::cholesky_solve_in_place(&mut d.mee, &mut d.rhs_e)?;
+        dynamics::solve_elastic_mass(self, d)?;
         ws.qdd[..m].copy_from_slice(u);
         ws.qdd[m..].copy_from_slice(&d.xdot[nc + m..]);
         ws.w_virt[..m].fill(0.0);
@@ -284,13 +282,8 @@ impl Model {
         dynamics::elastic_mass_and_bias(self, d);
         for a in 0..s {
             d.rhs_e[a] = p[nc + m + a];
-            for b in 0..s {
-                d.mee[(a, b)] = d.mass[(m + a.max(b), m + a.min(b))];
-            }
         }
-        if s > 0 {
-            dynamics::cholesky_solve_in_place(&mut d.mee, &mut d.rhs_e)?;
-        }
+        dynamics::solve_elastic_mass(self, d)?;
         for j in 0..m {
             let mut v = p[nc + j];
             for a in 0..s {
