@@ -358,20 +358,13 @@ impl Objective for Evaluator<'_> {
 /// 1e-8 the costate's 1e-6 still gives gradients that agree with finite differences of J to
 /// ~1e-9 (crates/flex-pmp/tests/gradient.rs).
 pub fn costate_options(problem: &Problem) -> flex_cvode::Options {
-    // Built from the task's tolerances, not from `integrator_options`: the forward method and
-    // its solver settings (docs/performance.md) were tuned for the state equation only.
+    // Adams–Newton with the forward solve's order cap and Jacobian reuse (they pay here too:
+    // 27 ms against 34 ms per gradient on testbed task 1 at 400 knots with CVODE's defaults),
+    // whatever method the task chose for the state equation.
+    let mut o = crate::simulate::method_options(problem, flex_cvode::Method::AdamsNewton);
     let s = &problem.task.integrator;
-    let mut o = flex_cvode::Options::new(
-        flex_cvode::Method::AdamsNewton,
-        s.rtol * 100.0,
-        s.atol * 100.0,
-    );
-    // The forward solve's order cap and Jacobian reuse pay here too: 27 ms against 34 ms per
-    // gradient on testbed task 1 at 400 knots with CVODE's defaults.
-    o.max_order = Some(crate::simulate::ADAMS_MAX_ORDER);
-    o.jac_eval_frequency = Some(crate::simulate::JAC_EVAL_FREQUENCY);
-    o.lsetup_frequency = Some(crate::simulate::LSETUP_FREQUENCY);
-    o.max_steps = s.max_steps;
+    o.rtol = s.rtol * 100.0;
+    o.atol = flex_cvode::AbsTol::Scalar(s.atol * 100.0);
     o
 }
 
