@@ -14,84 +14,28 @@
 //! ([`virtual_power_gradient`]), about two evaluations of f in all, where ∂f/∂x takes 2n
 //! dual-number passes of f.
 
-use crate::kinematics::{c, cv, motion_pass, Data};
-use crate::model::{Model, Motion};
-use nalgebra::{Matrix3, RealField, Vector3};
+use crate::kinematics::{frame_axes, frame_offset, motion_pass, Data, FrameAxes};
+use crate::model::Model;
+use nalgebra::{Matrix3, Vector3};
 
-/// wᵀ [M(q) q̈ + h(q, q̇) + K q]_e for the coordinates and rates already in `d` (`set_coords`):
-/// the virtual power (W) of the inertial, gravity and elastic forces in the virtual velocity
-/// `w_full` (length m + s, zero on the joints), at accelerations `qdd` (length m + s; rad/s²,
-/// m/s²). The same forces as `dynamics::mass_and_bias` projects, but contracted with w and q̈
-/// instead of forming M.
-pub(crate) fn virtual_power<S: RealField + Copy>(
-    model: &Model,
-    d: &mut Data<S>,
-    qdd: &[f64],
-    w_full: &[f64],
-) -> S {
-    motion_pass(model, d, qdd, w_full);
-    let g = cv::<S>(&model.gravity);
-    let two: S = c(2.0);
-    let mut power = S::zero();
-    for b in &model.bodies {
-        let k = b.frame;
-        let rho = d.rot[k] * cv::<S>(&b.com);
-        let (w, al) = (d.omega[k], d.alpha[k]);
-        let iw = d.rot[k] * b.inertia.map(c::<S>) * d.rot[k].transpose();
-        let acc = d.acc[k] + al.cross(&rho) + w.cross(&w.cross(&rho)) - g;
-        let v_virt = d.vel_virt[k] + d.omega_virt[k].cross(&rho);
-        let torque = iw * al + w.cross(&(iw * w));
-        power += v_virt.dot(&acc) * c::<S>(b.mass) + d.omega_virt[k].dot(&torque);
-    }
-    for p in &model.points {
-        let k = p.frame;
-        let (mut wdef, mut wdot, mut wddot, mut wvirt) = (S::zero(), S::zero(), 0.0, 0.0);
-        for &(idx, coef) in &p.shape[..p.nshape] {
-            wdef += d.q[idx] * c::<S>(coef);
-            wdot += d.qd[idx] * c::<S>(coef);
-            wddot += qdd[idx] * coef;
-            wvirt += w_full[idx] * coef;
-        }
-        let bw = d.rot[k] * cv::<S>(&p.bend);
-        let rho = d.rot[k] * cv::<S>(&p.axial) + bw * wdef;
-        let (w, al) = (d.omega[k], d.alpha[k]);
-        let acc = d.acc[k]
-            + al.cross(&rho)
-            + w.cross(&w.cross(&rho))
-            + w.cross(&bw) * (wdot * two)
-            + bw * c::<S>(wddot)
-            - g;
-        let v_virt = d.vel_virt[k] + d.omega_virt[k].cross(&rho) + bw * c::<S>(wvirt);
-        power += v_virt.dot(&acc) * c::<S>(p.mass);
-    }
-    // Elastic forces: wᵀ K q_e.
-    let (m, s) = (model.n_rigid(), model.n_elastic());
-    let k = model.stiffness();
-    for a in 0..s {
-        if w_full[m + a] == 0.0 {
-            continue;
-        }
-        let mut f = S::zero();
-        for b in 0..s {
-            let kab = k[(a, b)];
-            if kab != 0.0 {
-                f += d.q[m + b] * c::<S>(kab);
-            }
-        }
-        power += f * c::<S>(w_full[m + a]);
-    }
-    power
-}
-
-/// Reverse-mode gradient of [`virtual_power`] with respect to q and q̇ at fixed `qdd` and
-/// `w_full`, for the coordinates and rates in `d`: accumulates ∂s/∂q into `q_bar` and ∂s/∂q̇ into
-/// `qd_bar` (both length m + s, zeroed here) and returns s (W).
+/// The reverse-mode gradient of the virtual power
 ///
-/// Hand-written rather than taped: the forward sweep is `virtual_power` itself, and the reverse
-/// sweep applies the adjoint of each line of it (for u = a × b with adjoint ū: ā += b × ū,
-/// b̄ += ū × a; for u = R v: R̄ += ū vᵀ, v̄ += Rᵀū), bodies first, then frames leaf to root.
-/// One sweep costs a few forward passes, where forward-mode needs 2n; it is tested against
-/// the dual-number gradient and the Jacobian.
+/// s(q, q̇) = wᵀ [M(q) q̈ + h(q, q̇) + K q]_e
+///         = Σ_bodies m V·(a − g) + Ω·(I_w α + ω × I_w ω) + Σ_points m V·(a − g) + wᵀ K q_e,
+///
+/// the power (W) of the inertial, gravity and elastic forces in the virtual velocity `w_full`
+/// (length m + s, zero on the joints; V, Ω the velocities it gives each body) at fixed
+/// accelerations `qdd` (length m + s; rad/s², m/s²), for the coordinates and rates already in
+/// `d` (`set_coords`). The same forces as `dynamics::mass_and_bias` projects, contracted with w
+/// and q̈ instead of forming M. Writes ∂s/∂q into `q_bar` and ∂s/∂q̇ into `qd_bar` (both length
+/// m + s).
+///
+/// Hand-written rather than taped: the forward sweep is [`motion_pass`], which leaves every
+/// frame's motion in `d`; the reverse sweep applies the adjoint of each term of s (for
+/// u = a × b with adjoint ū: ā += b × ū, b̄ += ū × a; for u = R v: R̄ += ū vᵀ, v̄ += Rᵀū),
+/// bodies first, then frames leaf to root. s itself is never needed, only its gradient. One
+/// sweep costs a few forward passes, where forward mode needs 2n; it is tested against the
+/// dual-number Jacobian.
 pub(crate) fn virtual_power_gradient(
     model: &Model,
     d: &mut Data<f64>,
@@ -99,8 +43,8 @@ pub(crate) fn virtual_power_gradient(
     w_full: &[f64],
     q_bar: &mut [f64],
     qd_bar: &mut [f64],
-) -> f64 {
-    let power = virtual_power(model, d, qdd, w_full);
+) {
+    motion_pass(model, d, qdd, w_full);
     let z = Vector3::zeros();
     for k in 0..d.rot.len() {
         d.bar_rot[k] = Matrix3::zeros();
@@ -212,22 +156,12 @@ pub(crate) fn virtual_power_gradient(
             Some(p) => (d.rot[p], d.omega[p], d.alpha[p], d.omega_virt[p]),
             None => (Matrix3::identity(), z, z, z),
         };
-        let (axis, rate, local, lin) = match fr.motion {
-            Motion::Revolute { axis, coord } => (axis, coord, fr.offset, None),
-            Motion::BeamTip {
-                dir,
-                bend,
-                normal,
-                length,
-                w,
-                theta,
-            } => (
-                normal,
-                theta,
-                fr.offset + dir * length + bend * d.q[w],
-                Some((bend, w)),
-            ),
-        };
+        let FrameAxes {
+            axis,
+            turn: rate,
+            slide: lin,
+        } = frame_axes(fr);
+        let local = frame_offset::<f64>(fr, &d.q);
         let (rb, wb, alb, ab, wvb, vvb) = (
             d.bar_rot[k],
             d.bar_omega[k],
@@ -287,5 +221,4 @@ pub(crate) fn virtual_power_gradient(
             d.bar_vel_virt[p] += vvb;
         }
     }
-    power
 }

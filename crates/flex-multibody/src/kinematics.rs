@@ -6,7 +6,7 @@
 //! ω_k = Σ_j Ω_kj q̇_j, v_k = Σ_j V_kj q̇_j (partial velocities Ω, V), and the accelerations at
 //! q̈ = 0 (α_k, a_k), so that the true accelerations are Σ Ω q̈ + α and Σ V q̈ + a.
 
-use crate::model::{Model, Motion};
+use crate::model::{FrameDef, Model, Motion};
 use nalgebra::{DMatrix, DVector, Matrix3, RealField, Vector3};
 
 /// Converts a model constant to the evaluation scalar.
@@ -32,6 +32,52 @@ pub(crate) fn rotation<S: RealField + Copy>(axis: &Vector3<f64>, angle: S) -> Ma
         let id = if i == j { S::one() } else { S::zero() };
         id + c::<S>(k[(i, j)]) * s + c::<S>(k2[(i, j)]) * one_minus_cos
     })
+}
+
+/// A frame's axes of motion relative to its parent, in the parent's axes: the unit `axis` it
+/// turns about and the coordinate `turn` that turns it, and for a beam tip the direction it
+/// slides along and the coordinate that slides it. Model constants, shared by every kinematic
+/// pass.
+pub(crate) struct FrameAxes {
+    pub axis: Vector3<f64>,
+    pub turn: usize,
+    pub slide: Option<(Vector3<f64>, usize)>,
+}
+
+pub(crate) fn frame_axes(fr: &FrameDef) -> FrameAxes {
+    match fr.motion {
+        Motion::Revolute { axis, coord } => FrameAxes {
+            axis,
+            turn: coord,
+            slide: None,
+        },
+        Motion::BeamTip {
+            bend,
+            normal,
+            w,
+            theta,
+            ..
+        } => FrameAxes {
+            axis: normal,
+            turn: theta,
+            slide: Some((bend, w)),
+        },
+    }
+}
+
+/// A frame's origin in its parent's axes at coordinates q (m): the constant offset, plus for a
+/// beam tip the beam's length along its axis and the tip deflection.
+pub(crate) fn frame_offset<S: RealField + Copy>(fr: &FrameDef, q: &[S]) -> Vector3<S> {
+    match fr.motion {
+        Motion::Revolute { .. } => cv::<S>(&fr.offset),
+        Motion::BeamTip {
+            dir,
+            bend,
+            length,
+            w,
+            ..
+        } => cv::<S>(&fr.offset) + cv::<S>(&dir) * c::<S>(length) + cv::<S>(&bend) * q[w],
+    }
 }
 
 /// Per-evaluation scratch space for one scalar type. Sized once for a model; evaluations
@@ -147,34 +193,13 @@ pub(crate) fn frames<S: RealField + Copy>(model: &Model, d: &mut Data<S>) {
         };
         // Relative motion: local rotation, origin offset, and the relative angular and linear
         // velocity contributed by this frame's own coordinate(s).
-        let (rl, local, rel_w, rel_v) = match fr.motion {
-            Motion::Revolute { axis, coord } => {
-                let a = rp * cv::<S>(&axis);
-                (
-                    rotation(&axis, d.q[coord]),
-                    cv::<S>(&fr.offset),
-                    a * d.qd[coord],
-                    Vector3::zeros(),
-                )
-            }
-            Motion::BeamTip {
-                dir,
-                bend,
-                normal,
-                length,
-                w,
-                theta,
-            } => {
-                let b = cv::<S>(&bend);
-                let local = cv::<S>(&fr.offset) + cv::<S>(&dir) * c::<S>(length) + b * d.q[w];
-                (
-                    rotation(&normal, d.q[theta]),
-                    local,
-                    rp * cv::<S>(&normal) * d.qd[theta],
-                    rp * b * d.qd[w],
-                )
-            }
-        };
+        let FrameAxes { axis, turn, slide } = frame_axes(fr);
+        let rl = rotation(&axis, d.q[turn]);
+        let local = frame_offset(fr, &d.q);
+        let ax = rp * cv::<S>(&axis);
+        let rel_w = ax * d.qd[turn];
+        let lin = slide.map(|(bend, i)| (rp * cv::<S>(&bend), i));
+        let rel_v = lin.map_or(Vector3::zeros(), |(l, i)| l * d.qd[i]);
         let dvec = rp * local;
         d.rot[k] = rp * rl;
         d.pos[k] = pp + dvec;
@@ -192,20 +217,9 @@ pub(crate) fn frames<S: RealField + Copy>(model: &Model, d: &mut Data<S>) {
             d.p_omega[k * n + j] = po;
             d.p_vel[k * n + j] = pv + po.cross(&dvec);
         }
-        match fr.motion {
-            Motion::Revolute { axis, coord } => {
-                d.p_omega[k * n + coord] += rp * cv::<S>(&axis);
-            }
-            Motion::BeamTip {
-                bend,
-                normal,
-                w,
-                theta,
-                ..
-            } => {
-                d.p_omega[k * n + theta] += rp * cv::<S>(&normal);
-                d.p_vel[k * n + w] += rp * cv::<S>(&bend);
-            }
+        d.p_omega[k * n + turn] += ax;
+        if let Some((l, i)) = lin {
+            d.p_vel[k * n + i] += l;
         }
     }
 }
@@ -239,38 +253,20 @@ pub(crate) fn motion_pass<S: RealField + Copy>(
         };
         // Relative rotation and offset, and per unit rate the relative angular (`ax`) and
         // linear (`lin`) velocity this frame's own coordinates contribute.
-        let (rl, local, ax, rate_w, lin, rate_v) = match fr.motion {
-            Motion::Revolute { axis, coord } => (
-                rotation(&axis, d.q[coord]),
-                cv::<S>(&fr.offset),
-                rp * cv::<S>(&axis),
-                coord,
-                z,
-                None,
-            ),
-            Motion::BeamTip {
-                dir,
-                bend,
-                normal,
-                length,
-                w,
-                theta,
-            } => {
-                let b = cv::<S>(&bend);
-                let local = cv::<S>(&fr.offset) + cv::<S>(&dir) * c::<S>(length) + b * d.q[w];
-                (
-                    rotation(&normal, d.q[theta]),
-                    local,
-                    rp * cv::<S>(&normal),
-                    theta,
-                    rp * b,
-                    Some(w),
-                )
-            }
-        };
+        let FrameAxes {
+            axis,
+            turn: rate_w,
+            slide,
+        } = frame_axes(fr);
+        let rl = rotation(&axis, d.q[rate_w]);
+        let local = frame_offset(fr, &d.q);
+        let ax = rp * cv::<S>(&axis);
         let rel_w = ax * d.qd[rate_w];
-        let (rel_v, rel_a, rel_virt) = match rate_v {
-            Some(i) => (lin * d.qd[i], lin * c::<S>(qdd[i]), lin * c::<S>(w_virt[i])),
+        let (rel_v, rel_a, rel_virt) = match slide {
+            Some((bend, i)) => {
+                let lin = rp * cv::<S>(&bend);
+                (lin * d.qd[i], lin * c::<S>(qdd[i]), lin * c::<S>(w_virt[i]))
+            }
             None => (z, z, z),
         };
         let dvec = rp * local;
