@@ -587,14 +587,7 @@ fn transfer_inverse_hessian(
     to: usize,
 ) -> Result<Option<Vec<f64>>, OptimizeError> {
     let (nc, nf) = (from * channels, to * channels);
-    let mut p = DMatrix::<f64>::zeros(nf, nc);
-    let mut unit = vec![0.0; nc];
-    for j in 0..nc {
-        unit[j] = 1.0;
-        let col = prolong(problem, from, &unit, channels, to)?;
-        unit[j] = 0.0;
-        p.set_column(j, &DVector::from_vec(col));
-    }
+    let p = prolongation_matrix(problem, from, channels, to)?;
     let hc = DMatrix::from_row_slice(nc, nc, h_coarse);
     let a = &p * hc * p.transpose();
     let Some(ptp_inv) = (p.transpose() * &p).cholesky().map(|c| c.inverse()) else {
@@ -614,6 +607,26 @@ fn transfer_inverse_hessian(
         }
     }
     Ok(Some(out))
+}
+
+/// The matrix P (to·channels × from·channels) of the linear map [`prolong`]: column j is the
+/// prolongation of the j-th coarse unit vector.
+fn prolongation_matrix(
+    problem: &Problem,
+    from: usize,
+    channels: usize,
+    to: usize,
+) -> Result<DMatrix<f64>, OptimizeError> {
+    let (nc, nf) = (from * channels, to * channels);
+    let mut p = DMatrix::<f64>::zeros(nf, nc);
+    let mut unit = vec![0.0; nc];
+    for j in 0..nc {
+        unit[j] = 1.0;
+        let col = prolong(problem, from, &unit, channels, to)?;
+        unit[j] = 0.0;
+        p.set_column(j, &DVector::from_vec(col));
+    }
+    Ok(p)
 }
 
 /// Knot values of the splines through `values` (at `from` knots) evaluated at `to` knots.
@@ -681,15 +694,8 @@ mod tests {
             .unwrap();
         let nf = to * ch;
         let hf = DMatrix::from_row_slice(nf, nf, &h);
-        let mut p = DMatrix::<f64>::zeros(nf, nc);
-        for j in 0..nc {
-            let mut e = vec![0.0; nc];
-            e[j] = 1.0;
-            p.set_column(
-                j,
-                &DVector::from_vec(prolong(&problem, from, &e, ch, to).unwrap()),
-            );
-        }
+        let p = prolongation_matrix(&problem, from, ch, to).unwrap();
+
         // A fine gradient that is Pᵀ-consistent, g_f = P (PᵀP)⁻¹ g_c, gives the coarse step
         // prolonged: H_f g_f = P H_c g_c.
         let gc = DVector::from_fn(nc, |i, _| (i as f64 * 0.9).sin());
