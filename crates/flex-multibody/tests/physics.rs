@@ -158,10 +158,11 @@ fn jacobians_match_central_differences() {
     }
 }
 
-/// (∂f/∂x)ᵀ p without forming ∂f/∂x equals the transpose of the dual-number Jacobian applied to
-/// p, and its f equals `state_derivative`'s.
+/// (∂f/∂x)ᵀ p without forming ∂f/∂x (the reverse sweep) and (∂f/∂u)ᵀ p (formed from the
+/// elastic rows of M) equal the transposes of the dual-number Jacobians applied to p, and the
+/// first one's f equals `state_derivative`'s.
 #[test]
-fn jacobian_transpose_product_equals_the_jacobians_transpose() {
+fn jacobian_transpose_products_equal_the_jacobians_transposes() {
     let mut rng = Rng::new(7);
     for name in BENCHMARKS {
         let model = benchmark(name);
@@ -171,11 +172,14 @@ fn jacobian_transpose_product_equals_the_jacobians_transpose() {
             let x = random_state(&model, &mut rng);
             let u: Vec<f64> = (0..m).map(|_| rng.uniform(-2.0, 2.0)).collect();
             let p: Vec<f64> = (0..n).map(|_| rng.uniform(-1.0, 1.0)).collect();
-            let (mut xdot, mut fx) = (vec![0.0; n], DMatrix::zeros(n, n));
+            let pv = nalgebra::DVector::from_column_slice(&p);
+            let (mut xdot, mut fx, mut fu) =
+                (vec![0.0; n], DMatrix::zeros(n, n), DMatrix::zeros(n, m));
             model
-                .state_jacobian_x(&mut ws, &x, &u, &mut xdot, &mut fx)
+                .state_jacobians(&mut ws, &x, &u, &mut xdot, &mut fx, &mut fu)
                 .unwrap();
-            let expected = fx.transpose() * nalgebra::DVector::from_column_slice(&p);
+
+            let expected = fx.transpose() * &pv;
             let (mut f, mut out) = (vec![0.0; n], vec![0.0; n]);
             model
                 .state_jacobian_transpose_product(&mut ws, &x, &u, &p, &mut f, &mut out)
@@ -189,51 +193,30 @@ fn jacobian_transpose_product_equals_the_jacobians_transpose() {
             // entry that is exactly zero by symmetry (∂f/∂q1 for a vertical shoulder axis) comes
             // out as the round-off of cancelling terms, hence the floor of 1e-6 of the largest
             // entry's scale.
-            let scale = fx.abs().transpose() * nalgebra::DVector::from_column_slice(&p).abs();
+            let scale = fx.abs().transpose() * pv.abs();
             let floor = 1e-6 * scale.max();
             for i in 0..n {
                 let err = (out[i] - expected[i]).abs();
                 assert!(
                     err <= 1e-10 * scale[i].max(floor),
-                    "{name}: entry {i}: {} vs {} (scale {:e})",
+                    "{name}: (∂f/∂x)ᵀp entry {i}: {} vs {} (scale {:e})",
                     out[i],
                     expected[i],
                     scale[i]
                 );
             }
-        }
-    }
-}
 
-/// (∂f/∂u)ᵀ p, formed analytically from the elastic rows of M, equals the transpose of the
-/// dual-number ∂f/∂u applied to p.
-#[test]
-fn input_jacobian_transpose_product_equals_the_jacobians_transpose() {
-    let mut rng = Rng::new(8);
-    for name in BENCHMARKS {
-        let model = benchmark(name);
-        let mut ws = model.workspace();
-        let (n, m) = (model.n_state(), model.n_rigid());
-        for _ in 0..5 {
-            let x = random_state(&model, &mut rng);
-            let u: Vec<f64> = (0..m).map(|_| rng.uniform(-2.0, 2.0)).collect();
-            let p: Vec<f64> = (0..n).map(|_| rng.uniform(-1.0, 1.0)).collect();
-            let (mut xdot, mut fx, mut fu) =
-                (vec![0.0; n], DMatrix::zeros(n, n), DMatrix::zeros(n, m));
-            model
-                .state_jacobians(&mut ws, &x, &u, &mut xdot, &mut fx, &mut fu)
-                .unwrap();
-            let expected = fu.transpose() * nalgebra::DVector::from_column_slice(&p);
+            let expected = fu.transpose() * &pv;
             let mut out = vec![0.0; m];
             model
                 .input_jacobian_transpose_product(&mut ws, &x, &p, &mut out)
                 .unwrap();
             // Both exact; round-off relative to |∂f/∂u|ᵀ|p|.
-            let scale = fu.abs().transpose() * nalgebra::DVector::from_column_slice(&p).abs();
+            let scale = fu.abs().transpose() * pv.abs();
             for j in 0..m {
                 assert!(
                     (out[j] - expected[j]).abs() <= 1e-12 * scale[j].max(1e-300),
-                    "{name}: joint {j}: {} vs {}",
+                    "{name}: (∂f/∂u)ᵀp joint {j}: {} vs {}",
                     out[j],
                     expected[j]
                 );
