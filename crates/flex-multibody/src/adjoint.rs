@@ -12,9 +12,10 @@
 //! contracted with q̇, q̈ and w, then one dot product per body), where f costs O(bodies · n²) for
 //! the mass matrix plus a Cholesky solve; its gradient is taken by one hand-written reverse sweep
 //! ([`virtual_power_gradient`]), about two evaluations of f in all, where ∂f/∂x takes 2n
-//! dual-number passes of f.
+//! dual-number passes of f. Its forward sweep costs almost nothing: every quantity it needs is
+//! linear in q̈ and w, so it follows from the kinematics f already ran.
 
-use crate::kinematics::{frame_axes, frame_offset, motion_pass, Data, FrameAxes};
+use crate::kinematics::{frame_axes, frame_offset, Data, FrameAxes};
 use crate::model::Model;
 use nalgebra::{Matrix3, Vector3};
 
@@ -30,8 +31,12 @@ use nalgebra::{Matrix3, Vector3};
 /// and q̈ instead of forming M. Writes ∂s/∂q into `q_bar` and ∂s/∂q̇ into `qd_bar` (both length
 /// m + s).
 ///
-/// Hand-written rather than taped: the forward sweep is [`motion_pass`], which leaves every
-/// frame's motion in `d`; the reverse sweep applies the adjoint of each term of s (for
+/// The forward sweep is done by the caller and left in `d`: every frame's pose, velocity, full
+/// acceleration (q̈ = `qdd`), the velocities under `w_full` (`omega_virt`, `vel_virt`), and
+/// `rel_rot`, `dvec` — as `kinematics::elastic_frames` (inside the state equation) followed by
+/// `kinematics::add_elastic_motion` leave them.
+///
+/// Hand-written rather than taped: the reverse sweep applies the adjoint of each term of s (for
 /// u = a × b with adjoint ū: ā += b × ū, b̄ += ū × a; for u = R v: R̄ += ū vᵀ, v̄ += Rᵀū),
 /// bodies first, then frames leaf to root. s itself is never needed, only its gradient. One
 /// sweep costs a few forward passes, where forward mode needs 2n; it is tested against the
@@ -44,7 +49,6 @@ pub(crate) fn virtual_power_gradient(
     q_bar: &mut [f64],
     qd_bar: &mut [f64],
 ) {
-    motion_pass(model, d, qdd, w_full);
     let z = Vector3::zeros();
     for k in 0..d.rot.len() {
         d.bar_rot[k] = Matrix3::zeros();

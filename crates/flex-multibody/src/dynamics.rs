@@ -6,7 +6,7 @@
 //! M(q) q̈ + h(q, q̇) + [0; K q_e] = [τ; 0],
 //! M = Σ m J_vᵀ J_v + J_ωᵀ I J_ω,  h = Σ m J_vᵀ (a_bias − g) + J_ωᵀ (I α_bias + ω × I ω).
 
-use crate::kinematics::{c, cv, frames, Data};
+use crate::kinematics::{c, cv, elastic_frames, frames, Data};
 use crate::model::Model;
 use nalgebra::{DMatrix, DVector, RealField, Vector3};
 
@@ -198,22 +198,35 @@ pub(crate) fn cholesky_solve_in_place<S: RealField + Copy>(
             a[(i, j)] = v / ljj;
         }
     }
+    cholesky_substitute(a, b);
+    Ok(())
+}
+
+/// x = (L Lᵀ)⁻¹ b in place, for the factor L left in `l`'s lower triangle by
+/// [`cholesky_solve_in_place`].
+fn cholesky_substitute<S: RealField + Copy>(l: &DMatrix<S>, b: &mut DVector<S>) {
+    let n = l.nrows();
     // L y = b, then Lᵀ x = y.
     for i in 0..n {
         let mut v = b[i];
         for k in 0..i {
-            v -= a[(i, k)] * b[k];
+            v -= l[(i, k)] * b[k];
         }
-        b[i] = v / a[(i, i)];
+        b[i] = v / l[(i, i)];
     }
     for i in (0..n).rev() {
         let mut v = b[i];
         for k in i + 1..n {
-            v -= a[(k, i)] * b[k];
+            v -= l[(k, i)] * b[k];
         }
-        b[i] = v / a[(i, i)];
+        b[i] = v / l[(i, i)];
     }
-    Ok(())
+}
+
+/// Solves M_ee x = `d.rhs_e` in place with the factor that [`elastic_state_derivative`] left in
+/// `d.mee` (two triangular solves; no refactorisation).
+pub(crate) fn solve_with_elastic_factor(d: &mut Data<f64>) {
+    cholesky_substitute(&d.mee, &mut d.rhs_e);
 }
 
 /// The state derivative ẋ = f(x, u) of eq. (2.16) into `d.xdot`, for x = (q_r, q_e, q̇_r, q̇_e)
@@ -230,19 +243,114 @@ pub(crate) fn state_derivative<S: RealField + Copy>(
     elastic_accelerations(model, d, x, u)
 }
 
-/// ẋ = f(x, u) as [`state_derivative`], computing only the elastic rows of M and h
-/// ([`elastic_mass_and_bias`]): the same result to rounding, for the right-hand side of the
-/// forward simulation. `d.mass` and `d.h` hold only their elastic rows afterwards.
+/// ẋ = f(x, u) as [`state_derivative`], for the right-hand side of the forward simulation: the
+/// same result to rounding from the elastic rows of the equations of motion alone. With q̈ =
+/// (u, 0) in the kinematics ([`elastic_frames`]), the elastic projection of the body forces is
+/// r_e = M_er u + h_e, and M_ee comes from the elastic partial velocities; M_rr, M_er and the
+/// rigid partial velocities are never formed. Leaves M_ee's Cholesky factor in `d.mee` (for a
+/// second solve with it, [`solve_with_elastic_factor`]) and the frames' motion under q̈ = (u, 0)
+/// in `d`. `d.mass` and `d.h` are not touched.
 pub(crate) fn elastic_state_derivative<S: RealField + Copy>(
     model: &Model,
     d: &mut Data<S>,
     x: &[S],
     u: &[S],
 ) -> Result<(), DynamicsError> {
-    let n = model.n_coords();
+    let (m, s) = (model.n_rigid(), model.n_elastic());
+    let n = m + s;
     d.set_coords(&x[..n], &x[n..]);
-    elastic_mass_and_bias(model, d);
-    elastic_accelerations(model, d, x, u)
+    d.xdot[..n].copy_from_slice(&x[n..]);
+    d.xdot[n..n + m].copy_from_slice(u);
+    if s == 0 {
+        return Ok(());
+    }
+    elastic_frames(model, d, u);
+    elastic_mass_and_residual(model, d);
+    // M_ee q̈_e = −(M_er u + h_e + K q_e)
+    let stiff = model.stiffness();
+    for a in 0..s {
+        let mut kq = S::zero();
+        for b in 0..s {
+            let kab = stiff[(a, b)];
+            if kab != 0.0 {
+                kq += x[m + b] * c::<S>(kab);
+            }
+        }
+        d.rhs_e[a] = -(d.rhs_e[a] + kq);
+    }
+    cholesky_solve_in_place(&mut d.mee, &mut d.rhs_e)?;
+    for a in 0..s {
+        d.xdot[n + m + a] = d.rhs_e[a];
+    }
+    Ok(())
+}
+
+/// M_ee (lower triangle, into `d.mee`) and r_e = M_er u + h_e (into `d.rhs_e`) after
+/// [`elastic_frames`]: each body's forces at the accelerations of q̈ = (u, 0), projected on the
+/// elastic partial velocities. Bodies on frames no elastic coordinate moves project to exact
+/// zeros and are skipped.
+fn elastic_mass_and_residual<S: RealField + Copy>(model: &Model, d: &mut Data<S>) {
+    let (m, s) = (model.n_rigid(), model.n_elastic());
+    for a in 0..s {
+        d.rhs_e[a] = S::zero();
+        for b in 0..=a {
+            d.mee[(a, b)] = S::zero();
+        }
+    }
+    let g = cv::<S>(&model.gravity);
+    let two: S = c(2.0);
+    for b in &model.bodies {
+        let k = b.frame;
+        if !model.frames_moved_by_elastic[k] {
+            continue;
+        }
+        let rho = d.rot[k] * cv::<S>(&b.com);
+        let (w, al) = (d.omega[k], d.alpha[k]);
+        let mass: S = c(b.mass);
+        let iw = d.rot[k] * b.inertia.map(c::<S>) * d.rot[k].transpose();
+        let acc = d.acc[k] + al.cross(&rho) + w.cross(&w.cross(&rho)) - g;
+        let torque = iw * al + w.cross(&(iw * w));
+        for e in 0..s {
+            d.jv[e] = d.pe_vel[k * s + e] + d.pe_omega[k * s + e].cross(&rho);
+            d.jw[e] = d.pe_omega[k * s + e];
+            d.iw_jw[e] = iw * d.jw[e];
+        }
+        for a in 0..s {
+            d.rhs_e[a] += d.jv[a].dot(&acc) * mass + d.jw[a].dot(&torque);
+            for c2 in 0..=a {
+                let mab = d.jv[a].dot(&d.jv[c2]) * mass + d.jw[a].dot(&d.iw_jw[c2]);
+                d.mee[(a, c2)] += mab;
+            }
+        }
+    }
+    for p in &model.points {
+        let k = p.frame;
+        let mut wdef = S::zero();
+        let mut wdot = S::zero();
+        for &(idx, coef) in &p.shape[..p.nshape] {
+            wdef += d.q[idx] * c::<S>(coef);
+            wdot += d.qd[idx] * c::<S>(coef);
+        }
+        let bw = d.rot[k] * cv::<S>(&p.bend);
+        let rho = d.rot[k] * cv::<S>(&p.axial) + bw * wdef;
+        let (w, al) = (d.omega[k], d.alpha[k]);
+        let mass: S = c(p.mass);
+        let acc =
+            d.acc[k] + al.cross(&rho) + w.cross(&w.cross(&rho)) + w.cross(&bw) * (wdot * two) - g;
+        for e in 0..s {
+            d.jv[e] = d.pe_vel[k * s + e] + d.pe_omega[k * s + e].cross(&rho);
+        }
+        // A beam's shape functions carry only its own (elastic) coordinates.
+        for &(idx, coef) in &p.shape[..p.nshape] {
+            d.jv[idx - m] += bw * c::<S>(coef);
+        }
+        for a in 0..s {
+            d.rhs_e[a] += d.jv[a].dot(&acc) * mass;
+            for c2 in 0..=a {
+                d.mee[(a, c2)] += d.jv[a].dot(&d.jv[c2]) * mass;
+            }
+        }
+    }
 }
 
 /// The rest of eq. (2.16) once the elastic rows of M (lower triangle) and h are in `d`:

@@ -95,6 +95,10 @@ pub struct Data<S: RealField + Copy> {
     pub(crate) p_omega: Vec<Vector3<S>>,
     /// Partial linear velocities, frame-major.
     pub(crate) p_vel: Vec<Vector3<S>>,
+    /// Partial angular and linear velocities for the elastic coordinates only, frame-major:
+    /// index k·s + e for coordinate m + e ([`elastic_frames`]).
+    pub(crate) pe_omega: Vec<Vector3<S>>,
+    pub(crate) pe_vel: Vec<Vector3<S>>,
     /// Scratch partial velocities of one body.
     pub(crate) jv: Vec<Vector3<S>>,
     pub(crate) jw: Vec<Vector3<S>>,
@@ -111,10 +115,10 @@ pub struct Data<S: RealField + Copy> {
     pub(crate) full: DMatrix<S>,
     pub(crate) rhs_full: DVector<S>,
     pub(crate) xdot: Vec<S>,
-    /// Per frame: the angular and linear velocity under virtual rates (`motion_pass`).
+    /// Per frame: the angular and linear velocity under virtual rates ([`add_elastic_motion`]).
     pub(crate) omega_virt: Vec<Vector3<S>>,
     pub(crate) vel_virt: Vec<Vector3<S>>,
-    /// Per frame, kept by `motion_pass` for the reverse sweep: the rotation relative to the
+    /// Per frame, kept by [`elastic_frames`] for the reverse sweep: the rotation relative to the
     /// parent and the origin offset in world axes.
     pub(crate) rel_rot: Vec<Matrix3<S>>,
     pub(crate) dvec: Vec<Vector3<S>>,
@@ -144,6 +148,8 @@ impl<S: RealField + Copy> Data<S> {
             acc: vec![z; nf],
             p_omega: vec![z; nf * n],
             p_vel: vec![z; nf * n],
+            pe_omega: vec![z; nf * s],
+            pe_vel: vec![z; nf * s],
             jv: vec![z; n],
             jw: vec![z; n],
             iw_jw: vec![z; n],
@@ -224,51 +230,34 @@ pub(crate) fn frames<S: RealField + Copy>(model: &Model, d: &mut Data<S>) {
     }
 }
 
-/// Poses, velocities and the *full* accelerations (q̈ = `qdd` included) of every frame into
-/// `rot`, `pos`, `omega`, `vel`, `alpha`, `acc`, and the velocities under the virtual rates
-/// `w_virt` into `omega_virt`, `vel_virt`, from `data.q`, `data.qd`. Unlike [`frames`] it forms no
-/// partial velocities: every quantity is already contracted with q̇, q̈ or the virtual rates, so
-/// one pass is O(frames) rather than O(frames · n) — what makes the costate's (∂f/∂x)ᵀ p cheap.
-pub(crate) fn motion_pass<S: RealField + Copy>(
-    model: &Model,
-    d: &mut Data<S>,
-    qdd: &[f64],
-    w_virt: &[f64],
-) {
+/// Poses and velocities of every frame, the accelerations under q̈ = (`u`, 0) (the joints'
+/// accelerations, none of the elastic coordinates) into `alpha`, `acc`, and the partial
+/// velocities of the elastic coordinates only into `pe_omega`, `pe_vel`; also `rel_rot` and
+/// `dvec` for the reverse sweep. From `data.q`, `data.qd`.
+///
+/// What the state equation needs and no more: M_ee from the elastic partial velocities, and
+/// M_er u + h_e as the elastic projection of the forces at these accelerations, so the rigid
+/// partial velocities and the M_er block that [`frames`] and the mass matrix would form are
+/// never computed; and since every quantity is linear in q̈, the true accelerations follow by
+/// adding Σ_e (partial velocity)·q̈_e once q̈_e is known ([`add_elastic_motion`]).
+pub(crate) fn elastic_frames<S: RealField + Copy>(model: &Model, d: &mut Data<S>, u: &[S]) {
+    let (m, s) = (model.n_rigid(), model.n_elastic());
     let two: S = c(2.0);
     for (k, fr) in model.frames.iter().enumerate() {
         let z = Vector3::zeros();
-        let (rp, pp, wp, vp, ap, aap, wvp, vvp) = match fr.parent {
+        let (rp, pp, wp, vp, ap, aap) = match fr.parent {
             Some(p) => (
-                d.rot[p],
-                d.pos[p],
-                d.omega[p],
-                d.vel[p],
-                d.alpha[p],
-                d.acc[p],
-                d.omega_virt[p],
-                d.vel_virt[p],
+                d.rot[p], d.pos[p], d.omega[p], d.vel[p], d.alpha[p], d.acc[p],
             ),
-            None => (Matrix3::identity(), z, z, z, z, z, z, z),
+            None => (Matrix3::identity(), z, z, z, z, z),
         };
-        // Relative rotation and offset, and per unit rate the relative angular (`ax`) and
-        // linear (`lin`) velocity this frame's own coordinates contribute.
-        let FrameAxes {
-            axis,
-            turn: rate_w,
-            slide,
-        } = frame_axes(fr);
-        let rl = rotation(&axis, d.q[rate_w]);
+        let FrameAxes { axis, turn, slide } = frame_axes(fr);
+        let rl = rotation(&axis, d.q[turn]);
         let local = frame_offset(fr, &d.q);
         let ax = rp * cv::<S>(&axis);
-        let rel_w = ax * d.qd[rate_w];
-        let (rel_v, rel_a, rel_virt) = match slide {
-            Some((bend, i)) => {
-                let lin = rp * cv::<S>(&bend);
-                (lin * d.qd[i], lin * c::<S>(qdd[i]), lin * c::<S>(w_virt[i]))
-            }
-            None => (z, z, z),
-        };
+        let rel_w = ax * d.qd[turn];
+        let lin = slide.map(|(bend, i)| (rp * cv::<S>(&bend), i));
+        let rel_v = lin.map_or(z, |(l, i)| l * d.qd[i]);
         let dvec = rp * local;
         d.rot[k] = rp * rl;
         d.rel_rot[k] = rl;
@@ -276,10 +265,57 @@ pub(crate) fn motion_pass<S: RealField + Copy>(
         d.pos[k] = pp + dvec;
         d.omega[k] = wp + rel_w;
         d.vel[k] = vp + wp.cross(&dvec) + rel_v;
-        d.alpha[k] = ap + wp.cross(&rel_w) + ax * c::<S>(qdd[rate_w]);
-        d.acc[k] =
-            aap + ap.cross(&dvec) + wp.cross(&wp.cross(&dvec)) + wp.cross(&rel_v) * two + rel_a;
-        d.omega_virt[k] = wvp + ax * c::<S>(w_virt[rate_w]);
-        d.vel_virt[k] = vvp + wvp.cross(&dvec) + rel_virt;
+        let joint_accel = if turn < m { ax * u[turn] } else { z };
+        d.alpha[k] = ap + wp.cross(&rel_w) + joint_accel;
+        d.acc[k] = aap + ap.cross(&dvec) + wp.cross(&wp.cross(&dvec)) + wp.cross(&rel_v) * two;
+        // A frame no elastic coordinate moves keeps the zero partial velocities it was created
+        // with.
+        if !model.frames_moved_by_elastic[k] {
+            continue;
+        }
+        for e in 0..s {
+            let (po, pv) = match fr.parent {
+                Some(p) => (d.pe_omega[p * s + e], d.pe_vel[p * s + e]),
+                None => (z, z),
+            };
+            d.pe_omega[k * s + e] = po;
+            d.pe_vel[k * s + e] = pv + po.cross(&dvec);
+        }
+        if turn >= m {
+            d.pe_omega[k * s + turn - m] += ax;
+        }
+        if let Some((l, i)) = lin {
+            // A beam tip slides only along elastic coordinates.
+            d.pe_vel[k * s + i - m] += l;
+        }
+    }
+}
+
+/// After [`elastic_frames`]: adds the elastic accelerations `qdd_e` (length s) to every frame's
+/// `alpha`, `acc`, and sets `omega_virt`, `vel_virt` to the velocities under the virtual elastic
+/// rates `w_e` (length s; zero joint rates): the frames' full motion for q̈ = (u, qdd_e) and the
+/// virtual velocity w = (0, w_e), by linearity, in O(frames · s) instead of a second pass.
+pub(crate) fn add_elastic_motion(model: &Model, d: &mut Data<f64>, qdd_e: &[f64], w_e: &[f64]) {
+    let s = model.n_elastic();
+    for k in 0..model.frames.len() {
+        let (mut al, mut ac, mut wv, mut vv) = (
+            Vector3::zeros(),
+            Vector3::zeros(),
+            Vector3::zeros(),
+            Vector3::zeros(),
+        );
+        if model.frames_moved_by_elastic[k] {
+            for e in 0..s {
+                let (po, pv) = (d.pe_omega[k * s + e], d.pe_vel[k * s + e]);
+                al += po * qdd_e[e];
+                ac += pv * qdd_e[e];
+                wv += po * w_e[e];
+                vv += pv * w_e[e];
+            }
+        }
+        d.alpha[k] += al;
+        d.acc[k] += ac;
+        d.omega_virt[k] = wv;
+        d.vel_virt[k] = vv;
     }
 }

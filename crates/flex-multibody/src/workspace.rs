@@ -3,7 +3,7 @@
 
 use crate::adjoint;
 use crate::dynamics::{self, check_len, mass_and_bias, DynamicsError};
-use crate::kinematics::{frames, Data};
+use crate::kinematics::{self, frames, Data};
 use crate::model::Model;
 use nalgebra::{DMatrix, DVector, Vector3};
 use num_dual::Dual64;
@@ -224,7 +224,8 @@ impl Model {
         if !all_finite(p) {
             return Err(DynamicsError::NonFinite("costate"));
         }
-        // f and the elastic rows of M (lower triangle), which is all that w = M_ee⁻¹ p_q̇e needs.
+        // f, leaving M_ee's factor (all that w = M_ee⁻¹ p_q̇e needs) and the frames' motion under
+        // q̈ = (u, 0) with the elastic partial velocities.
         dynamics::elastic_state_derivative(self, &mut ws.f, x, u)?;
         xdot.copy_from_slice(&ws.f.xdot);
         if s == 0 {
@@ -237,13 +238,16 @@ impl Model {
         for a in 0..s {
             d.rhs_e[a] = p[nc + m + a];
         }
-        dynamics::solve_elastic_mass(self, d)?;
+        dynamics::solve_with_elastic_factor(d);
         ws.qdd[..m].copy_from_slice(u);
         ws.qdd[m..].copy_from_slice(&d.xdot[nc + m..]);
         ws.w_virt[..m].fill(0.0);
         for a in 0..s {
             ws.w_virt[m + a] = d.rhs_e[a];
         }
+        // The forward sweep of the virtual power: the frames' motion at the true q̈ and under the
+        // virtual rates, by linearity from what f left (no second kinematic pass).
+        kinematics::add_elastic_motion(self, d, &ws.qdd[m..], &ws.w_virt[m..]);
         let (q_bar, qd_bar) = out.split_at_mut(nc);
         adjoint::virtual_power_gradient(self, &mut ws.f, &ws.qdd, &ws.w_virt, q_bar, qd_bar);
         // (∂f/∂x)ᵀp = [−∇_q s; p_q − ∇_q̇ s]

@@ -49,6 +49,22 @@ fn main() {
     )
     .expect("integrator");
     let fwd = flex_pmp::simulate::simulate(&p, &input, &mut fw_integ).expect("forward");
+    let t6 = Instant::now();
+    for _ in 0..reps {
+        flex_pmp::simulate::simulate(&p, &input, &mut fw_integ).expect("forward");
+    }
+    let ts = t6.elapsed().as_secs_f64() / reps as f64;
+    let t7 = Instant::now();
+    for _ in 0..reps {
+        flex_pmp::simulate::costs(&p, &fwd, &input);
+    }
+    let tq = t7.elapsed().as_secs_f64() / reps as f64;
+    println!(
+        "forward solve alone: {:.1} ms ({} steps); cost quadrature alone: {:.1} ms",
+        ts * 1e3,
+        fwd.len(),
+        tq * 1e3
+    );
     let mut co_integ =
         flex_cvode::Integrator::new(p.model.n_state(), flex_pmp::optimize::costate_options(&p))
             .expect("integrator");
@@ -95,6 +111,15 @@ fn main() {
             .unwrap();
     }
     let tv = t4.elapsed().as_secs_f64() / (k / 10) as f64;
+    let mut du = vec![0.0; m];
+    let t8 = Instant::now();
+    for _ in 0..k / 10 {
+        p.model
+            .input_jacobian_transpose_product(&mut ws, &xs, &pc, &mut du)
+            .unwrap();
+    }
+    let tu = t8.elapsed().as_secs_f64() / (k / 10) as f64;
+    println!("(df/du)^T p: {:.2} us", tu * 1e6);
     println!(
         "f: {:.2} us, Jacobians: {:.2} us, (df/dx)^T p: {:.2} us",
         tf * 1e6,
