@@ -80,6 +80,15 @@ fn main() {
             if let Some(v) = values("--refine-ratio").first() {
                 s.refine_ratio = v.parse().expect("--refine-ratio R");
             }
+            if let Some(v) = values("--coarse-window").first() {
+                s.coarse_tol_window = Some(v.parse().expect("--coarse-window W"));
+            }
+            if let Some(v) = values("--coarse-knots").first() {
+                s.coarse_knots = v.parse().expect("--coarse-knots K");
+            }
+            if args.iter().any(|a| a == "--no-refine") {
+                s.refine = false;
+            }
             if let Some(v) = values("--tol").first() {
                 s.bfgs.tol = v.parse().expect("--tol T");
             }

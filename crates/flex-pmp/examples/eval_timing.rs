@@ -40,6 +40,13 @@ fn main() {
     }
     let full = t1.elapsed().as_secs_f64() / reps as f64;
     println!("forward + costs + costate + gradient: {:.1} ms", full * 1e3);
+    // Costate + projection at a point whose forward solve is cached.
+    let t9 = Instant::now();
+    for _ in 0..reps {
+        ev.gradient_at(&x, &mut g).expect("gradient");
+    }
+    let tcp = t9.elapsed().as_secs_f64() / reps as f64;
+    println!("costate + projection (forward cached): {:.1} ms", tcp * 1e3);
     // The costate alone, along the last forward solution.
     let basis = flex_pmp::spline::SplineBasis::new(p.task.duration, knots).expect("basis");
     let input = flex_pmp::input::SplineInput::new(&p, basis, &x).expect("input");

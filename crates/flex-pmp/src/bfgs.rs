@@ -162,11 +162,13 @@ impl Preconditioner {
 pub struct Settings {
     /// Iteration limit (MAXITERS).
     pub max_iters: usize,
-    /// Stop when the last [`TOL_WINDOW`] iterations together lowered J by less than
-    /// `TOL_WINDOW·tol·|J|` (mean relative decrease per iteration below `tol`). A window rather
+    /// Stop when the last `tol_window` iterations together lowered J by less than
+    /// `tol_window·tol·|J|` (mean relative decrease per iteration below `tol`). A window rather
     /// than one iteration, because on these problems BFGS often makes a few small steps before
     /// a large one (leaving a saddle, turning a corner of the path).
     pub tol: f64,
+    /// Iterations over which [`Settings::tol`] measures the decrease (default [`TOL_WINDOW`]).
+    pub tol_window: usize,
     /// Stop when ‖∇J‖ ≤ `gtol·‖∇J(x₀)‖` (relative gradient reduction).
     pub gtol: f64,
     /// `None`: dense BFGS; `Some(k)`: L-BFGS keeping k correction pairs.
@@ -183,6 +185,7 @@ impl Default for Settings {
         Settings {
             max_iters: 300,
             tol: 1e-6,
+            tol_window: TOL_WINDOW,
             gtol: 1e-6,
             memory: None,
             initial_step: 0.1,
@@ -414,7 +417,7 @@ impl InverseHessian {
     }
 }
 
-/// Iterations over which the decrease of J is measured for [`Settings::tol`].
+/// Default iterations over which the decrease of J is measured for [`Settings::tol`].
 pub const TOL_WINDOW: usize = 10;
 
 /// Strong-Wolfe constants: sufficient decrease c₁ and curvature c₂ (the usual quasi-Newton
@@ -636,7 +639,8 @@ pub fn minimize_from<O: Objective>(
     let mut d = vec![0.0; n];
     let mut iterations = 0;
     let mut restarted = false;
-    let mut history: VecDeque<f64> = VecDeque::with_capacity(TOL_WINDOW + 1);
+    let tol_window = settings.tol_window.max(1);
+    let mut history: VecDeque<f64> = VecDeque::with_capacity(tol_window + 1);
     history.push_back(f);
     let stop = loop {
         if norm(&g) <= settings.gtol * g0 {
@@ -714,12 +718,12 @@ pub fn minimize_from<O: Objective>(
             break Stop::Interrupted;
         }
         history.push_back(f);
-        if history.len() > TOL_WINDOW + 1 {
+        if history.len() > tol_window + 1 {
             history.pop_front();
         }
         let window = history.len() - 1;
         let decrease = history.front().copied().unwrap_or(f) - f;
-        if (window == TOL_WINDOW || decrease.is_nan() || decrease <= 0.0)
+        if (window == tol_window || decrease.is_nan() || decrease <= 0.0)
             && decrease <= window as f64 * settings.tol * f.abs()
         {
             break Stop::FunctionTolerance;
@@ -804,6 +808,7 @@ mod tests {
                 memory,
                 initial_step: 1.0,
                 precondition: true,
+                tol_window: TOL_WINDOW,
             };
             let out = minimize(&mut q, &vec![0.0; 30], &settings, |_| true).unwrap();
             // With tol = 0 the run may also end when J stops decreasing at round-off.
@@ -841,6 +846,7 @@ mod tests {
             memory: None,
             initial_step: 1.0,
             precondition: true,
+            tol_window: TOL_WINDOW,
         };
         let out = minimize_from(&mut q, &[0.0; 12], Some(h0), &settings, |_| true).unwrap();
         // The first step is the Newton step x* − x₀ with α = 1, which Wolfe accepts at once.
@@ -870,6 +876,7 @@ mod tests {
             memory: None,
             initial_step: 1.0,
             precondition: true,
+            tol_window: TOL_WINDOW,
         };
         let out = minimize(&mut q, &[0.0; 6], &settings, |_| true).unwrap();
         assert!(out.iterations <= 15, "{} iterations", out.iterations);
@@ -982,6 +989,7 @@ mod tests {
             memory: None,
             initial_step: 1.0,
             precondition: true,
+            tol_window: TOL_WINDOW,
         };
         let out = minimize(&mut obj, &vec![0.0; n], &settings, |_| true).unwrap();
         let err = out
@@ -1019,6 +1027,7 @@ mod tests {
                 memory,
                 initial_step: 1.0,
                 precondition: true,
+                tol_window: TOL_WINDOW,
             };
             let out = minimize(&mut obj, &vec![0.0; n], &settings, |_| true).unwrap();
             runs.push((out.stop, out.iterations));
@@ -1058,6 +1067,9 @@ mod tests {
 
     struct Rosenbrock {
         fail_beyond: f64,
+        /// Added to J: with J → offset > 0 the relative decrease falls off before the gradient
+        /// reaches zero.
+        offset: f64,
     }
 
     impl Objective for Rosenbrock {
@@ -1075,7 +1087,7 @@ mod tests {
             let (a, b) = (1.0 - x[0], x[1] - x[0] * x[0]);
             g[0] = -2.0 * a - 400.0 * x[0] * b;
             g[1] = 200.0 * b;
-            Ok(a * a + 100.0 * b * b)
+            Ok(a * a + 100.0 * b * b + self.offset)
         }
     }
 
@@ -1084,7 +1096,10 @@ mod tests {
         // Evaluations fail beyond |x| = 1.6, and the first trial step (initial_step = 5) lands
         // there: the search must shrink instead of aborting.
         for memory in [None, Some(5)] {
-            let mut r = Rosenbrock { fail_beyond: 1.6 };
+            let mut r = Rosenbrock {
+                fail_beyond: 1.6,
+                offset: 0.0,
+            };
             let settings = Settings {
                 max_iters: 500,
                 tol: 0.0,
@@ -1092,6 +1107,7 @@ mod tests {
                 memory,
                 initial_step: 5.0,
                 precondition: true,
+                tol_window: TOL_WINDOW,
             };
             let out = minimize(&mut r, &[-1.2, 1.0], &settings, |_| true).unwrap();
             assert!(
@@ -1107,6 +1123,57 @@ mod tests {
                 out.x
             );
         }
+    }
+
+    /// The function tolerance stops at the first iteration whose last `tol_window` iterations
+    /// together lowered J by at most `tol_window·tol·|J|`, and not before; a longer window
+    /// stops no earlier on the same path (the iterates do not depend on the window).
+    #[test]
+    fn function_tolerance_measures_the_decrease_over_its_window() {
+        let tol = 1e-2;
+        let mut stops = Vec::new();
+        for window in [1, 4, 16] {
+            let mut r = Rosenbrock {
+                fail_beyond: 1e9,
+                offset: 1.0,
+            };
+            let settings = Settings {
+                max_iters: 500,
+                tol,
+                gtol: 0.0,
+                memory: None,
+                initial_step: 0.1,
+                precondition: true,
+                tol_window: window,
+            };
+            let mut values = Vec::new();
+            let out = minimize(&mut r, &[-1.2, 1.0], &settings, |rep| {
+                values.push(rep.value);
+                true
+            })
+            .unwrap();
+            assert_eq!(out.stop, Stop::FunctionTolerance, "window {window}");
+            // values[k] is J after iteration k + 1; J before the first is Rosenbrock(−1.2, 1).
+            let mut history = vec![25.2];
+            history.extend(&values);
+            let met = |k: usize| {
+                let w = window.min(k);
+                let decrease = history[k - w] - history[k];
+                (w == window || decrease <= 0.0) && decrease <= w as f64 * tol * history[k].abs()
+            };
+            let last = history.len() - 1;
+            assert!(met(last), "window {window}: stopped without the criterion");
+            assert!(
+                (1..last).all(|k| !met(k)),
+                "window {window}: the criterion held before the stop"
+            );
+            stops.push(last);
+        }
+        // Measured: 4, 6 and 39 iterations.
+        assert!(
+            stops.windows(2).all(|w| w[0] <= w[1]) && stops[0] < stops[2],
+            "{stops:?}"
+        );
     }
 
     #[test]

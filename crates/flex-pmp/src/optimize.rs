@@ -57,6 +57,9 @@ pub struct Settings {
     /// The function tolerance ([`bfgs::Settings::tol`]) of every level but the last, for the
     /// same reason; `None`: the last level's.
     pub coarse_tol: Option<f64>,
+    /// The window of `coarse_tol` ([`bfgs::Settings::tol_window`]) on every level but the last;
+    /// `None`: the last level's.
+    pub coarse_tol_window: Option<usize>,
     /// Start each level's dense BFGS from the previous level's inverse Hessian, prolonged
     /// ([`transfer_inverse_hessian`]), instead of afresh: lower optima, more forward solves
     /// (docs/performance.md). Off by default.
@@ -76,6 +79,7 @@ impl Settings {
             refine_ratio: 2,
             coarse_max_iters: 300,
             coarse_tol: None,
+            coarse_tol_window: None,
             transfer_hessian: false,
         }
     }
@@ -523,6 +527,9 @@ pub fn optimize(
             if let Some(t) = settings.coarse_tol {
                 level_settings.tol = t;
             }
+            if let Some(w) = settings.coarse_tol_window {
+                level_settings.tol_window = w;
+            }
         }
         let outcome = bfgs::minimize_from(&mut ev, &x, hinv.take(), &level_settings, |r| {
             let go = callback(&Progress {
@@ -667,6 +674,7 @@ mod tests {
             refine_ratio,
             coarse_max_iters: 300,
             coarse_tol: None,
+            coarse_tol_window: None,
             transfer_hessian: false,
         }
     }
