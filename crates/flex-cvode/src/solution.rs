@@ -1,5 +1,8 @@
 //! A finished solve: every internal step with dense output between steps.
 
+use std::ops::Range;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
 /// Counters of one solve, read from CVODE after it finished.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Stats {
@@ -33,16 +36,49 @@ pub struct Stats {
 /// matching y and ẏ, error at most `h⁴/384 · max|y⁗|`. A cubic alone is not enough: with
 /// Adams steps of h ≈ 0.05 on a 2 rad/s oscillator its error is ~4e-7 where the nodes are
 /// accurate to 1e-9.
-#[derive(Debug, Clone, PartialEq)]
+///
+/// # Cost of an evaluation
+/// The callers sweep t monotonically (the costate reads the forward solution backward, the
+/// quadratures forward), so the step found last is remembered and the next lookup starts
+/// there: O(1) for such sweeps, O(log distance) for a jump, where a binary search over all
+/// steps cost ~12 unpredictable branches per call. The memory is an [`AtomicUsize`] so that a
+/// `Solution` stays `Send + Sync`; threads sharing one only spoil each other's starting guess,
+/// never a result.
+#[derive(Debug)]
 pub struct Solution {
     dim: usize,
     times: Vec<f64>,
-    states: Vec<f64>,
-    derivatives: Vec<f64>,
-    /// ÿ per point, zeros where `has_second` is false.
-    second: Vec<f64>,
+    /// Point k's y, ẏ, ÿ back to back in `points[3nk..3n(k+1)]`, ÿ zeros where `has_second`
+    /// is false: the six vectors one step's interpolant reads are one contiguous run.
+    points: Vec<f64>,
     has_second: Vec<bool>,
     stats: Stats,
+    /// The step index of the last lookup: where the next one starts.
+    hint: AtomicUsize,
+}
+
+impl Clone for Solution {
+    fn clone(&self) -> Self {
+        Solution {
+            dim: self.dim,
+            times: self.times.clone(),
+            points: self.points.clone(),
+            has_second: self.has_second.clone(),
+            stats: self.stats,
+            hint: AtomicUsize::new(self.hint.load(Ordering::Relaxed)),
+        }
+    }
+}
+
+/// Equal stored data and counters; the lookup hint is not part of the value.
+impl PartialEq for Solution {
+    fn eq(&self, other: &Self) -> bool {
+        self.dim == other.dim
+            && self.times == other.times
+            && self.points == other.points
+            && self.has_second == other.has_second
+            && self.stats == other.stats
+    }
 }
 
 impl Solution {
@@ -52,21 +88,20 @@ impl Solution {
         Solution {
             dim,
             times: Vec::with_capacity(points),
-            states: Vec::with_capacity(points * dim),
-            derivatives: Vec::with_capacity(points * dim),
-            second: Vec::with_capacity(points * dim),
+            points: Vec::with_capacity(points * 3 * dim),
             has_second: Vec::with_capacity(points),
             stats: Stats::default(),
+            hint: AtomicUsize::new(0),
         }
     }
 
     pub(crate) fn push(&mut self, t: f64, y: &[f64], ydot: &[f64], yddot: Option<&[f64]>) {
         self.times.push(t);
-        self.states.extend_from_slice(y);
-        self.derivatives.extend_from_slice(ydot);
+        self.points.extend_from_slice(y);
+        self.points.extend_from_slice(ydot);
         match yddot {
-            Some(a) => self.second.extend_from_slice(a),
-            None => self.second.resize(self.second.len() + self.dim, 0.0),
+            Some(a) => self.points.extend_from_slice(a),
+            None => self.points.resize(self.points.len() + self.dim, 0.0),
         }
         self.has_second.push(yddot.is_some());
     }
@@ -105,12 +140,18 @@ impl Solution {
         &self.times
     }
 
+    /// Point k's stored (y, ẏ, ÿ), 3n values.
+    fn point(&self, k: usize) -> &[f64] {
+        let n3 = 3 * self.dim;
+        &self.points[k * n3..(k + 1) * n3]
+    }
+
     /// y at stored point `k` (length n).
     ///
     /// # Panics
     /// If `k >= self.len()`.
     pub fn state(&self, k: usize) -> &[f64] {
-        &self.states[k * self.dim..(k + 1) * self.dim]
+        &self.point(k)[..self.dim]
     }
 
     /// ẏ at stored point `k` (length n).
@@ -118,7 +159,7 @@ impl Solution {
     /// # Panics
     /// If `k >= self.len()`.
     pub fn derivative(&self, k: usize) -> &[f64] {
-        &self.derivatives[k * self.dim..(k + 1) * self.dim]
+        &self.point(k)[self.dim..2 * self.dim]
     }
 
     /// ÿ at stored point `k` (length n), if CVODE's polynomial had order ≥ 2 there.
@@ -126,7 +167,7 @@ impl Solution {
     /// # Panics
     /// If `k >= self.len()`.
     pub fn second_derivative(&self, k: usize) -> Option<&[f64]> {
-        self.has_second[k].then(|| &self.second[k * self.dim..(k + 1) * self.dim])
+        self.has_second[k].then(|| &self.point(k)[2 * self.dim..])
     }
 
     /// y at the final time.
@@ -149,7 +190,27 @@ impl Solution {
     /// If `y.len() != self.dim()` (a caller bug, like `copy_from_slice`).
     pub fn eval(&self, t: f64, y: &mut [f64]) {
         assert_eq!(y.len(), self.dim, "Solution::eval: output length");
-        self.interpolate(t, Some(y), None);
+        self.interpolate(t, 0..self.dim, Some(y), None);
+    }
+
+    /// Writes components `range` of y(t) into `out`: `out` equals `y[range]` after
+    /// [`Solution::eval`]`(t, y)`, bit for bit, at the cost of those components only (e.g. the
+    /// elastic coordinates of a state, for a strain integral).
+    ///
+    /// # Panics
+    /// If `range` is not within `0..self.dim()` or `out.len() != range.len()`.
+    pub fn eval_range(&self, t: f64, range: Range<usize>, out: &mut [f64]) {
+        assert!(
+            range.start <= range.end && range.end <= self.dim,
+            "Solution::eval_range: range {range:?} outside 0..{}",
+            self.dim
+        );
+        assert_eq!(
+            out.len(),
+            range.len(),
+            "Solution::eval_range: output length"
+        );
+        self.interpolate(t, range, Some(out), None);
     }
 
     /// Writes y(t) into `y` and the derivative of the interpolant, ≈ ẏ(t), into `ydot`;
@@ -168,23 +229,81 @@ impl Solution {
             self.dim,
             "Solution::eval_with_derivative: ydot length"
         );
-        self.interpolate(t, Some(y), Some(ydot));
+        self.interpolate(t, 0..self.dim, Some(y), Some(ydot));
     }
 
-    /// Index k of the step [t_k, t_{k+1}] containing `t` (already clamped), for either direction.
+    /// Index k of the step [t_k, t_{k+1}] containing `t` (already clamped, not NaN), for either
+    /// direction: the step starting at the last stored time at or before t in integration
+    /// order, the last step for t = t_end.
+    ///
+    /// Searches outward from the remembered step by doubling distances (1, 2, 4, … steps),
+    /// then bisects the last bracket, so the answer equals a binary search over all times.
     fn segment(&self, t: f64) -> usize {
-        let last = self.times.len() - 1;
-        let forward = self.t_end() >= self.t_start();
-        // Number of stored times at or before t in integration order; the step starts one earlier.
-        let after = if forward {
-            self.times.partition_point(|&tk| tk <= t)
-        } else {
-            self.times.partition_point(|&tk| tk >= t)
+        let times = &self.times[..];
+        let len = times.len();
+        let last = len - 1;
+        let forward = times[last] >= times[0];
+        // True for a prefix of the stored times; the step index is the prefix length − 1.
+        let reached = |k: usize| {
+            if forward {
+                times[k] <= t
+            } else {
+                times[k] >= t
+            }
         };
-        after.saturating_sub(1).min(last.saturating_sub(1))
+        let k = self.hint.load(Ordering::Relaxed).min(last - 1);
+        let (lo, hi) = if reached(k) {
+            if k + 1 == last || !reached(k + 1) {
+                return k;
+            }
+            // Prefix length in [lo, hi].
+            let (mut lo, mut d) = (k + 2, 2);
+            loop {
+                let j = k + d;
+                if j >= len {
+                    break (lo, len);
+                }
+                if !reached(j) {
+                    break (lo, j);
+                }
+                lo = j + 1;
+                d *= 2;
+            }
+        } else {
+            // t is clamped, so times[0] is always reached.
+            let (mut hi, mut d) = (k, 1);
+            loop {
+                let j = k.saturating_sub(d);
+                if reached(j) {
+                    break (j + 1, hi);
+                }
+                if j == 0 {
+                    break (0, hi);
+                }
+                hi = j;
+                d *= 2;
+            }
+        };
+        let after = lo
+            + if forward {
+                times[lo..hi].partition_point(|&tk| tk <= t)
+            } else {
+                times[lo..hi].partition_point(|&tk| tk >= t)
+            };
+        let k = after.saturating_sub(1).min(last - 1);
+        self.hint.store(k, Ordering::Relaxed);
+        k
     }
 
-    fn interpolate(&self, t: f64, y: Option<&mut [f64]>, ydot: Option<&mut [f64]>) {
+    /// Components `range` of y(t) into `y` and of its derivative into `ydot` (each of length
+    /// `range.len()`, either may be omitted).
+    fn interpolate(
+        &self,
+        t: f64,
+        range: Range<usize>,
+        y: Option<&mut [f64]>,
+        ydot: Option<&mut [f64]>,
+    ) {
         let n = self.dim;
         if t.is_nan() {
             y.into_iter().chain(ydot).for_each(|v| v.fill(f64::NAN));
@@ -198,10 +317,10 @@ impl Solution {
         let t = t.clamp(lo, hi);
         if self.times.len() == 1 {
             if let Some(y) = y {
-                y.copy_from_slice(self.state(0));
+                y.copy_from_slice(&self.state(0)[range.clone()]);
             }
             if let Some(d) = ydot {
-                d.copy_from_slice(self.derivative(0));
+                d.copy_from_slice(&self.derivative(0)[range]);
             }
             return;
         }
@@ -209,94 +328,102 @@ impl Solution {
         let (t0, t1) = (self.times[k], self.times[k + 1]);
         let h = t1 - t0;
         let s = (t - t0) / h;
-        let (y0, y1) = (self.state(k), self.state(k + 1));
-        let (d0, d1) = (self.derivative(k), self.derivative(k + 1));
         let quintic = self.has_second[k] && self.has_second[k + 1];
-        let (a0, a1) = (
-            &self.second[k * n..(k + 1) * n],
-            &self.second[(k + 1) * n..(k + 2) * n],
-        );
-        // Basis weights for (y0, ẏ0, ÿ0, y1, ẏ1, ÿ1), with the powers of h folded in.
-        let (w, dw) = if quintic {
-            quintic_weights(s, h)
-        } else {
-            cubic_weights(s, h)
-        };
+        // (y0, ẏ0, ÿ0, y1, ẏ1, ÿ1), 6n values.
+        let step = &self.points[3 * n * k..3 * n * (k + 2)];
         if let Some(y) = y {
-            for i in 0..n {
-                y[i] = w[0] * y0[i]
-                    + w[1] * d0[i]
-                    + w[2] * a0[i]
-                    + w[3] * y1[i]
-                    + w[4] * d1[i]
-                    + w[5] * a1[i];
-            }
+            let w = if quintic {
+                quintic_weights(s, h)
+            } else {
+                cubic_weights(s, h)
+            };
+            combine(&w, step, n, range.clone(), y);
         }
         if let Some(d) = ydot {
-            for i in 0..n {
-                d[i] = dw[0] * y0[i]
-                    + dw[1] * d0[i]
-                    + dw[2] * a0[i]
-                    + dw[3] * y1[i]
-                    + dw[4] * d1[i]
-                    + dw[5] * a1[i];
-            }
+            let dw = if quintic {
+                quintic_slope_weights(s, h)
+            } else {
+                cubic_slope_weights(s, h)
+            };
+            combine(&dw, step, n, range, d);
         }
     }
 }
 
-/// Cubic Hermite weights at s = (t − t0)/h for the values and their t-derivatives; the ÿ
-/// weights are zero.
-fn cubic_weights(s: f64, h: f64) -> ([f64; 6], [f64; 6]) {
+/// `out[i − range.start] = Σ_j w[j]·v_j[i]` for i in `range`, with v_0..v_5 the six length-n
+/// vectors (y0, ẏ0, ÿ0, y1, ẏ1, ÿ1) back to back in `step`. The sum runs in that order, so
+/// every component is the same whichever range it is evaluated in.
+fn combine(w: &[f64; 6], step: &[f64], n: usize, range: Range<usize>, out: &mut [f64]) {
+    let len = out.len();
+    let part = |j: usize| &step[j * n + range.start..j * n + range.start + len];
+    let (v0, v1, v2, v3, v4, v5) = (part(0), part(1), part(2), part(3), part(4), part(5));
+    for (i, o) in out.iter_mut().enumerate() {
+        *o =
+            w[0] * v0[i] + w[1] * v1[i] + w[2] * v2[i] + w[3] * v3[i] + w[4] * v4[i] + w[5] * v5[i];
+    }
+}
+
+/// Cubic Hermite weights at s = (t − t0)/h for (y0, ẏ0, ÿ0, y1, ẏ1, ÿ1); the ÿ weights are
+/// zero.
+fn cubic_weights(s: f64, h: f64) -> [f64; 6] {
     let s2 = s * s;
     let s3 = s2 * s;
-    let w = [
+    [
         2.0 * s3 - 3.0 * s2 + 1.0,
         (s3 - 2.0 * s2 + s) * h,
         0.0,
         -2.0 * s3 + 3.0 * s2,
         (s3 - s2) * h,
         0.0,
-    ];
-    // d/dt = (1/h) d/ds.
+    ]
+}
+
+/// The t-derivatives of [`cubic_weights`]: d/dt = (1/h) d/ds.
+fn cubic_slope_weights(s: f64, h: f64) -> [f64; 6] {
+    let s2 = s * s;
     let g0 = (6.0 * s2 - 6.0 * s) / h;
-    let dw = [
+    [
         g0,
         3.0 * s2 - 4.0 * s + 1.0,
         0.0,
         -g0,
         3.0 * s2 - 2.0 * s,
         0.0,
-    ];
-    (w, dw)
+    ]
 }
 
 /// Quintic Hermite weights at s = (t − t0)/h matching values, first and second derivatives.
-fn quintic_weights(s: f64, h: f64) -> ([f64; 6], [f64; 6]) {
+fn quintic_weights(s: f64, h: f64) -> [f64; 6] {
     let s2 = s * s;
     let s3 = s2 * s;
     let s4 = s3 * s;
     let s5 = s4 * s;
     let h2 = h * h;
     let h0 = 1.0 - 10.0 * s3 + 15.0 * s4 - 6.0 * s5;
-    let w = [
+    [
         h0,
         (s - 6.0 * s3 + 8.0 * s4 - 3.0 * s5) * h,
         (0.5 * s2 - 1.5 * s3 + 1.5 * s4 - 0.5 * s5) * h2,
         1.0 - h0,
         (-4.0 * s3 + 7.0 * s4 - 3.0 * s5) * h,
         (0.5 * s3 - s4 + 0.5 * s5) * h2,
-    ];
+    ]
+}
+
+/// The t-derivatives of [`quintic_weights`].
+fn quintic_slope_weights(s: f64, h: f64) -> [f64; 6] {
+    let s2 = s * s;
+    let s3 = s2 * s;
+    let s4 = s3 * s;
     let g0 = (-30.0 * s2 + 60.0 * s3 - 30.0 * s4) / h;
-    let dw = [
+    [
         g0,
         1.0 - 18.0 * s2 + 32.0 * s3 - 15.0 * s4,
         (s - 4.5 * s2 + 6.0 * s3 - 2.5 * s4) * h,
         -g0,
         -12.0 * s2 + 28.0 * s3 - 15.0 * s4,
         (1.5 * s2 - 4.0 * s3 + 2.5 * s4) * h,
-    ];
-    (w, dw)
+    ]
 }
 
 #[cfg(test)]
@@ -363,5 +490,293 @@ mod tests {
         );
         assert_eq!(sol.second_derivative(0), None);
         assert_eq!(sol.second_derivative(2), Some(&[ddp(1.0)][..]));
+    }
+
+    /// The interpolation as it was before the lookup hint and the contiguous layout: a binary
+    /// search over all times, then the same weights, in the same order, on the stored vectors.
+    fn reference_eval(sol: &Solution, t: f64, y: &mut [f64], ydot: &mut [f64]) {
+        if t.is_nan() {
+            y.fill(f64::NAN);
+            ydot.fill(f64::NAN);
+            return;
+        }
+        let forward = sol.t_end() >= sol.t_start();
+        let (lo, hi) = if forward {
+            (sol.t_start(), sol.t_end())
+        } else {
+            (sol.t_end(), sol.t_start())
+        };
+        let t = t.clamp(lo, hi);
+        if sol.len() == 1 {
+            y.copy_from_slice(sol.state(0));
+            ydot.copy_from_slice(sol.derivative(0));
+            return;
+        }
+        let last = sol.len() - 1;
+        let after = if forward {
+            sol.times().partition_point(|&tk| tk <= t)
+        } else {
+            sol.times().partition_point(|&tk| tk >= t)
+        };
+        let k = after.saturating_sub(1).min(last - 1);
+        let (t0, t1) = (sol.times()[k], sol.times()[k + 1]);
+        let h = t1 - t0;
+        let s = (t - t0) / h;
+        let zeros = vec![0.0; sol.dim()];
+        let second = |k: usize| sol.second_derivative(k).unwrap_or(&zeros);
+        let v = [
+            sol.state(k),
+            sol.derivative(k),
+            second(k),
+            sol.state(k + 1),
+            sol.derivative(k + 1),
+            second(k + 1),
+        ];
+        let quintic = sol.second_derivative(k).is_some() && sol.second_derivative(k + 1).is_some();
+        let (w, dw) = if quintic {
+            reference_quintic_weights(s, h)
+        } else {
+            reference_cubic_weights(s, h)
+        };
+        let [y0, d0, a0, y1, d1, a1] = v;
+        for i in 0..sol.dim() {
+            y[i] = w[0] * y0[i]
+                + w[1] * d0[i]
+                + w[2] * a0[i]
+                + w[3] * y1[i]
+                + w[4] * d1[i]
+                + w[5] * a1[i];
+            ydot[i] = dw[0] * y0[i]
+                + dw[1] * d0[i]
+                + dw[2] * a0[i]
+                + dw[3] * y1[i]
+                + dw[4] * d1[i]
+                + dw[5] * a1[i];
+        }
+    }
+
+    /// The weights as they were computed before, values and slopes together.
+    fn reference_cubic_weights(s: f64, h: f64) -> ([f64; 6], [f64; 6]) {
+        let s2 = s * s;
+        let s3 = s2 * s;
+        let w = [
+            2.0 * s3 - 3.0 * s2 + 1.0,
+            (s3 - 2.0 * s2 + s) * h,
+            0.0,
+            -2.0 * s3 + 3.0 * s2,
+            (s3 - s2) * h,
+            0.0,
+        ];
+        let g0 = (6.0 * s2 - 6.0 * s) / h;
+        let dw = [
+            g0,
+            3.0 * s2 - 4.0 * s + 1.0,
+            0.0,
+            -g0,
+            3.0 * s2 - 2.0 * s,
+            0.0,
+        ];
+        (w, dw)
+    }
+
+    fn reference_quintic_weights(s: f64, h: f64) -> ([f64; 6], [f64; 6]) {
+        let s2 = s * s;
+        let s3 = s2 * s;
+        let s4 = s3 * s;
+        let s5 = s4 * s;
+        let h2 = h * h;
+        let h0 = 1.0 - 10.0 * s3 + 15.0 * s4 - 6.0 * s5;
+        let w = [
+            h0,
+            (s - 6.0 * s3 + 8.0 * s4 - 3.0 * s5) * h,
+            (0.5 * s2 - 1.5 * s3 + 1.5 * s4 - 0.5 * s5) * h2,
+            1.0 - h0,
+            (-4.0 * s3 + 7.0 * s4 - 3.0 * s5) * h,
+            (0.5 * s3 - s4 + 0.5 * s5) * h2,
+        ];
+        let g0 = (-30.0 * s2 + 60.0 * s3 - 30.0 * s4) / h;
+        let dw = [
+            g0,
+            1.0 - 18.0 * s2 + 32.0 * s3 - 15.0 * s4,
+            (s - 4.5 * s2 + 6.0 * s3 - 2.5 * s4) * h,
+            -g0,
+            -12.0 * s2 + 28.0 * s3 - 15.0 * s4,
+            (1.5 * s2 - 4.0 * s3 + 2.5 * s4) * h,
+        ];
+        (w, dw)
+    }
+
+    /// Uniform pseudo-random numbers in [0, 1), reproducible.
+    struct Lcg(u64);
+    impl Lcg {
+        fn next(&mut self) -> f64 {
+            self.0 = self
+                .0
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (self.0 >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
+    /// A solution of `points` points of dimension `dim` with random values and uneven steps
+    /// from 0 to 3 (or back), ÿ missing at the first two points as after CVODE's order-1 start.
+    fn random_solution(rng: &mut Lcg, dim: usize, points: usize, backward: bool) -> Solution {
+        let mut steps: Vec<f64> = (1..points).map(|_| 0.01 + rng.next()).collect();
+        let total: f64 = steps.iter().sum();
+        steps.iter_mut().for_each(|h| *h *= 3.0 / total);
+        let mut sol = Solution::with_capacity(dim, 0);
+        let mut t: f64 = if backward { 3.0 } else { 0.0 };
+        let direction = if backward { -1.0 } else { 1.0 };
+        for k in 0..points {
+            let mut v = || (0..dim).map(|_| 2.0 * rng.next() - 1.0).collect::<Vec<_>>();
+            let (y, d, a) = (v(), v(), v());
+            sol.push(t, &y, &d, (k >= 2).then_some(&a[..]));
+            t += direction * steps.get(k).unwrap_or(&0.0);
+        }
+        sol
+    }
+
+    /// The remembered-step lookup and the contiguous layout change no result: bit for bit the
+    /// binary-search formula, for sweeps in either direction, jumps, stored times, clamped and
+    /// NaN t, forward and backward solutions, evaluated through `eval`, `eval_with_derivative`
+    /// and every `eval_range`.
+    #[test]
+    fn interpolation_equals_the_binary_search_formula_bit_for_bit() {
+        let mut rng = Lcg(7);
+        for backward in [false, true] {
+            for points in [2, 3, 5, 40, 300] {
+                let dim = 5;
+                let sol = random_solution(&mut rng, dim, points, backward);
+                let mut ts: Vec<f64> = (0..=997).map(|i| -0.1 + 3.2 * i as f64 / 997.0).collect();
+                let mut rev = ts.clone();
+                rev.reverse();
+                ts.extend(rev);
+                ts.extend((0..500).map(|_| -0.5 + 4.0 * rng.next()));
+                ts.extend_from_slice(sol.times());
+                ts.extend(sol.times().iter().rev());
+                ts.extend([
+                    f64::NAN,
+                    -1.0,
+                    0.0,
+                    3.0,
+                    4.0,
+                    f64::INFINITY,
+                    f64::NEG_INFINITY,
+                ]);
+                let (mut y, mut d, mut yr, mut dr) = (
+                    vec![0.0; dim],
+                    vec![0.0; dim],
+                    vec![0.0; dim],
+                    vec![0.0; dim],
+                );
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                for &t in &ts {
+                    reference_eval(&sol, t, &mut yr, &mut dr);
+                    sol.eval_with_derivative(t, &mut y, &mut d);
+                    assert_eq!(bits(&y), bits(&yr), "y, t={t}, {points} points");
+                    assert_eq!(bits(&d), bits(&dr), "ẏ, t={t}, {points} points");
+                    sol.eval(t, &mut y);
+                    assert_eq!(bits(&y), bits(&yr), "eval, t={t}, {points} points");
+                    for start in 0..=dim {
+                        for end in start..=dim {
+                            let mut part = vec![0.0; end - start];
+                            sol.eval_range(t, start..end, &mut part);
+                            assert_eq!(bits(&part), bits(&yr[start..end]), "range {start}..{end}");
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// Backward (decreasing times) with ÿ everywhere: a quintic is reproduced in every
+    /// component, including through `eval_range`.
+    #[test]
+    fn backward_solution_reproduces_a_quintic() {
+        let p =
+            |c: f64, t: f64| c + t - 0.3 * c * t.powi(2) + 0.2 * t.powi(3) - c * 0.1 * t.powi(5);
+        let dp = |c: f64, t: f64| 1.0 - 0.6 * c * t + 0.6 * t.powi(2) - c * 0.5 * t.powi(4);
+        let ddp = |c: f64, t: f64| -0.6 * c + 1.2 * t - c * 2.0 * t.powi(3);
+        let cs = [0.5, -1.0, 2.0];
+        let mut sol = Solution::with_capacity(3, 0);
+        for &t in &[2.0, 1.9, 1.4, 0.6, 0.25, 0.0] {
+            let f = |g: &dyn Fn(f64, f64) -> f64| cs.map(|c| g(c, t));
+            sol.push(t, &f(&p), &f(&dp), Some(&f(&ddp)));
+        }
+        let mut y = [0.0; 3];
+        let mut tail = [0.0; 2];
+        for i in (0..=50).rev() {
+            let t = 2.0 * i as f64 / 50.0;
+            sol.eval(t, &mut y);
+            sol.eval_range(t, 1..3, &mut tail);
+            for (c, &cc) in cs.iter().enumerate() {
+                assert!(
+                    (y[c] - p(cc, t)).abs() < 1e-13,
+                    "t={t} c={c}: {} vs {}",
+                    y[c],
+                    p(cc, t)
+                );
+            }
+            assert_eq!(tail, [y[1], y[2]]);
+        }
+    }
+
+    /// A one-point solution (t_end = t_start) returns its stored values at every t, and NaN
+    /// for a NaN t.
+    #[test]
+    fn one_point_solution_is_constant() {
+        let mut sol = Solution::with_capacity(2, 1);
+        sol.push(1.0, &[3.0, 4.0], &[5.0, 6.0], None);
+        let (mut y, mut d, mut one) = ([0.0; 2], [0.0; 2], [0.0]);
+        for t in [0.0, 1.0, 7.0] {
+            sol.eval_with_derivative(t, &mut y, &mut d);
+            assert_eq!((y, d), ([3.0, 4.0], [5.0, 6.0]));
+            sol.eval_range(t, 1..2, &mut one);
+            assert_eq!(one, [4.0]);
+        }
+        sol.eval_range(f64::NAN, 1..2, &mut one);
+        assert!(one[0].is_nan());
+        sol.eval_with_derivative(f64::NAN, &mut y, &mut d);
+        assert!(y.iter().chain(&d).all(|v| v.is_nan()));
+    }
+
+    #[test]
+    #[should_panic(expected = "outside")]
+    fn eval_range_rejects_a_range_beyond_the_state() {
+        let mut sol = Solution::with_capacity(2, 2);
+        sol.push(0.0, &[0.0; 2], &[0.0; 2], None);
+        sol.push(1.0, &[1.0; 2], &[0.0; 2], None);
+        sol.eval_range(0.5, 1..3, &mut [0.0; 2]);
+    }
+
+    /// The lookup hint is interior state: it keeps the type shareable between threads and is
+    /// no part of equality.
+    #[test]
+    fn solution_is_send_sync_and_the_hint_is_not_part_of_its_value() {
+        fn shareable<T: Send + Sync>() {}
+        shareable::<Solution>();
+        let mut rng = Lcg(3);
+        let a = random_solution(&mut rng, 2, 50, false);
+        let b = a.clone();
+        a.eval(2.9, &mut [0.0; 2]);
+        b.eval(0.1, &mut [0.0; 2]);
+        assert_ne!(
+            a.hint.load(Ordering::Relaxed),
+            b.hint.load(Ordering::Relaxed)
+        );
+        assert_eq!(a, b);
+        // Evaluating from another thread and from this one gives the same values.
+        let mut here = [0.0; 2];
+        a.eval(1.3, &mut here);
+        let there = std::thread::scope(|s| {
+            s.spawn(|| {
+                let mut y = [0.0; 2];
+                a.eval(1.3, &mut y);
+                y
+            })
+            .join()
+            .unwrap()
+        });
+        assert_eq!(here, there);
     }
 }

@@ -45,8 +45,9 @@ fn solve_allocates_only_for_the_solution() {
         let sol = integ.solve(&mut sys, 0.0, &[1.0, 0.0], 20.0).unwrap();
         let count = ALLOCATIONS.load(Ordering::Relaxed) - before;
         let steps = sol.stats().steps;
-        // Five Vecs (times, states, ẏ, ÿ, flags) grow by doubling: ~5·log2(steps) reallocations.
-        let bound = 5 * (usize::BITS - steps.leading_zeros()) as usize + 10;
+        // Three Vecs (times, the points' y ẏ ÿ, flags) grow by doubling: ~3·log2(steps)
+        // reallocations.
+        let bound = 3 * (usize::BITS - steps.leading_zeros()) as usize + 10;
         println!(
             "{method:?}: {count} allocations for {steps} steps, {} rhs calls, bound {bound}",
             sol.stats().rhs_evals
@@ -57,7 +58,7 @@ fn solve_allocates_only_for_the_solution() {
 }
 
 /// A repeated solve reserves the previous solve's length, so its Solution is allocated once per
-/// stored array (times, states, ẏ, ÿ, flags) and never regrown.
+/// stored array (times, the points' y ẏ ÿ, flags) and never regrown.
 #[test]
 fn a_repeated_solve_allocates_its_solution_once() {
     let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
@@ -75,7 +76,7 @@ fn a_repeated_solve_allocates_its_solution_once() {
         );
         assert!(first.len() > 100, "{method:?}: {} points", first.len());
         assert_eq!(
-            count, 5,
+            count, 3,
             "{method:?}: {count} allocations for the second solve"
         );
     }
