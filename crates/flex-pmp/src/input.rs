@@ -13,6 +13,13 @@ pub trait JointInput {
     fn breakpoints(&self) -> Vec<f64> {
         Vec::new()
     }
+    /// `Some(d)` if every component of u is a polynomial in t of degree ≤ d on each interval
+    /// between consecutive [`JointInput::breakpoints`] within [0, T] (on all of [0, T] if there
+    /// are none), so that a Gauss rule on those intervals alone integrates u² exactly when it
+    /// has more than d points. `None` (the default) promises nothing.
+    fn polynomial_degree(&self) -> Option<usize> {
+        None
+    }
 }
 
 /// The fifth-order polynomial of eq. (4.1) on every moving joint, rest to rest.
@@ -41,6 +48,11 @@ impl JointInput for QuinticInput {
         for (slot, p) in u.iter_mut().zip(&self.profiles) {
             *slot = p.eval(t).qdd;
         }
+    }
+
+    /// q̈ of a quintic is a cubic on all of [0, T].
+    fn polynomial_degree(&self) -> Option<usize> {
+        Some(3)
     }
 }
 
@@ -95,6 +107,11 @@ impl JointInput for SplineInput {
         let b = self.splines.basis();
         (0..=b.knot_count() + 1).map(|k| b.knot_time(k)).collect()
     }
+
+    /// A cubic spline: a cubic between knots.
+    fn polynomial_degree(&self) -> Option<usize> {
+        Some(3)
+    }
 }
 
 /// Motion along the straight joint-space line q_r(t) = q₀ + s(t)(q_d − q₀) (thesis §4.3.2,
@@ -147,5 +164,10 @@ impl JointInput for LineInput {
     fn breakpoints(&self) -> Vec<f64> {
         let b = self.splines.basis();
         (0..=b.knot_count() + 1).map(|k| b.knot_time(k)).collect()
+    }
+
+    /// A cubic spline: a cubic between knots.
+    fn polynomial_degree(&self) -> Option<usize> {
+        Some(3)
     }
 }

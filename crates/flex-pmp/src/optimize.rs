@@ -127,6 +127,12 @@ impl JointInput for Param {
             Param::Line(p) => p.breakpoints(),
         }
     }
+    fn polynomial_degree(&self) -> Option<usize> {
+        match self {
+            Param::Free(p) => p.polynomial_degree(),
+            Param::Line(p) => p.polynomial_degree(),
+        }
+    }
 }
 
 /// J(U) and ∂J/∂U for one knot grid: a forward solve, the cost quadrature, a backward costate

@@ -132,9 +132,21 @@ impl Problem {
 
     /// The strain integrand ½ xᵀ Q x = ½ q_eᵀ K_s q_e/(E T) at state `x`, 1/s.
     pub fn strain_rate(&self, x: &[f64]) -> f64 {
+        self.strain_rate_elastic(&x[self.elastic_range()])
+    }
+
+    /// Indices of the elastic coordinates q_e in the state x = (q_r, q_e, q̇_r, q̇_e): the only
+    /// components the strain integrand reads.
+    pub fn elastic_range(&self) -> std::ops::Range<usize> {
         let m = self.model.n_rigid();
+        m..m + self.model.n_elastic()
+    }
+
+    /// The strain integrand ½ q_eᵀ K_s q_e/(E T) from the elastic coordinates `qe` alone (length
+    /// s), 1/s: [`Problem::strain_rate`] without the rest of the state.
+    pub fn strain_rate_elastic(&self, qe: &[f64]) -> f64 {
         let s = self.model.n_elastic();
-        let qe = &x[m..m + s];
+        debug_assert_eq!(qe.len(), s);
         let mut c = 0.0;
         for a in 0..s {
             for b in 0..s {

@@ -140,17 +140,14 @@ pub fn simulate<I: JointInput>(
     Ok(integrator.solve(&mut ode, 0.0, &problem.x0, problem.task.duration)?)
 }
 
-/// The sorted, de-duplicated interval ends for quadratures over a trajectory: CVODE's steps,
-/// the input's breakpoints, `extra` times, and 0 and T.
-fn quadrature_breaks<I: JointInput>(
-    solution: &Solution,
-    input: &I,
-    extra: &[f64],
-    t_end: f64,
-) -> Vec<f64> {
-    let mut breaks: Vec<f64> = solution.times().to_vec();
-    breaks.extend(input.breakpoints());
-    breaks.extend_from_slice(extra);
+/// Gauss–Legendre points per interval of the cost quadratures: exact for polynomials of degree
+/// ≤ 7, which covers u² for the piecewise-cubic inputs (degree 6).
+const GAUSS_POINTS: usize = 4;
+
+/// The sorted, de-duplicated interval ends for quadratures over [0, T]: `times` within [0, T],
+/// and 0 and T.
+fn quadrature_breaks(times: impl IntoIterator<Item = f64>, t_end: f64) -> Vec<f64> {
+    let mut breaks: Vec<f64> = times.into_iter().collect();
     breaks.retain(|t| (0.0..=t_end).contains(t));
     breaks.push(0.0);
     breaks.push(t_end);
@@ -159,25 +156,77 @@ fn quadrature_breaks<I: JointInput>(
     breaks
 }
 
-/// The costs of J for a simulated trajectory (no torques or energies: the optimiser's inner
-/// loop). Same quadrature as [`analyse`].
-pub fn costs<I: JointInput>(problem: &Problem, solution: &Solution, input: &I) -> Costs {
-    let t_end = problem.task.duration;
-    let breaks = quadrature_breaks(solution, input, &[], t_end);
-    let rule = gauss_legendre(4).expect("4 points is a valid rule");
-    let mut x = vec![0.0; problem.model.n_state()];
+/// The interval ends of the strain quadrature: CVODE's steps (the dense output is one
+/// polynomial on each), the input's breakpoints and `extra` times, and 0 and T.
+fn trajectory_breaks<I: JointInput>(
+    solution: &Solution,
+    input: &I,
+    extra: &[f64],
+    t_end: f64,
+) -> Vec<f64> {
+    let times = solution.times().iter().copied();
+    quadrature_breaks(
+        times
+            .chain(input.breakpoints())
+            .chain(extra.iter().copied()),
+        t_end,
+    )
+}
+
+/// ½ ∫₀ᵀ uᵀ R u dt by the Gauss rule on the input's own breakpoints, if u is a polynomial of
+/// degree ≤ 3 between them ([`JointInput::polynomial_degree`]): then u² has degree ≤ 6 and the
+/// rule is exact, so splitting also at CVODE's steps (thousands of intervals instead of the
+/// knots' tens) would only add rounding. None for other inputs, which must be integrated on a
+/// finer grid.
+fn exact_input_cost<I: JointInput>(
+    problem: &Problem,
+    input: &I,
+    rule: &[(f64, f64)],
+) -> Option<f64> {
+    // An n-point Gauss rule is exact up to degree 2n − 1.
+    let degree = input.polynomial_degree()?;
+    if 2 * degree > 2 * rule.len() - 1 {
+        return None;
+    }
     let mut u = vec![0.0; problem.model.n_rigid()];
-    let (mut strain, mut inputs) = (0.0, 0.0);
-    for w in breaks.windows(2) {
+    let mut inputs = 0.0;
+    for w in quadrature_breaks(input.breakpoints(), problem.task.duration).windows(2) {
         let half = 0.5 * (w[1] - w[0]);
-        for &(xi, wt) in &rule {
+        for &(xi, wt) in rule {
             let t = w[0] + half * (1.0 + xi);
-            solution.eval(t, &mut x);
             input.accel(t, &mut u);
-            strain += half * wt * problem.strain_rate(&x);
             inputs += half * wt * problem.input_rate(&u);
         }
     }
+    Some(inputs)
+}
+
+/// The costs of J for a simulated trajectory (no torques or energies: the optimiser's inner
+/// loop); equal to [`analyse`]'s without sample times.
+///
+/// The strain term reads only the elastic coordinates of the dense output; the input term is
+/// integrated on the input's breakpoints where that is exact (see [`analyse`]).
+pub fn costs<I: JointInput>(problem: &Problem, solution: &Solution, input: &I) -> Costs {
+    let t_end = problem.task.duration;
+    let rule = gauss_legendre(GAUSS_POINTS).expect("4 points is a valid rule");
+    let exact_inputs = exact_input_cost(problem, input, &rule);
+    let elastic = problem.elastic_range();
+    let mut qe = vec![0.0; elastic.len()];
+    let mut u = vec![0.0; problem.model.n_rigid()];
+    let (mut strain, mut inputs) = (0.0, 0.0);
+    for w in trajectory_breaks(solution, input, &[], t_end).windows(2) {
+        let half = 0.5 * (w[1] - w[0]);
+        for &(xi, wt) in &rule {
+            let t = w[0] + half * (1.0 + xi);
+            solution.eval_range(t, elastic.clone(), &mut qe);
+            strain += half * wt * problem.strain_rate_elastic(&qe);
+            if exact_inputs.is_none() {
+                input.accel(t, &mut u);
+                inputs += half * wt * problem.input_rate(&u);
+            }
+        }
+    }
+    let inputs = exact_inputs.unwrap_or(inputs);
     Costs::new(problem.final_cost(solution.final_state()), strain, inputs)
 }
 
@@ -215,9 +264,11 @@ pub struct Analysis {
 /// `sample_times` (s, ascending, within [0, T]).
 ///
 /// The integrals use 4-point Gauss–Legendre quadrature on every interval between CVODE's steps,
-/// the input's breakpoints and the sample times; on each such interval the dense output is a
-/// cubic Hermite polynomial and u is smooth, so the quadrature adds an error far below the
-/// integration tolerance.
+/// the input's breakpoints and the sample times; on each such interval the dense output is one
+/// Hermite polynomial (quintic, cubic on the first steps) and u is smooth, so the quadrature
+/// adds an error far below the integration tolerance. The input term of a piecewise-cubic
+/// input ([`JointInput::polynomial_degree`]) is instead integrated on the input's breakpoints
+/// alone, where the rule is exact, as [`costs`] does.
 pub fn analyse<I: JointInput>(
     problem: &Problem,
     solution: &Solution,
@@ -228,8 +279,9 @@ pub fn analyse<I: JointInput>(
     let (m, nc) = (model.n_rigid(), model.n_coords());
     let n = 2 * nc;
     let t_end = problem.task.duration;
-    let breaks = quadrature_breaks(solution, input, sample_times, t_end);
-    let rule = gauss_legendre(4).expect("4 points is a valid rule");
+    let breaks = trajectory_breaks(solution, input, sample_times, t_end);
+    let rule = gauss_legendre(GAUSS_POINTS).expect("4 points is a valid rule");
+    let exact_inputs = exact_input_cost(problem, input, &rule);
     let mut ws = problem.workspace();
     let mut x = vec![0.0; n];
     let mut u = vec![0.0; m];
@@ -258,7 +310,9 @@ pub fn analyse<I: JointInput>(
                 let p = power(t, &mut x, &mut u, &mut tau, &mut ws)?;
                 work += half * w * p;
                 strain += half * w * problem.strain_rate(&x);
-                inputs += half * w * problem.input_rate(&u);
+                if exact_inputs.is_none() {
+                    inputs += half * w * problem.input_rate(&u);
+                }
             }
         }
         solution.eval(tb, &mut x);
@@ -288,6 +342,7 @@ pub fn analyse<I: JointInput>(
     }
     let energy_check_max_rel_error = residuals.iter().fold(0.0_f64, |a, r| a.max(r / scale));
     let final_ = problem.final_cost(solution.final_state());
+    let inputs = exact_inputs.unwrap_or(inputs);
     Ok(Analysis {
         costs: Costs::new(final_, strain, inputs),
         max_strain_energy,
