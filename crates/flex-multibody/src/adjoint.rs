@@ -78,6 +78,12 @@ pub(crate) fn virtual_power_gradient(
 
     for b in &model.bodies {
         let k = b.frame;
+        // On a frame no elastic coordinate moves, the virtual velocity is zero for every q, so
+        // the body's term and its whole gradient vanish (what it would add is multiplied by
+        // zero rates further down).
+        if !model.frames_moved_by_elastic[k] {
+            continue;
+        }
         let r = d.rot[k];
         let rho = r * b.com;
         let (w, al, wv) = (d.omega[k], d.alpha[k], d.omega_virt[k]);
