@@ -8,7 +8,8 @@
 
 use crate::kinematics::{c, cv, elastic_frames, frames, Data};
 use crate::model::Model;
-use nalgebra::{DMatrix, DVector, RealField, Vector3};
+use crate::model::Motion;
+use nalgebra::{DMatrix, DVector, Matrix3, RealField, Vector3};
 
 /// A dynamics evaluation that cannot produce a finite result.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -63,7 +64,7 @@ pub(crate) fn check_len(
 /// Fills `d.mass` and `d.h` from `d.q`, `d.qd` (the frames pass included).
 pub(crate) fn mass_and_bias<S: RealField + Copy>(model: &Model, d: &mut Data<S>) {
     frames(model, d);
-    mass_and_bias_rows(model, d, 0);
+    mass_and_bias_lower(model, d);
     let n = d.n;
     for i in 0..n {
         for j in 0..i {
@@ -72,23 +73,10 @@ pub(crate) fn mass_and_bias<S: RealField + Copy>(model: &Model, d: &mut Data<S>)
     }
 }
 
-/// Fills only the elastic rows m..n of M (the lower triangle: M_er and M_ee's entries (i, j),
-/// j ≤ i) and of h, from `d.q`, `d.qd` (the frames pass included). The state equation needs
-/// nothing else: rows 0..m (M_rr, h_r) are only needed for the joint torques. Other entries of
-/// `d.mass` and `d.h` are left as they were.
-pub(crate) fn elastic_mass_and_bias<S: RealField + Copy>(model: &Model, d: &mut Data<S>) {
-    frames(model, d);
-    mass_and_bias_rows(model, d, model.n_rigid());
-}
-
-/// Rows `first..n` of the lower triangle of M and of h, after a frames pass.
-///
-/// A rigid body contributes to row i only through its partial velocities for coordinate i, which
-/// are exactly zero when coordinate i does not move its frame; so for the elastic rows
-/// (`first` = m) a body on a frame no elastic coordinate moves adds exact zeros and is skipped.
-fn mass_and_bias_rows<S: RealField + Copy>(model: &Model, d: &mut Data<S>, first: usize) {
+/// The lower triangle of M and h, after a frames pass.
+fn mass_and_bias_lower<S: RealField + Copy>(model: &Model, d: &mut Data<S>) {
     let n = d.n;
-    for i in first..n {
+    for i in 0..n {
         d.h[i] = S::zero();
         for j in 0..=i {
             d.mass[(i, j)] = S::zero();
@@ -96,12 +84,8 @@ fn mass_and_bias_rows<S: RealField + Copy>(model: &Model, d: &mut Data<S>, first
     }
     let g = cv::<S>(&model.gravity);
     let two: S = c(2.0);
-    let skip_rigid_frames = first == model.n_rigid();
     for b in &model.bodies {
         let k = b.frame;
-        if skip_rigid_frames && !model.frames_moved_by_elastic[k] {
-            continue;
-        }
         let rho = d.rot[k] * cv::<S>(&b.com);
         let (w, al) = (d.omega[k], d.alpha[k]);
         let m: S = c(b.mass);
@@ -113,7 +97,7 @@ fn mass_and_bias_rows<S: RealField + Copy>(model: &Model, d: &mut Data<S>, first
             d.jw[j] = d.p_omega[k * n + j];
             d.iw_jw[j] = iw * d.jw[j];
         }
-        for i in first..n {
+        for i in 0..n {
             d.h[i] += d.jv[i].dot(&a_bias) * m + d.jw[i].dot(&t_bias);
             for j in 0..=i {
                 let mij = d.jv[i].dot(&d.jv[j]) * m + d.jw[i].dot(&d.iw_jw[j]);
@@ -141,7 +125,7 @@ fn mass_and_bias_rows<S: RealField + Copy>(model: &Model, d: &mut Data<S>, first
         for &(idx, coef) in &p.shape[..p.nshape] {
             d.jv[idx] += bw * c::<S>(coef);
         }
-        for i in first..n {
+        for i in 0..n {
             d.h[i] += d.jv[i].dot(&a_bias) * m;
             for j in 0..=i {
                 d.mass[(i, j)] += d.jv[i].dot(&d.jv[j]) * m;
@@ -223,6 +207,69 @@ fn cholesky_substitute<S: RealField + Copy>(l: &DMatrix<S>, b: &mut DVector<S>) 
     }
 }
 
+/// M_re w (N·m per unit w, length m, into `out`) for elastic rates or accelerations `w`
+/// (length s), after [`elastic_frames`]: the joint torques that q̈ = (0, w) would need without
+/// velocity terms, by one backward recursive Newton–Euler pass — each body's inertial force
+/// m·a and moment I·α under w, accumulated from the leaves to the root as a force and a moment
+/// about each frame's origin, and projected on the joint axes. O(frames + bodies), where
+/// forming M_er takes the rigid partial velocities and O(bodies · m · s) products.
+pub(crate) fn joint_coupling(model: &Model, d: &mut Data<f64>, w: &[f64], out: &mut [f64]) {
+    let (m, s) = (model.n_rigid(), model.n_elastic());
+    let nf = model.frames.len();
+    for k in 0..nf {
+        // Per frame: the angular and linear (origin) acceleration under q̈ = (0, w).
+        let (mut al, mut ac) = (Vector3::zeros(), Vector3::zeros());
+        if model.frames_moved_by_elastic[k] {
+            for e in 0..s {
+                al += d.pe_omega[k * s + e] * w[e];
+                ac += d.pe_vel[k * s + e] * w[e];
+            }
+        }
+        d.alpha_w[k] = al;
+        d.acc_w[k] = ac;
+        d.force[k] = Vector3::zeros();
+        d.moment[k] = Vector3::zeros();
+    }
+    for b in &model.bodies {
+        let k = b.frame;
+        if !model.frames_moved_by_elastic[k] {
+            continue;
+        }
+        let r = d.rot[k];
+        let rho = r * b.com;
+        let f = (d.acc_w[k] + d.alpha_w[k].cross(&rho)) * b.mass;
+        d.force[k] += f;
+        d.moment[k] += rho.cross(&f) + r * (b.inertia * (r.transpose() * d.alpha_w[k]));
+    }
+    for p in &model.points {
+        let k = p.frame;
+        let (mut wdef, mut wacc) = (0.0, 0.0);
+        for &(idx, coef) in &p.shape[..p.nshape] {
+            wdef += d.q[idx] * coef;
+            wacc += w[idx - m] * coef;
+        }
+        let bw = d.rot[k] * p.bend;
+        let rho = d.rot[k] * p.axial + bw * wdef;
+        let f = (d.acc_w[k] + d.alpha_w[k].cross(&rho) + bw * wacc) * p.mass;
+        d.force[k] += f;
+        d.moment[k] += rho.cross(&f);
+    }
+    out.fill(0.0);
+    for (k, fr) in model.frames.iter().enumerate().rev() {
+        if let Motion::Revolute { axis, coord } = fr.motion {
+            if coord < m {
+                let rp = fr.parent.map_or(Matrix3::identity(), |p| d.rot[p]);
+                out[coord] = (rp * axis).dot(&d.moment[k]);
+            }
+        }
+        if let Some(p) = fr.parent {
+            let (f, n) = (d.force[k], d.moment[k]);
+            d.force[p] += f;
+            d.moment[p] += n + d.dvec[k].cross(&f);
+        }
+    }
+}
+
 /// Solves M_ee x = `d.rhs_e` in place with the factor that [`elastic_state_derivative`] left in
 /// `d.mee` (two triangular solves; no refactorisation).
 pub(crate) fn solve_with_elastic_factor(d: &mut Data<f64>) {
@@ -264,8 +311,8 @@ pub(crate) fn elastic_state_derivative<S: RealField + Copy>(
     if s == 0 {
         return Ok(());
     }
-    elastic_frames(model, d, u);
-    elastic_mass_and_residual(model, d);
+    elastic_frames(model, d, Some(u));
+    elastic_mass_and_residual(model, d, true);
     // M_ee q̈_e = −(M_er u + h_e + K q_e)
     let stiff = model.stiffness();
     for a in 0..s {
@@ -285,11 +332,15 @@ pub(crate) fn elastic_state_derivative<S: RealField + Copy>(
     Ok(())
 }
 
-/// M_ee (lower triangle, into `d.mee`) and r_e = M_er u + h_e (into `d.rhs_e`) after
-/// [`elastic_frames`]: each body's forces at the accelerations of q̈ = (u, 0), projected on the
-/// elastic partial velocities. Bodies on frames no elastic coordinate moves project to exact
-/// zeros and are skipped.
-fn elastic_mass_and_residual<S: RealField + Copy>(model: &Model, d: &mut Data<S>) {
+/// M_ee (lower triangle, into `d.mee`) and, if `residual`, r_e = M_er u + h_e (into
+/// `d.rhs_e`) after [`elastic_frames`] (with `u` for the residual): each body's forces at the
+/// accelerations of q̈ = (u, 0), projected on the elastic partial velocities. Bodies on frames
+/// no elastic coordinate moves project to exact zeros and are skipped.
+pub(crate) fn elastic_mass_and_residual<S: RealField + Copy>(
+    model: &Model,
+    d: &mut Data<S>,
+    residual: bool,
+) {
     let (m, s) = (model.n_rigid(), model.n_elastic());
     for a in 0..s {
         d.rhs_e[a] = S::zero();
@@ -308,15 +359,19 @@ fn elastic_mass_and_residual<S: RealField + Copy>(model: &Model, d: &mut Data<S>
         let (w, al) = (d.omega[k], d.alpha[k]);
         let mass: S = c(b.mass);
         let iw = d.rot[k] * b.inertia.map(c::<S>) * d.rot[k].transpose();
-        let acc = d.acc[k] + al.cross(&rho) + w.cross(&w.cross(&rho)) - g;
-        let torque = iw * al + w.cross(&(iw * w));
         for e in 0..s {
             d.jv[e] = d.pe_vel[k * s + e] + d.pe_omega[k * s + e].cross(&rho);
             d.jw[e] = d.pe_omega[k * s + e];
             d.iw_jw[e] = iw * d.jw[e];
         }
+        if residual {
+            let acc = d.acc[k] + al.cross(&rho) + w.cross(&w.cross(&rho)) - g;
+            let torque = iw * al + w.cross(&(iw * w));
+            for a in 0..s {
+                d.rhs_e[a] += d.jv[a].dot(&acc) * mass + d.jw[a].dot(&torque);
+            }
+        }
         for a in 0..s {
-            d.rhs_e[a] += d.jv[a].dot(&acc) * mass + d.jw[a].dot(&torque);
             for c2 in 0..=a {
                 let mab = d.jv[a].dot(&d.jv[c2]) * mass + d.jw[a].dot(&d.iw_jw[c2]);
                 d.mee[(a, c2)] += mab;
@@ -335,8 +390,6 @@ fn elastic_mass_and_residual<S: RealField + Copy>(model: &Model, d: &mut Data<S>
         let rho = d.rot[k] * cv::<S>(&p.axial) + bw * wdef;
         let (w, al) = (d.omega[k], d.alpha[k]);
         let mass: S = c(p.mass);
-        let acc =
-            d.acc[k] + al.cross(&rho) + w.cross(&w.cross(&rho)) + w.cross(&bw) * (wdot * two) - g;
         for e in 0..s {
             d.jv[e] = d.pe_vel[k * s + e] + d.pe_omega[k * s + e].cross(&rho);
         }
@@ -344,8 +397,15 @@ fn elastic_mass_and_residual<S: RealField + Copy>(model: &Model, d: &mut Data<S>
         for &(idx, coef) in &p.shape[..p.nshape] {
             d.jv[idx - m] += bw * c::<S>(coef);
         }
+        if residual {
+            let acc =
+                d.acc[k] + al.cross(&rho) + w.cross(&w.cross(&rho)) + w.cross(&bw) * (wdot * two)
+                    - g;
+            for a in 0..s {
+                d.rhs_e[a] += d.jv[a].dot(&acc) * mass;
+            }
+        }
         for a in 0..s {
-            d.rhs_e[a] += d.jv[a].dot(&acc) * mass;
             for c2 in 0..=a {
                 d.mee[(a, c2)] += d.jv[a].dot(&d.jv[c2]) * mass;
             }
@@ -387,9 +447,9 @@ fn elastic_accelerations<S: RealField + Copy>(
 }
 
 /// Solves M_ee w = `d.rhs_e` in place (w into `d.rhs_e`), with M_ee read from the lower triangle
-/// of `d.mass`'s elastic rows — all that [`elastic_mass_and_bias`] fills, and M is symmetric.
-/// `d.mee` holds the factor afterwards. Nothing to do without elastic coordinates.
-pub(crate) fn solve_elastic_mass<S: RealField + Copy>(
+/// of the full `d.mass`'s elastic rows (M is symmetric). `d.mee` holds the factor afterwards.
+/// Nothing to do without elastic coordinates.
+fn solve_elastic_mass<S: RealField + Copy>(
     model: &Model,
     d: &mut Data<S>,
 ) -> Result<(), DynamicsError> {

@@ -99,6 +99,12 @@ pub struct Data<S: RealField + Copy> {
     /// index k·s + e for coordinate m + e ([`elastic_frames`]).
     pub(crate) pe_omega: Vec<Vector3<S>>,
     pub(crate) pe_vel: Vec<Vector3<S>>,
+    /// Per frame, for `dynamics::joint_coupling`: accelerations under elastic accelerations
+    /// alone, and the inertial force and moment (about the frame origin) of everything outboard.
+    pub(crate) alpha_w: Vec<Vector3<S>>,
+    pub(crate) acc_w: Vec<Vector3<S>>,
+    pub(crate) force: Vec<Vector3<S>>,
+    pub(crate) moment: Vec<Vector3<S>>,
     /// Scratch partial velocities of one body.
     pub(crate) jv: Vec<Vector3<S>>,
     pub(crate) jw: Vec<Vector3<S>>,
@@ -150,6 +156,10 @@ impl<S: RealField + Copy> Data<S> {
             p_vel: vec![z; nf * n],
             pe_omega: vec![z; nf * s],
             pe_vel: vec![z; nf * s],
+            alpha_w: vec![z; nf],
+            acc_w: vec![z; nf],
+            force: vec![z; nf],
+            moment: vec![z; nf],
             jv: vec![z; n],
             jw: vec![z; n],
             iw_jw: vec![z; n],
@@ -240,7 +250,10 @@ pub(crate) fn frames<S: RealField + Copy>(model: &Model, d: &mut Data<S>) {
 /// partial velocities and the M_er block that [`frames`] and the mass matrix would form are
 /// never computed; and since every quantity is linear in q̈, the true accelerations follow by
 /// adding Σ_e (partial velocity)·q̈_e once q̈_e is known ([`add_elastic_motion`]).
-pub(crate) fn elastic_frames<S: RealField + Copy>(model: &Model, d: &mut Data<S>, u: &[S]) {
+///
+/// With `u` = None only the poses, `rel_rot`, `dvec` and the elastic partial velocities are
+/// formed (all that M_ee and M_re need); velocities and accelerations are left as they were.
+pub(crate) fn elastic_frames<S: RealField + Copy>(model: &Model, d: &mut Data<S>, u: Option<&[S]>) {
     let (m, s) = (model.n_rigid(), model.n_elastic());
     let two: S = c(2.0);
     for (k, fr) in model.frames.iter().enumerate() {
@@ -255,19 +268,21 @@ pub(crate) fn elastic_frames<S: RealField + Copy>(model: &Model, d: &mut Data<S>
         let rl = rotation(&axis, d.q[turn]);
         let local = frame_offset(fr, &d.q);
         let ax = rp * cv::<S>(&axis);
-        let rel_w = ax * d.qd[turn];
         let lin = slide.map(|(bend, i)| (rp * cv::<S>(&bend), i));
-        let rel_v = lin.map_or(z, |(l, i)| l * d.qd[i]);
         let dvec = rp * local;
         d.rot[k] = rp * rl;
         d.rel_rot[k] = rl;
         d.dvec[k] = dvec;
         d.pos[k] = pp + dvec;
-        d.omega[k] = wp + rel_w;
-        d.vel[k] = vp + wp.cross(&dvec) + rel_v;
-        let joint_accel = if turn < m { ax * u[turn] } else { z };
-        d.alpha[k] = ap + wp.cross(&rel_w) + joint_accel;
-        d.acc[k] = aap + ap.cross(&dvec) + wp.cross(&wp.cross(&dvec)) + wp.cross(&rel_v) * two;
+        if let Some(u) = u {
+            let rel_w = ax * d.qd[turn];
+            let rel_v = lin.map_or(z, |(l, i)| l * d.qd[i]);
+            d.omega[k] = wp + rel_w;
+            d.vel[k] = vp + wp.cross(&dvec) + rel_v;
+            let joint_accel = if turn < m { ax * u[turn] } else { z };
+            d.alpha[k] = ap + wp.cross(&rel_w) + joint_accel;
+            d.acc[k] = aap + ap.cross(&dvec) + wp.cross(&wp.cross(&dvec)) + wp.cross(&rel_v) * two;
+        }
         // A frame no elastic coordinate moves keeps the zero partial velocities it was created
         // with.
         if !model.frames_moved_by_elastic[k] {

@@ -263,8 +263,10 @@ impl Model {
 
     /// (∂f/∂u)ᵀ p for a costate p (length n) at state x, into `out` (length m), analytically:
     /// f's joint-acceleration rows are u itself and its elastic rows are
-    /// −M_ee⁻¹(M_reᵀ u + h_e + K q_e), so (∂f/∂u)ᵀ p = p_q̇r − M_re M_ee⁻¹ p_q̇e. One mass-matrix
-    /// evaluation instead of m dual-number passes.
+    /// −M_ee⁻¹(M_reᵀ u + h_e + K q_e), so (∂f/∂u)ᵀ p = p_q̇r − M_re M_ee⁻¹ p_q̇e: M_ee from the
+    /// elastic partial velocities, and M_re w as the joint torques of the accelerations w by one
+    /// recursive Newton–Euler pass (`dynamics::joint_coupling`), instead of m dual-number passes
+    /// or the M_er block.
     pub fn input_jacobian_transpose_product(
         &self,
         ws: &mut Workspace,
@@ -280,20 +282,24 @@ impl Model {
         if !all_finite(x) || !all_finite(p) {
             return Err(DynamicsError::NonFinite("state or costate"));
         }
+        if s == 0 {
+            out.copy_from_slice(&p[nc..nc + m]);
+            return Ok(());
+        }
         let d = &mut ws.f;
         d.set_coords(&x[..nc], &x[nc..]);
-        // Only M_er and M_ee enter: the elastic rows of M (lower triangle).
-        dynamics::elastic_mass_and_bias(self, d);
+        // Only M_ee and M_re w enter, both from the poses and the elastic partial velocities.
+        kinematics::elastic_frames(self, d, None);
+        dynamics::elastic_mass_and_residual(self, d, false);
         for a in 0..s {
             d.rhs_e[a] = p[nc + m + a];
         }
-        dynamics::solve_elastic_mass(self, d)?;
+        dynamics::cholesky_solve_in_place(&mut d.mee, &mut d.rhs_e)?;
+        let w = std::mem::replace(&mut d.rhs_e, DVector::zeros(0));
+        dynamics::joint_coupling(self, d, w.as_slice(), out);
+        d.rhs_e = w;
         for j in 0..m {
-            let mut v = p[nc + j];
-            for a in 0..s {
-                v -= d.mass[(m + a, j)] * d.rhs_e[a];
-            }
-            out[j] = v;
+            out[j] = p[nc + j] - out[j];
         }
         Ok(())
     }
