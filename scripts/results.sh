@@ -23,7 +23,7 @@ run() {
 }
 
 run remspatial-polynomial simulate tasks/remspatial.toml --trajectory polynomial
-run remspatial-optimal optimize tasks/remspatial.toml
+run remspatial-optimal optimize tasks/remspatial.toml --init polynomial
 run remspatial-coupling-map optimize tasks/remspatial.toml --init coupling-map
 run testbed-task1 compare tasks/testbed-task1.toml
 run testbed-task2 compare tasks/testbed-task2.toml

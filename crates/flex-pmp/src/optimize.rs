@@ -432,6 +432,51 @@ pub fn initial_guess(
     }
 }
 
+/// The moving joints about which the task is mirror-symmetric (shared/benchmarks.md, the
+/// REMSPATIAL note): joints that end where they start and along which J does not change to
+/// first order at the unperturbed quintic, i.e. whose block of ∂J/∂U there is zero (below
+/// 1e-9 of the whole gradient; by symmetry it is zero up to round-off, ~1e-16). The straight
+/// line is then a stationary point that a gradient method leaves only through the perturbation
+/// of [`initial_guess`]. A joint that merely ends where it starts, in an arm without the mirror
+/// symmetry (the testbed's elbow, whose shoulder slews one way), has a gradient there and is not
+/// listed. One gradient evaluation at `knots` knots.
+pub fn symmetric_joints(problem: &Problem, knots: usize) -> Result<Vec<usize>, OptimizeError> {
+    let candidates: Vec<usize> = (0..problem.moving.len())
+        .filter(|&c| {
+            let j = problem.moving[c];
+            problem.task.start[j] == problem.task.goal[j]
+        })
+        .collect();
+    if candidates.is_empty() {
+        return Ok(Vec::new());
+    }
+    let basis = SplineBasis::new(problem.task.duration, knots)?;
+    let q0: Vec<f64> = problem
+        .moving
+        .iter()
+        .map(|&j| problem.task.start[j])
+        .collect();
+    let qd: Vec<f64> = problem
+        .moving
+        .iter()
+        .map(|&j| problem.task.goal[j])
+        .collect();
+    let values = quintic_knot_accelerations(&basis, &q0, &qd)?;
+    let mut ev = Evaluator::new(problem, knots, Mode::Free, GradientKind::Exact)?;
+    let mut g = vec![0.0; values.len()];
+    ev.gradient_at(&values, &mut g)?;
+    let m = problem.moving.len();
+    let whole = g.iter().map(|v| v * v).sum::<f64>().sqrt();
+    Ok(candidates
+        .into_iter()
+        .filter(|&c| {
+            let block = (0..knots).map(|k| g[k * m + c].powi(2)).sum::<f64>().sqrt();
+            block <= 1e-9 * whole
+        })
+        .map(|c| problem.moving[c])
+        .collect())
+}
+
 /// Progress of [`optimize`], passed to its callback after every iteration.
 #[derive(Debug, Clone, Copy)]
 pub struct Progress<'a> {

@@ -74,3 +74,31 @@ fn exact_gradient_matches_finite_differences_line() {
 fn exact_gradient_matches_finite_differences_remspatial() {
     check("remspatial", Mode::Free, 3);
 }
+
+/// REMSPATIAL is mirror-symmetric in its elbow (a roll about link 1 without gravity): the
+/// elbow's gradient block vanishes at the unperturbed quintic. The testbed's elbow also ends
+/// where it starts, but the shoulder's slew breaks the mirror: not symmetric; nor are
+/// LAURA-SARA's joints that end where they start.
+#[test]
+fn symmetric_joints_are_the_stationary_ones() {
+    use flex_pmp::optimize::symmetric_joints;
+    let load = |name: &str| {
+        let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join(format!("../../tasks/{name}.toml"));
+        flex_pmp::problem::Problem::new(flex_pmp::task::load_task(&path).unwrap()).unwrap()
+    };
+    assert_eq!(symmetric_joints(&load("remspatial"), 15).unwrap(), vec![1]);
+    assert_eq!(
+        symmetric_joints(&load("testbed-task1"), 15).unwrap(),
+        Vec::<usize>::new()
+    );
+    assert_eq!(
+        symmetric_joints(&load("testbed-task2"), 15).unwrap(),
+        Vec::<usize>::new()
+    );
+    // A planar arm: its joints that end where they start are coupled to the slew.
+    assert_eq!(
+        symmetric_joints(&load("laura-sara"), 15).unwrap(),
+        Vec::<usize>::new()
+    );
+}

@@ -107,3 +107,41 @@ fn bad_options_exit_2_and_write_nothing() {
     }
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// `--init auto` (the default) starts the mirror-symmetric REMSPATIAL from the Coupling Map and
+/// the testbed (whose elbow also ends where it starts, without the symmetry) from the
+/// polynomial; `--init polynomial` overrides it. The summary says which start was used.
+#[test]
+fn auto_init_uses_the_coupling_map_only_for_symmetric_tasks() {
+    let out = temp_dir("optimize-init");
+    for (task, extra, init) in [
+        ("tasks/remspatial.toml", vec![], "coupling-map"),
+        (
+            "tasks/remspatial.toml",
+            vec!["--init", "polynomial"],
+            "polynomial",
+        ),
+        ("tasks/testbed-task1.toml", vec![], "polynomial"),
+    ] {
+        let mut args = vec![
+            "optimize",
+            task,
+            "--knots",
+            "7",
+            "--no-refine",
+            "--max-iters",
+            "1",
+            "--out",
+            s(&out),
+        ];
+        args.extend(extra.iter().copied());
+        let o = flex(&args);
+        assert_eq!(o.status.code(), Some(0), "{task} {extra:?}: {}", stderr(&o));
+        assert_eq!(
+            json(&out.join("summary.json"))["init"],
+            init,
+            "{task} {extra:?}"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&out);
+}

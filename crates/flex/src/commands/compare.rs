@@ -2,7 +2,7 @@
 //! §4.3.2, tables 4.5 and 4.7, fig. 4.13).
 
 use crate::commands::optimize::{
-    draw_figures, joint_knot_values, load_problem, run_optimizer, simulate_result,
+    draw_figures, initial_start, joint_knot_values, load_problem, run_optimizer, simulate_result,
 };
 use crate::error::{CliError, CliResult};
 use crate::output::{ensure_dir, write_atomic, write_json};
@@ -101,10 +101,12 @@ pub fn run(args: Args) -> CliResult {
         s.coarse_max_iters = args.max_iters;
         let dir = args.out.join(sub);
         ensure_dir(&dir)?;
+        // The same initial guess as `flex optimize`'s default (`--init auto`).
+        let start = initial_start(&problem, &s, "auto")?;
         let r = run_optimizer(
             &problem,
             &s,
-            None,
+            start,
             &dir,
             &format!("{} {}", problem.task.name, name),
         )?;

@@ -9,7 +9,9 @@ use crate::trajectory_csv::write_knots;
 use crate::trajectory_out::{compute, draw_to_temp, failed, trajectory_table, Computed};
 use flex_pmp::bfgs;
 use flex_pmp::input::{LineInput, SplineInput};
-use flex_pmp::optimize::{optimize, GradientKind, Mode, OptimizeResult, Settings, Start};
+use flex_pmp::optimize::{
+    optimize, symmetric_joints, GradientKind, Mode, OptimizeResult, Settings, Start,
+};
 use flex_pmp::problem::Problem;
 use flex_pmp::spline::SplineBasis;
 use flex_pmp::task::load_task;
@@ -63,10 +65,13 @@ pub struct Args {
     /// Continue from the checkpoint in this directory (written by an earlier run).
     #[arg(long)]
     pub resume: Option<PathBuf>,
-    /// Initial guess: `polynomial` (the quintic's accelerations) or `coupling-map` (the
-    /// least-coupling path of the first two moving joints' Coupling Map, with the quintic's speed
-    /// along it, at rest at its corners).
-    #[arg(long, default_value = "polynomial", value_parser = ["polynomial", "coupling-map"])]
+    /// Initial guess: `polynomial` (the quintic's accelerations, the symmetry broken by a small
+    /// elbow perturbation), `coupling-map` (the least-coupling path of the first two moving
+    /// joints' Coupling Map, with the quintic's speed along it, at rest at its corners), or
+    /// `auto`: the Coupling Map for a symmetric task (a moving joint ends where it starts, so
+    /// the straight line is a stationary point of J) with two or more moving joints in free
+    /// mode, the polynomial otherwise.
+    #[arg(long, default_value = "auto", value_parser = ["auto", "polynomial", "coupling-map"])]
     pub init: String,
 }
 
@@ -189,6 +194,30 @@ fn read_checkpoint(dir: &Path, problem: &Problem, s: &Settings) -> CliResult<Sta
     })
 }
 
+/// Whether `--init auto` starts `problem` from the Coupling Map: free mode, at least two moving
+/// joints, and the task mirror-symmetric in one of them ([`symmetric_joints`]: the straight line
+/// is a stationary point of J). The polynomial, with its small symmetry-breaking perturbation,
+/// then starts on the plateau around that point, which BFGS leaves slowly and at a
+/// path-dependent cost, while the least-coupling path starts off it (REMSPATIAL: J 3.0e-7 in
+/// 13–15 s against 4e-7–2e-6 in 15–18 s, docs/performance.md).
+pub fn auto_uses_coupling_map(problem: &Problem, s: &Settings) -> CliResult<bool> {
+    if s.mode != Mode::Free || problem.moving.len() < 2 {
+        return Ok(false);
+    }
+    let symmetric =
+        symmetric_joints(problem, s.levels()[0]).map_err(|e| failed(&problem.task.path, e))?;
+    Ok(!symmetric.is_empty())
+}
+
+/// The initial guess `--init` asks for: None for the polynomial (the optimiser's own).
+pub fn initial_start(problem: &Problem, s: &Settings, init: &str) -> CliResult<Option<Start>> {
+    match init {
+        "coupling-map" => Ok(Some(coupling_map_start(problem, s)?)),
+        "auto" if auto_uses_coupling_map(problem, s)? => Ok(Some(coupling_map_start(problem, s)?)),
+        _ => Ok(None),
+    }
+}
+
 /// The optimiser's first level started on the Coupling Map's least-coupling path (issue 5's
 /// planner): a 201×201 map over ±180° of the first two moving joints, the λ_max metric, and the
 /// quintic's speed on each piece between the path's corners.
@@ -255,17 +284,23 @@ pub fn coupling_map_start(problem: &Problem, s: &Settings) -> CliResult<Start> {
 pub fn run(args: Args) -> CliResult {
     let problem = load_problem(&args.task, args.knots, args.constrained)?;
     let s = settings(&args, &problem)?;
-    let start = match (&args.resume, args.init.as_str()) {
-        (Some(dir), _) => Some(read_checkpoint(dir, &problem, &s)?),
-        (None, "coupling-map") => Some(coupling_map_start(&problem, &s)?),
-        (None, _) => None,
+    let start = match &args.resume {
+        Some(dir) => Some(read_checkpoint(dir, &problem, &s)?),
+        None => initial_start(&problem, &s, &args.init)?,
+    };
+    let init = if start.is_some() && args.resume.is_none() {
+        "coupling-map"
+    } else if args.resume.is_some() {
+        "checkpoint"
+    } else {
+        "polynomial"
     };
     ensure_dir(&args.out)?;
     let started = Instant::now();
     let result = run_optimizer(&problem, &s, start, &args.out, &problem.task.name)?;
     let wall = started.elapsed().as_secs_f64();
     let final_sim = simulate_result(&problem, &result)?;
-    write_results(&args.out, &problem, &s, &result, &final_sim, wall)?;
+    write_results(&args.out, &problem, &s, &result, &final_sim, wall, init)?;
     let c = &result.cost;
     eprintln!(
         "{}: J {:.6e} (final {:.3e}, strain {:.3e}, inputs {:.3e}); {} iterations, {} evaluations, {:.1} s; {}",
@@ -405,6 +440,7 @@ fn write_results(
     r: &OptimizeResult,
     sim: &Computed,
     wall: f64,
+    init: &str,
 ) -> CliResult {
     let table = trajectory_table(problem, &sim.analysis)?;
     let mut task = problem.task.clone();
@@ -413,6 +449,7 @@ fn write_results(
         "task": problem.task.name,
         "mode": if s.mode == Mode::Line { "constrained" } else { "optimal" },
         "gradient": if s.gradient == GradientKind::Thesis { "thesis" } else { "exact" },
+        "init": init,
         "cost": {
             "final": r.cost.final_,
             "strain": r.cost.strain,
