@@ -240,8 +240,22 @@ pub struct Outcome {
     pub stop: Stop,
 }
 
+/// aᵀb with eight partial sums: a single running sum is a dependency chain the compiler may not
+/// reorder (floating-point addition is not associative), which leaves the dense BFGS's
+/// O(n²) products (n up to ~1000) one scalar add at a time; eight independent ones vectorise.
 fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut acc = [0.0; 8];
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for k in 0..8 {
+            acc[k] += x[k] * y[k];
+        }
+    }
+    let tail: f64 = ra.iter().zip(rb).map(|(x, y)| x * y).sum();
+    acc.iter().sum::<f64>() + tail
 }
 
 fn norm(a: &[f64]) -> f64 {
@@ -393,13 +407,15 @@ impl InverseHessian {
                         }
                     }
                 }
-                // H⁺ = (I − ρ s yᵀ) H (I − ρ y sᵀ) + ρ s sᵀ, expanded with hy = H y.
+                // H⁺ = (I − ρ s yᵀ) H (I − ρ y sᵀ) + ρ s sᵀ, expanded with hy = H y: row i gains
+                // (c sᵢ − ρ hyᵢ) sᵀ − ρ sᵢ hyᵀ, two fused multiply-adds per entry.
                 let hy: Vec<f64> = (0..n).map(|i| dot(&h[i * n..(i + 1) * n], y)).collect();
                 let yhy = dot(y, &hy);
                 let c = rho * rho * yhy + rho;
                 for i in 0..n {
-                    for j in 0..n {
-                        h[i * n + j] += c * s[i] * s[j] - rho * (hy[i] * s[j] + s[i] * hy[j]);
+                    let (a, b) = (c * s[i] - rho * hy[i], -rho * s[i]);
+                    for ((hij, sj), hyj) in h[i * n..(i + 1) * n].iter_mut().zip(s).zip(&hy) {
+                        *hij += a * sj + b * hyj;
                     }
                 }
             }
