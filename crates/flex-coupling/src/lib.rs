@@ -24,6 +24,7 @@ pub mod map;
 pub mod matrix;
 pub mod plan;
 mod spline;
+pub mod start;
 pub mod trajectory;
 
 pub use eigen::{sym2_eigen, Eigen2};
@@ -31,4 +32,5 @@ pub use error::CouplingError;
 pub use map::{CouplingMap, MapSpec};
 pub use matrix::{coupling_matrix, restricted_coupling_matrix, CouplingEvaluator, Scratch};
 pub use plan::{path_cost, plan, Connectivity, Metric, PlanOptions, PlannedPath};
+pub use start::least_coupling_start;
 pub use trajectory::{PathTrajectory, Speed};

@@ -34,6 +34,17 @@ pub enum GradientKind {
     Thesis,
 }
 
+/// The default function tolerance of the coarse levels: stop when 50 iterations
+/// ([`COARSE_TOL_WINDOW`]) together lowered J by less than 1 % (50 · 2e-4). Measured on the
+/// three benchmark tasks with round-off-sized perturbations of the start (docs/performance.md):
+/// median wall times 11.5 → 9.8 s (REMSPATIAL from the Coupling Map), 9.6 → 8.4 s and
+/// 12.3 → 9.1 s (testbed tasks 1 and 2), final J within the spread of the strict schedule.
+pub const COARSE_TOL: f64 = 2e-4;
+
+/// The window of [`COARSE_TOL`]: long enough that a level is not stopped by the few small
+/// steps BFGS often takes before a large one.
+pub const COARSE_TOL_WINDOW: usize = 50;
+
 /// Settings of [`optimize`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct Settings {
@@ -54,8 +65,12 @@ pub struct Settings {
     /// Iteration limit of every level but the last: a coarse level only has to bring the
     /// solution near the optimum for the next one.
     pub coarse_max_iters: usize,
-    /// The function tolerance ([`bfgs::Settings::tol`]) of every level but the last, for the
-    /// same reason; `None`: the last level's.
+    /// The function tolerance ([`bfgs::Settings::tol`]) of every level but the last; `None`: the
+    /// last level's. A coarse level only has to bring the solution near the next level's
+    /// optimum, and on these problems the last hundreds of iterations of a level gain a few per
+    /// cent at most (docs/performance.md). Not applied when [`optimize`] starts from the
+    /// polynomial on a mirror-symmetric task ([`symmetric_joints`]): there the slow first
+    /// progress *is* the escape from the symmetric plateau, and a loose test stops on it.
     pub coarse_tol: Option<f64>,
     /// The window of `coarse_tol` ([`bfgs::Settings::tol_window`]) on every level but the last;
     /// `None`: the last level's.
@@ -78,8 +93,8 @@ impl Settings {
             coarse_knots: 15,
             refine_ratio: 2,
             coarse_max_iters: 300,
-            coarse_tol: None,
-            coarse_tol_window: None,
+            coarse_tol: Some(COARSE_TOL),
+            coarse_tol_window: Some(COARSE_TOL_WINDOW),
             transfer_hessian: false,
         }
     }
@@ -540,6 +555,7 @@ pub fn optimize(
     mut callback: impl FnMut(&Progress) -> bool,
 ) -> Result<OptimizeResult, OptimizeError> {
     let mut levels = settings.levels();
+    let start_is_polynomial = start.is_none();
     let (mut x, first) = match start {
         Some(s) => {
             levels.retain(|&n| n >= s.knots);
@@ -550,6 +566,12 @@ pub fn optimize(
         }
         None => (initial_guess(problem, levels[0], settings.mode)?, levels[0]),
     };
+    // From the polynomial on a mirror-symmetric task the coarse levels keep the final level's
+    // tolerance (see `Settings::coarse_tol`).
+    let on_plateau = settings.coarse_tol.is_some()
+        && start_is_polynomial
+        && settings.mode == Mode::Free
+        && !symmetric_joints(problem, first)?.is_empty();
     let mut current_knots = first;
     let mut results = Vec::new();
     let mut hinv: Option<Vec<f64>> = None;
@@ -575,11 +597,13 @@ pub fn optimize(
         let mut level_settings = settings.bfgs.clone();
         if li + 1 < nlevels {
             level_settings.max_iters = level_settings.max_iters.min(settings.coarse_max_iters);
-            if let Some(t) = settings.coarse_tol {
-                level_settings.tol = t;
-            }
-            if let Some(w) = settings.coarse_tol_window {
-                level_settings.tol_window = w;
+            if !on_plateau {
+                if let Some(t) = settings.coarse_tol {
+                    level_settings.tol = t;
+                }
+                if let Some(w) = settings.coarse_tol_window {
+                    level_settings.tol_window = w;
+                }
             }
         }
         let outcome = bfgs::minimize_from(&mut ev, &x, hinv.take(), &level_settings, |r| {
@@ -769,6 +793,45 @@ mod tests {
         // Symmetric positive definite.
         assert!((&hf - hf.transpose()).amax() <= 1e-12 * hf.amax());
         assert!(hf.symmetric_eigen().eigenvalues.min() > 0.0);
+    }
+
+    /// The coarse levels' tolerance applies, except from the polynomial on a mirror-symmetric
+    /// task: with an absurdly loose one (any decrease passes) a coarse level stops after its
+    /// first iteration where it applies, and runs to its iteration limit on REMSPATIAL's
+    /// plateau.
+    #[test]
+    fn coarse_tolerance_is_not_applied_on_the_symmetric_plateau() {
+        let load = |name: &str| {
+            let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join(format!("../../tasks/{name}.toml"));
+            Problem::new(crate::task::load_task(&path).unwrap()).unwrap()
+        };
+        let mut s = settings(15, 2);
+        s.coarse_knots = 7;
+        s.coarse_max_iters = 4;
+        s.bfgs.max_iters = 4;
+        s.coarse_tol = Some(1e9);
+        s.coarse_tol_window = Some(1);
+        let first_level = |p: &Problem, start: Option<Start>| {
+            optimize(p, &s, start, |_| true).unwrap().levels[0].clone()
+        };
+        let testbed = first_level(&load("testbed-task1"), None);
+        assert_eq!(
+            (testbed.iterations, testbed.stop),
+            (1, Stop::FunctionTolerance)
+        );
+        let rem = load("remspatial");
+        let plateau = first_level(&rem, None);
+        assert_eq!((plateau.iterations, plateau.stop), (4, Stop::MaxIterations));
+        let given = Start {
+            knots: 7,
+            values: initial_guess(&rem, 7, Mode::Free).unwrap(),
+        };
+        let from_start = first_level(&rem, Some(given));
+        assert_eq!(
+            (from_start.iterations, from_start.stop),
+            (1, Stop::FunctionTolerance)
+        );
     }
 
     #[test]

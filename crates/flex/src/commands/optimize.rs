@@ -218,11 +218,9 @@ pub fn initial_start(problem: &Problem, s: &Settings, init: &str) -> CliResult<O
     }
 }
 
-/// The optimiser's first level started on the Coupling Map's least-coupling path (issue 5's
-/// planner): a 201×201 map over ±180° of the first two moving joints, the λ_max metric, and the
-/// quintic's speed on each piece between the path's corners.
+/// The optimiser's first level started on the Coupling Map's least-coupling path
+/// ([`flex_coupling::least_coupling_start`], issue 5's planner).
 pub fn coupling_map_start(problem: &Problem, s: &Settings) -> CliResult<Start> {
-    use flex_coupling::{plan, CouplingMap, MapSpec, PathTrajectory, PlanOptions, Speed};
     if s.mode == Mode::Line {
         return Err(input_error(
             "--init coupling-map: the constrained mode has no path to plan".into(),
@@ -234,49 +232,18 @@ pub fn coupling_map_start(problem: &Problem, s: &Settings) -> CliResult<Start> {
             problem.task.path.display()
         )));
     }
-    let (i, j) = (problem.moving[0], problem.moving[1]);
-    let pi = std::f64::consts::PI;
     let task = &problem.task;
-    let range = |k: usize| {
-        (
-            task.start[k].min(task.goal[k]).min(-pi),
-            task.start[k].max(task.goal[k]).max(pi),
-        )
-    };
-    let fail = |e: flex_coupling::CouplingError| {
-        failed(&task.path, format!("coupling-map initial guess: {e}"))
-    };
-    let map = CouplingMap::compute(
-        &problem.model,
-        MapSpec {
-            joints: [i, j],
-            ranges: [range(i), range(j)],
-            grid: [201, 201],
-            base: task.start.clone(),
-        },
-    )
-    .map_err(fail)?;
-    let path = plan(
-        &map,
-        [task.start[i], task.start[j]],
-        [task.goal[i], task.goal[j]],
-        &PlanOptions::default(),
-    )
-    .map_err(fail)?;
-    let history = PathTrajectory::from_plan(
-        &path,
-        Speed::RestAtCorners,
-        &task.start,
-        &task.goal,
-        task.duration,
-    )
-    .map_err(fail)?;
     let knots = s.levels()[0];
     let basis = SplineBasis::new(task.duration, knots).map_err(|e| failed(&task.path, e))?;
-    let times = basis.interior_knot_times();
-    let values = history
-        .accelerations_of(&times, &problem.moving)
-        .map_err(fail)?;
+    let values = flex_coupling::least_coupling_start(
+        &problem.model,
+        &task.start,
+        &task.goal,
+        &problem.moving,
+        task.duration,
+        &basis.interior_knot_times(),
+    )
+    .map_err(|e| failed(&task.path, format!("coupling-map initial guess: {e}")))?;
     Ok(Start { knots, values })
 }
 
