@@ -271,6 +271,10 @@ fn max_abs(a: &[f64]) -> f64 {
 struct InverseHessian {
     kind: Kind,
     pre: Option<Preconditioner>,
+    /// −H g for the gradient passed to the last [`InverseHessian::update`], formed there from
+    /// the same pass over H (dense only); taken by the next [`InverseHessian::direction`] for
+    /// that gradient, dropped by any other change of H.
+    next_direction: Option<(Vec<f64>, Vec<f64>)>,
     /// No update since the last reset: H is the start matrix.
     fresh: bool,
 }
@@ -301,6 +305,7 @@ impl InverseHessian {
         let mut ih = InverseHessian {
             kind,
             pre,
+            next_direction: None,
             fresh: true,
         };
         ih.reset();
@@ -309,6 +314,7 @@ impl InverseHessian {
 
     /// Back to the start matrix: the identity, or (C + μI)⁻¹ with the current μ.
     fn reset(&mut self) {
+        self.next_direction = None;
         match &mut self.kind {
             Kind::Dense { h, n } => match &self.pre {
                 Some(p) => p.dense(h, *n),
@@ -326,6 +332,7 @@ impl InverseHessian {
 
     /// Starts dense BFGS from `h` (already scaled: the first update does no rescaling).
     fn start_from(&mut self, h: Vec<f64>) {
+        self.next_direction = None;
         if let Kind::Dense { h: hd, .. } = &mut self.kind {
             *hd = h;
             self.fresh = false;
@@ -337,7 +344,13 @@ impl InverseHessian {
     }
 
     /// d = −H g.
-    fn direction(&self, g: &[f64], d: &mut [f64]) {
+    fn direction(&mut self, g: &[f64], d: &mut [f64]) {
+        if let Some((for_g, dir)) = self.next_direction.take() {
+            if for_g == g {
+                d.copy_from_slice(&dir);
+                return;
+            }
+        }
         match &self.kind {
             Kind::Dense { h, n } => {
                 for i in 0..*n {
@@ -381,7 +394,10 @@ impl InverseHessian {
 
     /// The BFGS update with step s and gradient change y (skipped unless yᵀs > 0, which keeps
     /// H positive definite).
-    fn update(&mut self, s: &[f64], y: &[f64]) {
+    /// The BFGS update with the pair (s, y); `g_next` is the gradient the next direction will be
+    /// asked for (dense BFGS forms −H⁺g_next in the same pass over H as H y).
+    fn update(&mut self, s: &[f64], y: &[f64], g_next: &[f64]) {
+        self.next_direction = None;
         let ys = dot(y, s);
         if ys.is_nan() || ys <= 1e-300 * norm(s) * norm(y) {
             return;
@@ -408,8 +424,16 @@ impl InverseHessian {
                     }
                 }
                 // H⁺ = (I − ρ s yᵀ) H (I − ρ y sᵀ) + ρ s sᵀ, expanded with hy = H y: row i gains
-                // (c sᵢ − ρ hyᵢ) sᵀ − ρ sᵢ hyᵀ, two fused multiply-adds per entry.
-                let hy: Vec<f64> = (0..n).map(|i| dot(&h[i * n..(i + 1) * n], y)).collect();
+                // (c sᵢ − ρ hyᵢ) sᵀ − ρ sᵢ hyᵀ, two fused multiply-adds per entry. The next
+                // direction −H⁺g follows from hg = H g of the same pass: H⁺g = hg + (c sᵀg) s −
+                // ρ (sᵀg) hy − ρ (hyᵀg) s, so H is read twice per iteration, not three times (it
+                // is 8 MB at 500 knots on two joints: the traffic is the cost).
+                let (mut hy, mut hg) = (vec![0.0; n], vec![0.0; n]);
+                for i in 0..n {
+                    let row = &h[i * n..(i + 1) * n];
+                    hy[i] = dot(row, y);
+                    hg[i] = dot(row, g_next);
+                }
                 let yhy = dot(y, &hy);
                 let c = rho * rho * yhy + rho;
                 for i in 0..n {
@@ -418,6 +442,11 @@ impl InverseHessian {
                         *hij += a * sj + b * hyj;
                     }
                 }
+                let (sg, hyg) = (dot(s, g_next), dot(&hy, g_next));
+                let dir: Vec<f64> = (0..n)
+                    .map(|i| -(hg[i] + (c * sg - rho * hyg) * s[i] - rho * sg * hy[i]))
+                    .collect();
+                self.next_direction = Some((g_next.to_vec(), dir));
             }
             Kind::Limited { pairs, memory } => {
                 // μ follows the newest pair, as the identity's scale does in plain L-BFGS.
@@ -716,7 +745,7 @@ pub fn minimize_from<O: Objective>(
             evaluations += 1;
         }
         let y: Vec<f64> = g_new.iter().zip(&g).map(|(a, b)| a - b).collect();
-        hinv.update(&s, &y);
+        hinv.update(&s, &y, &g_new);
         x = x_new;
         g = g_new;
         f = trial.value;
@@ -1138,6 +1167,52 @@ mod tests {
                 "{:?}",
                 out.x
             );
+        }
+    }
+
+    /// The direction formed during the dense update, −H⁺g from H g and H y, equals −H⁺g
+    /// computed from the updated matrix; any other gradient is computed afresh.
+    #[test]
+    fn direction_from_the_update_equals_the_updated_matrix_times_g() {
+        let n = 7;
+        let mut ih = InverseHessian::new(n, None, None);
+        let h0: Vec<f64> = (0..n * n)
+            .map(|k| {
+                let (i, j) = (k / n, k % n);
+                if i == j {
+                    1.5 + 0.1 * i as f64
+                } else {
+                    0.05 / (1.0 + (i as f64 - j as f64).abs())
+                }
+            })
+            .collect();
+        ih.start_from(h0);
+        let v = |a: f64| {
+            (0..n)
+                .map(|i| (a * (i as f64 + 1.0)).sin())
+                .collect::<Vec<_>>()
+        };
+        let (s, y, g) = (v(0.7), v(1.3), v(2.1));
+        let y: Vec<f64> = y.iter().zip(&s).map(|(a, b)| a + 2.0 * b).collect();
+        ih.update(&s, &y, &g);
+        let mut cached = vec![0.0; n];
+        ih.direction(&g, &mut cached);
+        let mut fresh = vec![0.0; n];
+        ih.direction(&g, &mut fresh);
+        let scale = fresh.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+        for i in 0..n {
+            assert!(
+                (cached[i] - fresh[i]).abs() <= 1e-13 * scale,
+                "{i}: {} vs {}",
+                cached[i],
+                fresh[i]
+            );
+        }
+        // The secant equation H⁺y = s holds for the updated matrix.
+        let mut hy = vec![0.0; n];
+        ih.direction(&y, &mut hy);
+        for i in 0..n {
+            assert!((-hy[i] - s[i]).abs() <= 1e-12, "{i}");
         }
     }
 
