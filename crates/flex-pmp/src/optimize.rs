@@ -34,6 +34,16 @@ pub enum GradientKind {
     Thesis,
 }
 
+/// The default function tolerance of the last level: stop when 50 iterations ([`FINAL_TOL_WINDOW`])
+/// together lowered J by less than 0.1 % (50 · 2e-5). On the benchmark tasks the last level
+/// otherwise runs to MAXITERS (300 iterations, 4–5 s) for a further 1–2 % in J, less than the
+/// spread of the optimum over round-off-sized changes of the start (docs/performance.md);
+/// `--tol 1e-6 --tol-window 10` (the BFGS defaults) asks for that polish.
+pub const FINAL_TOL: f64 = 2e-5;
+
+/// The window of [`FINAL_TOL`].
+pub const FINAL_TOL_WINDOW: usize = 50;
+
 /// The default function tolerance of the coarse levels: stop when 50 iterations
 /// ([`COARSE_TOL_WINDOW`]) together lowered J by less than 1 % (50 · 2e-4). Measured on the
 /// three benchmark tasks with round-off-sized perturbations of the start (docs/performance.md):
@@ -82,13 +92,19 @@ pub struct Settings {
 }
 
 impl Settings {
-    /// Defaults for a task: its knot count, free mode, the exact gradient, dense BFGS, refinement.
+    /// Defaults for a task: its knot count, free mode, the exact gradient, dense BFGS stopping at
+    /// [`FINAL_TOL`] over [`FINAL_TOL_WINDOW`] iterations, refinement with the coarse levels at
+    /// [`COARSE_TOL`].
     pub fn for_problem(problem: &Problem) -> Self {
         Settings {
             knots: problem.task.knots,
             mode: Mode::Free,
             gradient: GradientKind::Exact,
-            bfgs: bfgs::Settings::default(),
+            bfgs: bfgs::Settings {
+                tol: FINAL_TOL,
+                tol_window: FINAL_TOL_WINDOW,
+                ..bfgs::Settings::default()
+            },
             refine: true,
             coarse_knots: 15,
             refine_ratio: 2,

@@ -11,9 +11,10 @@
 //! fixed sequence): a round-off-sized change whose spread is the honest uncertainty of one run.
 //!
 //! Run: `cargo bench -p flex --bench optimize_default [-- --task PATH ... --repeats K
-//! --jitter EPS --coarse-tol T --coarse-window W]`; without `--task`: remspatial,
-//! testbed-task1, testbed-task2. `--coarse-tol` and `--coarse-window` set the coarse levels'
-//! function tolerance and its window (`flex_pmp::optimize::Settings`). Results are in
+//! --jitter EPS --coarse-tol T --coarse-window W --tol T --window W]`; without `--task`:
+//! remspatial, testbed-task1, testbed-task2. `--coarse-tol` and `--coarse-window` set the coarse
+//! levels' function tolerance and its window (`flex_pmp::optimize::Settings`), `--tol` and
+//! `--window` the last level's. Results are in
 //! docs/performance.md.
 
 use flex_pmp::optimize::{initial_guess, optimize, symmetric_joints, Mode, Settings, Start};
@@ -89,6 +90,12 @@ fn main() {
         }
         if let Some(v) = values("--coarse-window").first() {
             s.coarse_tol_window = Some(v.parse().expect("--coarse-window W"));
+        }
+        if let Some(v) = values("--tol").first() {
+            s.bfgs.tol = v.parse().expect("--tol T");
+        }
+        if let Some(v) = values("--window").first() {
+            s.bfgs.tol_window = v.parse().expect("--window W");
         }
         let mut walls = Vec::new();
         for r in 0..repeats {

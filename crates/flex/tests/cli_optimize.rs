@@ -85,6 +85,7 @@ fn bad_options_exit_2_and_write_nothing() {
     let cases: Vec<(Vec<&str>, &str)> = vec![
         (vec!["--knots", "0"], "--knots"),
         (vec!["--tol", "NaN"], "--tol"),
+        (vec!["--tol-window", "0"], "--tol-window"),
         (vec!["--max-iters", "0"], "--max-iters"),
         (vec!["--lbfgs", "0"], "--lbfgs"),
         (vec!["--resume", s(&missing)], "checkpoint"),

@@ -9,7 +9,6 @@ use crate::output::{ensure_dir, write_atomic, write_json};
 use crate::plot::{line_chart, Series};
 use crate::trajectory_csv::write_knots;
 use crate::trajectory_out::{compute, draw_to_temp, failed, trajectory_table, Computed};
-use flex_pmp::bfgs;
 use flex_pmp::input::QuinticInput;
 use flex_pmp::optimize::{Mode, Settings};
 use flex_pmp::problem::{Costs, Problem};
@@ -94,10 +93,7 @@ pub fn run(args: Args) -> CliResult {
         let t0 = Instant::now();
         let mut s = Settings::for_problem(&problem);
         s.mode = mode;
-        s.bfgs = bfgs::Settings {
-            max_iters: args.max_iters,
-            ..bfgs::Settings::default()
-        };
+        s.bfgs.max_iters = args.max_iters;
         s.coarse_max_iters = args.max_iters;
         let dir = args.out.join(sub);
         ensure_dir(&dir)?;

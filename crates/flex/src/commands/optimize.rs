@@ -41,10 +41,13 @@ pub struct Args {
     /// Iteration limit of each knot level (MAXITERS).
     #[arg(long, default_value_t = 300)]
     pub max_iters: usize,
-    /// Stop a level when J falls by less than this fraction per iteration, on average over the
-    /// last 10 iterations.
-    #[arg(long, default_value_t = 1e-6)]
+    /// Stop the last level when J falls by less than this fraction per iteration, on average
+    /// over the last `--tol-window` iterations (the default: 0.1 % over 50).
+    #[arg(long, default_value_t = flex_pmp::optimize::FINAL_TOL)]
     pub tol: f64,
+    /// Iterations over which `--tol` measures the decrease.
+    #[arg(long, default_value_t = flex_pmp::optimize::FINAL_TOL_WINDOW)]
+    pub tol_window: usize,
     /// Stop a level when ‖∇J‖ falls below this fraction of its first value.
     #[arg(long, default_value_t = 1e-6)]
     pub gtol: f64,
@@ -101,6 +104,11 @@ fn settings(args: &Args, problem: &Problem) -> CliResult<Settings> {
     if args.knots == Some(0) {
         return Err(input_error("--knots: need at least 1 interior knot".into()));
     }
+    if args.tol_window == 0 {
+        return Err(input_error(
+            "--tol-window: need at least 1 iteration".into(),
+        ));
+    }
     for (name, v) in [("--tol", args.tol), ("--gtol", args.gtol)] {
         if !(v.is_finite() && v >= 0.0) {
             return Err(input_error(format!(
@@ -130,6 +138,7 @@ fn settings(args: &Args, problem: &Problem) -> CliResult<Settings> {
     s.bfgs = bfgs::Settings {
         max_iters: args.max_iters,
         tol: args.tol,
+        tol_window: args.tol_window,
         gtol: args.gtol,
         memory: args.lbfgs,
         precondition: !args.no_precondition,
