@@ -107,14 +107,7 @@ fn mass_and_bias_lower<S: RealField + Copy>(model: &Model, d: &mut Data<S>) {
     }
     for p in &model.points {
         let k = p.frame;
-        let mut wdef = S::zero();
-        let mut wdot = S::zero();
-        for &(idx, coef) in &p.shape[..p.nshape] {
-            wdef += d.q[idx] * c::<S>(coef);
-            wdot += d.qd[idx] * c::<S>(coef);
-        }
-        let bw = d.rot[k] * cv::<S>(&p.bend);
-        let rho = d.rot[k] * cv::<S>(&p.axial) + bw * wdef;
+        let (wdot, bw, rho) = point_motion(d, p);
         let (w, al) = (d.omega[k], d.alpha[k]);
         let m: S = c(p.mass);
         let a_bias =
@@ -132,6 +125,24 @@ fn mass_and_bias_lower<S: RealField + Copy>(model: &Model, d: &mut Data<S>) {
             }
         }
     }
+}
+
+/// A beam mass point's deflection rate ẇ (m/s), its bending direction in world axes and its
+/// offset ρ from its frame's origin in world axes (m), from `d.q`, `d.qd` after a kinematics
+/// pass.
+fn point_motion<S: RealField + Copy>(
+    d: &Data<S>,
+    p: &crate::model::MassPoint,
+) -> (S, Vector3<S>, Vector3<S>) {
+    let mut wdef = S::zero();
+    let mut wdot = S::zero();
+    for &(idx, coef) in &p.shape[..p.nshape] {
+        wdef += d.q[idx] * c::<S>(coef);
+        wdot += d.qd[idx] * c::<S>(coef);
+    }
+    let bw = d.rot[p.frame] * cv::<S>(&p.bend);
+    let rho = d.rot[p.frame] * cv::<S>(&p.axial) + bw * wdef;
+    (wdot, bw, rho)
 }
 
 /// Elastic restoring force K q_e added to the elastic rows of `out` (length m + s).
@@ -380,14 +391,7 @@ pub(crate) fn elastic_mass_and_residual<S: RealField + Copy>(
     }
     for p in &model.points {
         let k = p.frame;
-        let mut wdef = S::zero();
-        let mut wdot = S::zero();
-        for &(idx, coef) in &p.shape[..p.nshape] {
-            wdef += d.q[idx] * c::<S>(coef);
-            wdot += d.qd[idx] * c::<S>(coef);
-        }
-        let bw = d.rot[k] * cv::<S>(&p.bend);
-        let rho = d.rot[k] * cv::<S>(&p.axial) + bw * wdef;
+        let (wdot, bw, rho) = point_motion(d, p);
         let (w, al) = (d.omega[k], d.alpha[k]);
         let mass: S = c(p.mass);
         for e in 0..s {

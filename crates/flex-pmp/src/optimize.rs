@@ -435,22 +435,12 @@ pub fn initial_guess(
     match mode {
         Mode::Line => Ok(quintic_knot_accelerations(&basis, &[0.0], &[1.0])?),
         Mode::Free => {
-            let q0: Vec<f64> = problem
-                .moving
-                .iter()
-                .map(|&j| problem.task.start[j])
-                .collect();
-            let qd: Vec<f64> = problem
-                .moving
-                .iter()
-                .map(|&j| problem.task.goal[j])
-                .collect();
-            let mut values = quintic_knot_accelerations(&basis, &q0, &qd)?;
-            let m = q0.len();
+            let mut values = quintic_knots(problem, &basis)?;
+            let m = problem.moving.len();
             let a_max = values.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
             let t_final = problem.task.duration;
-            for c in 0..m {
-                if q0[c] == qd[c] {
+            for (c, &j) in problem.moving.iter().enumerate() {
+                if problem.task.start[j] == problem.task.goal[j] {
                     for k in 0..knots {
                         let t = basis.knot_time(k + 1);
                         values[k * m + c] =
@@ -461,6 +451,21 @@ pub fn initial_guess(
             Ok(values)
         }
     }
+}
+
+/// The quintic's accelerations at `basis`'s knots on every moving joint (knot-major), unperturbed.
+fn quintic_knots(problem: &Problem, basis: &SplineBasis) -> Result<Vec<f64>, OptimizeError> {
+    let q0: Vec<f64> = problem
+        .moving
+        .iter()
+        .map(|&j| problem.task.start[j])
+        .collect();
+    let qd: Vec<f64> = problem
+        .moving
+        .iter()
+        .map(|&j| problem.task.goal[j])
+        .collect();
+    Ok(quintic_knot_accelerations(basis, &q0, &qd)?)
 }
 
 /// The moving joints about which the task is mirror-symmetric (shared/benchmarks.md, the
@@ -482,17 +487,7 @@ pub fn symmetric_joints(problem: &Problem, knots: usize) -> Result<Vec<usize>, O
         return Ok(Vec::new());
     }
     let basis = SplineBasis::new(problem.task.duration, knots)?;
-    let q0: Vec<f64> = problem
-        .moving
-        .iter()
-        .map(|&j| problem.task.start[j])
-        .collect();
-    let qd: Vec<f64> = problem
-        .moving
-        .iter()
-        .map(|&j| problem.task.goal[j])
-        .collect();
-    let values = quintic_knot_accelerations(&basis, &q0, &qd)?;
+    let values = quintic_knots(problem, &basis)?;
     let mut ev = Evaluator::new(problem, knots, Mode::Free, GradientKind::Exact)?;
     let mut g = vec![0.0; values.len()];
     ev.gradient_at(&values, &mut g)?;
