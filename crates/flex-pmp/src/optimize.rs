@@ -38,7 +38,7 @@ pub enum GradientKind {
 /// together lowered J by less than 0.1 % (50 · 2e-5). On the benchmark tasks the last level
 /// otherwise runs to MAXITERS (300 iterations, 4–5 s) for a further 1–2 % in J, less than the
 /// spread of the optimum over round-off-sized changes of the start (docs/performance.md);
-/// `--tol 1e-6 --tol-window 10` (the BFGS defaults) asks for that polish.
+/// `flex optimize --tol 1e-6 --tol-window 10` (the BFGS defaults) asks for that polish.
 pub const FINAL_TOL: f64 = 2e-5;
 
 /// The window of [`FINAL_TOL`].
@@ -46,9 +46,10 @@ pub const FINAL_TOL_WINDOW: usize = 50;
 
 /// The default function tolerance of the coarse levels: stop when 50 iterations
 /// ([`COARSE_TOL_WINDOW`]) together lowered J by less than 1 % (50 · 2e-4). Measured on the
-/// three benchmark tasks with round-off-sized perturbations of the start (docs/performance.md):
-/// median wall times 11.5 → 9.8 s (REMSPATIAL from the Coupling Map), 9.6 → 8.4 s and
-/// 12.3 → 9.1 s (testbed tasks 1 and 2), final J within the spread of the strict schedule.
+/// three benchmark tasks with round-off-sized perturbations of the start, before the last
+/// level got [`FINAL_TOL`] (docs/performance.md): median wall times 11.5 → 9.8 s (REMSPATIAL
+/// from the Coupling Map), 9.6 → 8.4 s and 12.3 → 9.1 s (testbed tasks 1 and 2), final J
+/// within the spread of the strict schedule.
 pub const COARSE_TOL: f64 = 2e-4;
 
 /// The window of [`COARSE_TOL`]: long enough that a level is not stopped by the few small
