@@ -186,7 +186,7 @@ pub(crate) fn virtual_power_gradient(
         let mut rp_bar = rb * rl.transpose();
         // R_k = R_p rl(θ): ∂rl/∂θ = [axis]× rl.
         let rl_bar = rp.transpose() * rb;
-        q_bar[rate] += rl_bar.dot(&(axis.cross_matrix() * rl));
+        q_bar[rate] += rl_bar.dot(&(fr.turn_k * rl));
         // ω_k = ω_p + A q̇
         let mut wp_bar = wb;
         let mut ax_bar = wb * d.qd[rate];

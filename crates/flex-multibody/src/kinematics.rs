@@ -20,13 +20,16 @@ pub(crate) fn cv<S: RealField + Copy>(v: &Vector3<f64>) -> Vector3<S> {
     Vector3::new(c(v.x), c(v.y), c(v.z))
 }
 
-/// Rotation by `angle` (rad) about the unit `axis` (Rodrigues' formula; exact, not linearised).
-pub(crate) fn rotation<S: RealField + Copy>(axis: &Vector3<f64>, angle: S) -> Matrix3<S> {
+/// Rotation by `angle` (rad) about a unit axis, from its cross matrix `k` = [axis]× and `k2` =
+/// K² (Rodrigues' formula; exact, not linearised). K and K² are constants of the model
+/// (`FrameDef::turn_k`), in f64, so that only the two scalings are in S (for dual numbers K·K
+/// would cost 27 dual products).
+pub(crate) fn rotation<S: RealField + Copy>(
+    k: &Matrix3<f64>,
+    k2: &Matrix3<f64>,
+    angle: S,
+) -> Matrix3<S> {
     let (s, co) = angle.sin_cos();
-    // K and K² are constants of the model: form them in f64, so that only the two scalings are
-    // in S (for dual numbers K·K would cost 27 dual products).
-    let k = axis.cross_matrix();
-    let k2 = k * k;
     let one_minus_cos = S::one() - co;
     Matrix3::from_fn(|i, j| {
         let id = if i == j { S::one() } else { S::zero() };
@@ -210,7 +213,7 @@ pub(crate) fn frames<S: RealField + Copy>(model: &Model, d: &mut Data<S>) {
         // Relative motion: local rotation, origin offset, and the relative angular and linear
         // velocity contributed by this frame's own coordinate(s).
         let FrameAxes { axis, turn, slide } = frame_axes(fr);
-        let rl = rotation(&axis, d.q[turn]);
+        let rl = rotation(&fr.turn_k, &fr.turn_k2, d.q[turn]);
         let local = frame_offset(fr, &d.q);
         let ax = rp * cv::<S>(&axis);
         let rel_w = ax * d.qd[turn];
@@ -265,7 +268,7 @@ pub(crate) fn elastic_frames<S: RealField + Copy>(model: &Model, d: &mut Data<S>
             None => (Matrix3::identity(), z, z, z, z, z),
         };
         let FrameAxes { axis, turn, slide } = frame_axes(fr);
-        let rl = rotation(&axis, d.q[turn]);
+        let rl = rotation(&fr.turn_k, &fr.turn_k2, d.q[turn]);
         let local = frame_offset(fr, &d.q);
         let ax = rp * cv::<S>(&axis);
         let lin = slide.map(|(bend, i)| (rp * cv::<S>(&bend), i));

@@ -35,6 +35,10 @@ pub(crate) struct FrameDef {
     pub parent: Option<usize>,
     pub offset: Vector3<f64>,
     pub motion: Motion,
+    /// K = [a]× for the unit axis a the frame turns about, and K²: constants of Rodrigues'
+    /// formula, formed once here rather than in every kinematic pass.
+    pub turn_k: Matrix3<f64>,
+    pub turn_k2: Matrix3<f64>,
 }
 
 /// A rigid body fixed in a frame: mass (kg), centre of mass (m) and inertia about it (kg·m²),
@@ -191,10 +195,17 @@ impl Model {
         };
         let inherited = parent.is_some_and(|p| self.frames_moved_by_elastic[p]);
         self.frames_moved_by_elastic.push(own || inherited);
+        let axis = match motion {
+            Motion::Revolute { axis, .. } => axis,
+            Motion::BeamTip { normal, .. } => normal,
+        };
+        let turn_k = axis.cross_matrix();
         self.frames.push(FrameDef {
             parent,
             offset,
             motion,
+            turn_k,
+            turn_k2: turn_k * turn_k,
         });
         self.frames.len() - 1
     }
