@@ -8,6 +8,16 @@ use flex_pmp::spline::{gauss_legendre, SplineBasis};
 use flex_pmp::task::load_task;
 use nalgebra::DMatrix;
 
+/// Prints the eigenvalues of the symmetric `m`, largest first.
+fn print_spectrum(label: &str, m: DMatrix<f64>) {
+    let mut e: Vec<f64> = m.symmetric_eigen().eigenvalues.iter().copied().collect();
+    e.sort_by(|a, b| b.total_cmp(a));
+    println!(
+        "{label}: {:?}",
+        e.iter().map(|v| format!("{v:.2e}")).collect::<Vec<_>>()
+    );
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let task = load_task(std::path::Path::new(&args[1])).expect("task");
@@ -31,18 +41,7 @@ fn main() {
         }
     }
     let h = (&h + h.transpose()) * 0.5;
-    let mut e: Vec<f64> = h
-        .clone()
-        .symmetric_eigen()
-        .eigenvalues
-        .iter()
-        .copied()
-        .collect();
-    e.sort_by(|a, b| b.total_cmp(a));
-    println!(
-        "Hessian eigenvalues: {:?}",
-        e.iter().map(|v| format!("{v:.2e}")).collect::<Vec<_>>()
-    );
+    print_spectrum("Hessian eigenvalues", h.clone());
     // Known part.
     let basis = SplineBasis::new(p.task.duration, knots).unwrap();
     let t_end = p.task.duration;
@@ -66,7 +65,7 @@ fn main() {
         }
     }
     let m = p.moving.len();
-    let (mr, nc) = (p.model.n_rigid(), p.model.n_coords());
+    let nc = p.model.n_coords();
     let mut c = DMatrix::<f64>::zeros(n, n);
     for (ci, &ji) in p.moving.iter().enumerate() {
         for (cj, &jj) in p.moving.iter().enumerate() {
@@ -81,26 +80,8 @@ fn main() {
             }
         }
     }
-    let _ = mr;
-    let mut ec: Vec<f64> = c
-        .clone()
-        .symmetric_eigen()
-        .eigenvalues
-        .iter()
-        .copied()
-        .collect();
-    ec.sort_by(|a, b| b.total_cmp(a));
-    println!(
-        "known-part eigenvalues: {:?}",
-        ec.iter().map(|v| format!("{v:.2e}")).collect::<Vec<_>>()
-    );
-    let rest = &h - &c;
-    let mut er: Vec<f64> = rest.symmetric_eigen().eigenvalues.iter().copied().collect();
-    er.sort_by(|a, b| b.total_cmp(a));
-    println!(
-        "Hessian − known: {:?}",
-        er.iter().map(|v| format!("{v:.2e}")).collect::<Vec<_>>()
-    );
+    print_spectrum("known-part eigenvalues", c.clone());
+    print_spectrum("Hessian − known", &h - &c);
     for mu in [1e-5, 1e-4, 3e-4, 1e-3] {
         let mut cm = c.clone();
         for i in 0..n {
@@ -109,12 +90,9 @@ fn main() {
         let chol = cm.cholesky().unwrap();
         let l = chol.l();
         let li = l.clone().try_inverse().unwrap();
-        let pre = &li * &h * li.transpose();
-        let mut ep: Vec<f64> = pre.symmetric_eigen().eigenvalues.iter().copied().collect();
-        ep.sort_by(|a, b| b.total_cmp(a));
-        println!(
-            "preconditioned, mu {mu:e}: {:?}",
-            ep.iter().map(|v| format!("{v:.2e}")).collect::<Vec<_>>()
+        print_spectrum(
+            &format!("preconditioned, mu {mu:e}"),
+            &li * &h * li.transpose(),
         );
     }
 }

@@ -504,6 +504,17 @@ pub fn symmetric_joints(problem: &Problem, knots: usize) -> Result<Vec<usize>, O
         .collect())
 }
 
+/// Whether the polynomial start of `problem` in `mode` sits on a symmetric plateau: free mode
+/// and a mirror-symmetric joint ([`symmetric_joints`] at `knots` knots). [`optimize`] then keeps
+/// the strict tolerance on the coarse levels, and `flex optimize --init auto` starts elsewhere.
+pub fn polynomial_start_on_plateau(
+    problem: &Problem,
+    mode: Mode,
+    knots: usize,
+) -> Result<bool, OptimizeError> {
+    Ok(mode == Mode::Free && !symmetric_joints(problem, knots)?.is_empty())
+}
+
 /// Progress of [`optimize`], passed to its callback after every iteration.
 #[derive(Debug, Clone, Copy)]
 pub struct Progress<'a> {
@@ -582,8 +593,7 @@ pub fn optimize(
     // tolerance (see `Settings::coarse_tol`).
     let on_plateau = settings.coarse_tol.is_some()
         && start_is_polynomial
-        && settings.mode == Mode::Free
-        && !symmetric_joints(problem, first)?.is_empty();
+        && polynomial_start_on_plateau(problem, settings.mode, first)?;
     let mut current_knots = first;
     let mut results = Vec::new();
     let mut hinv: Option<Vec<f64>> = None;

@@ -17,7 +17,9 @@
 //! `--window` the last level's. Results are in
 //! docs/performance.md.
 
-use flex_pmp::optimize::{initial_guess, optimize, symmetric_joints, Mode, Settings, Start};
+use flex_pmp::optimize::{
+    initial_guess, optimize, polynomial_start_on_plateau, Mode, Settings, Start,
+};
 use flex_pmp::problem::Problem;
 use flex_pmp::spline::SplineBasis;
 use flex_pmp::task::load_task;
@@ -29,9 +31,7 @@ use std::time::Instant;
 fn auto_start(problem: &Problem, s: &Settings) -> (Start, &'static str) {
     let knots = s.levels()[0];
     let symmetric = problem.moving.len() >= 2
-        && !symmetric_joints(problem, knots)
-            .expect("symmetry test")
-            .is_empty();
+        && polynomial_start_on_plateau(problem, Mode::Free, knots).expect("symmetry test");
     if symmetric {
         let task = &problem.task;
         let basis = SplineBasis::new(task.duration, knots).expect("basis");

@@ -10,7 +10,7 @@ use crate::trajectory_out::{compute, draw_to_temp, failed, trajectory_table, Com
 use flex_pmp::bfgs;
 use flex_pmp::input::{LineInput, SplineInput};
 use flex_pmp::optimize::{
-    optimize, symmetric_joints, GradientKind, Mode, OptimizeResult, Settings, Start,
+    optimize, polynomial_start_on_plateau, GradientKind, Mode, OptimizeResult, Settings, Start,
 };
 use flex_pmp::problem::Problem;
 use flex_pmp::spline::SplineBasis;
@@ -204,18 +204,18 @@ fn read_checkpoint(dir: &Path, problem: &Problem, s: &Settings) -> CliResult<Sta
 }
 
 /// Whether `--init auto` starts `problem` from the Coupling Map: free mode, at least two moving
-/// joints, and the task mirror-symmetric in one of them ([`symmetric_joints`]: the straight line
+/// joints, and the task mirror-symmetric in one of them ([`flex_pmp::optimize::symmetric_joints`]: the straight line
 /// is a stationary point of J). The polynomial, with its small symmetry-breaking perturbation,
 /// then starts on the plateau around that point, which BFGS leaves slowly and at a
 /// path-dependent cost, while the least-coupling path starts off it (REMSPATIAL: J 3.0e-7 in
 /// 13–15 s against 4e-7–2e-6 in 15–18 s, docs/performance.md).
 pub fn auto_uses_coupling_map(problem: &Problem, s: &Settings) -> CliResult<bool> {
-    if s.mode != Mode::Free || problem.moving.len() < 2 {
+    // The Coupling Map start needs two moving joints.
+    if problem.moving.len() < 2 {
         return Ok(false);
     }
-    let symmetric =
-        symmetric_joints(problem, s.levels()[0]).map_err(|e| failed(&problem.task.path, e))?;
-    Ok(!symmetric.is_empty())
+    polynomial_start_on_plateau(problem, s.mode, s.levels()[0])
+        .map_err(|e| failed(&problem.task.path, e))
 }
 
 /// The initial guess `--init` asks for: None for the polynomial (the optimiser's own).
