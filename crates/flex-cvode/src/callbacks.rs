@@ -7,9 +7,7 @@ use std::ffi::CStr;
 use std::os::raw::{c_char, c_int, c_void};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
-use sundials_sys::{
-    N_VGetArrayPointer, N_Vector, SUNContext, SUNDenseMatrix_Data, SUNErrCode, SUNMatrix,
-};
+use sundials_sys::{N_Vector, SUNContext, SUNDenseMatrix_Data, SUNErrCode, SUNMatrix};
 
 use crate::{CallbackError, OdeSystem};
 
@@ -32,6 +30,10 @@ pub(crate) struct CallbackData<'a> {
     pub fatal: Option<Failure>,
     /// The latest recoverable error, reported only if the solve fails anyway.
     pub last_recoverable: Option<Failure>,
+    /// The relative tolerance and the absolute one (one entry, or one per component), for
+    /// [`error_weights`].
+    pub rtol: f64,
+    pub atol: &'a [f64],
 }
 
 impl CallbackData<'_> {
@@ -76,13 +78,15 @@ fn panic_text(payload: &(dyn Any + Send)) -> &str {
 /// # Safety
 /// `v` must be a live serial N_Vector of length `n` not aliased mutably elsewhere.
 unsafe fn view<'v>(v: N_Vector, n: usize) -> &'v [f64] {
-    std::slice::from_raw_parts(N_VGetArrayPointer(v), n)
+    // The serial vector's data pointer read directly: `N_VGetArrayPointer` is a call through
+    // the vector's operation table, twice per right-hand side.
+    std::slice::from_raw_parts(crate::vector_ops::parts(v).0, n)
 }
 
 /// # Safety
 /// As for [`view`], and no other live reference to `v`'s data may exist.
 unsafe fn view_mut<'v>(v: N_Vector, n: usize) -> &'v mut [f64] {
-    std::slice::from_raw_parts_mut(N_VGetArrayPointer(v), n)
+    std::slice::from_raw_parts_mut(crate::vector_ops::parts(v).0, n)
 }
 
 /// CVODE's `CVRhsFn`.
@@ -107,6 +111,38 @@ pub(crate) unsafe extern "C" fn rhs(
         data.first_rhs_seen = true;
     }
     code
+}
+
+/// CVODE's `CVEwtFn`: the error weights w_i = 1 / (rtol·|y_i| + atol_i) of CVODE's own
+/// `cvEwtSetSS` / `cvEwtSetSV`, in one pass instead of their five generic vector calls (N_VAbs,
+/// N_VScale, N_VAddConst, N_VMin, N_VInv) per step. The same operations in the same order, so
+/// the weights are bit for bit CVODE's; with every atol_i > 0 (checked by `Options::validate`)
+/// the weights are positive and CVODE's own check of them is skipped there too.
+pub(crate) unsafe extern "C" fn error_weights(
+    y: N_Vector,
+    ewt: N_Vector,
+    user_data: *mut c_void,
+) -> c_int {
+    if user_data.is_null() {
+        return -1;
+    }
+    // SAFETY: as in `rhs`; CVODE passes distinct length-n vectors.
+    let data = &*(user_data as *const CallbackData);
+    let n = data.n;
+    let (y, w) = (view(y, n), view_mut(ewt, n));
+    match data.atol {
+        [a] => {
+            for (wi, yi) in w.iter_mut().zip(y) {
+                *wi = 1.0 / (data.rtol * yi.abs() + a);
+            }
+        }
+        atol => {
+            for ((wi, yi), a) in w.iter_mut().zip(y).zip(atol) {
+                *wi = 1.0 / (data.rtol * yi.abs() + a);
+            }
+        }
+    }
+    0
 }
 
 /// CVODE's `CVLsJacFn` for a dense SUNMatrix.

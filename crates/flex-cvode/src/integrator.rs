@@ -8,6 +8,7 @@ use sundials_sys::{N_Vector, SUNContext, SUNLinearSolver, SUNMatrix, SUNNonlinea
 
 use crate::callbacks::{self, CallbackData, ErrorSink};
 use crate::error::{flag_name, ls_flag_name};
+use crate::{dense_inverse, vector_ops, LinearSolver};
 use crate::{AbsTol, CvodeError, Method, OdeSystem, Options, Solution, Stats};
 
 /// A CVODE(S) solver for systems of one dimension, reusable across solves.
@@ -30,8 +31,9 @@ pub struct Integrator {
     /// Outputs of `CVodeGetDky`: ẏ and ÿ at each step.
     dky: N_Vector,
     ddky: N_Vector,
-    /// Per-component absolute tolerances, or null for a scalar one.
-    abstol: N_Vector,
+    /// The absolute tolerance: one entry, or one per component (what
+    /// `callbacks::error_weights` reads through the solve's CallbackData).
+    atol: Vec<f64>,
     matrix: SUNMatrix,
     linsol: SUNLinearSolver,
     nls: SUNNonlinearSolver,
@@ -82,6 +84,10 @@ impl Integrator {
         let n = sun::sunindextype::try_from(dim)
             .map_err(|_| CvodeError::InvalidInput(format!("dimension {dim} too large")))?;
         options.validate(dim)?;
+        let atol = match &options.atol {
+            AbsTol::Scalar(a) => vec![*a],
+            AbsTol::PerComponent(v) => v.clone(),
+        };
         let mut it = Integrator {
             dim,
             options,
@@ -90,7 +96,7 @@ impl Integrator {
             y: ptr::null_mut(),
             dky: ptr::null_mut(),
             ddky: ptr::null_mut(),
-            abstol: ptr::null_mut(),
+            atol,
             matrix: ptr::null_mut(),
             linsol: ptr::null_mut(),
             nls: ptr::null_mut(),
@@ -116,8 +122,11 @@ impl Integrator {
         self.check_sun(code, "SUNContext_PushErrHandler")?;
 
         self.y = self.non_null(sun::N_VNew_Serial(n, self.ctx), "N_VNew_Serial")?;
-        self.dky = self.non_null(sun::N_VNew_Serial(n, self.ctx), "N_VNew_Serial")?;
-        self.ddky = self.non_null(sun::N_VNew_Serial(n, self.ctx), "N_VNew_Serial")?;
+        // Before any clone, so that CVODE's work vectors (all clones of y) and the
+        // CVodeGetDky outputs inherit the fast paths.
+        vector_ops::install(self.y);
+        self.dky = self.non_null(sun::N_VClone(self.y), "N_VClone")?;
+        self.ddky = self.non_null(sun::N_VClone(self.y), "N_VClone")?;
         sun::N_VConst(0.0, self.y);
 
         let lmm = match self.options.method {
@@ -130,27 +139,25 @@ impl Integrator {
             sun::CVodeInit(self.mem, Some(callbacks::rhs), 0.0, self.y),
             "CVodeInit",
         )?;
-        match &self.options.atol {
-            AbsTol::Scalar(a) => {
-                let flag = sun::CVodeSStolerances(self.mem, self.options.rtol, *a);
-                self.check(flag, "CVodeSStolerances")?;
-            }
-            AbsTol::PerComponent(v) => {
-                self.abstol = self.non_null(sun::N_VNew_Serial(n, self.ctx), "N_VNew_Serial")?;
-                std::slice::from_raw_parts_mut(sun::N_VGetArrayPointer(self.abstol), v.len())
-                    .copy_from_slice(v);
-                let flag = sun::CVodeSVtolerances(self.mem, self.options.rtol, self.abstol);
-                self.check(flag, "CVodeSVtolerances")?;
-            }
-        }
+        // The tolerances reach the weights through `callbacks::error_weights` and the solve's
+        // CallbackData (validated: rtol ≥ 0, every atol > 0, the right length).
+        self.check(
+            sun::CVodeWFtolerances(self.mem, Some(callbacks::error_weights)),
+            "CVodeWFtolerances",
+        )?;
         match self.options.method {
             Method::Bdf | Method::AdamsNewton => {
                 self.matrix =
                     self.non_null(sun::SUNDenseMatrix(n, n, self.ctx), "SUNDenseMatrix")?;
-                self.linsol = self.non_null(
-                    sun::SUNLinSol_Dense(self.y, self.matrix, self.ctx),
-                    "SUNLinSol_Dense",
-                )?;
+                self.linsol = match self.options.linear_solver {
+                    LinearSolver::DenseInverse => {
+                        self.non_null(dense_inverse::new(self.dim, self.ctx), "SUNLinSolNewEmpty")?
+                    }
+                    LinearSolver::DenseLu => self.non_null(
+                        sun::SUNLinSol_Dense(self.y, self.matrix, self.ctx),
+                        "SUNLinSol_Dense",
+                    )?,
+                };
                 let flag = sun::CVodeSetLinearSolver(self.mem, self.linsol, self.matrix);
                 self.check_ls(flag, "CVodeSetLinearSolver")?;
                 let flag = sun::CVodeSetJacFn(self.mem, Some(callbacks::jacobian));
@@ -223,6 +230,7 @@ impl Integrator {
     ) -> Result<Solution, CvodeError> {
         self.validate_problem(sys.dim(), t0, y0, t_end)?;
         let mut first_rhs = std::mem::take(&mut self.first_rhs);
+        let atol = std::mem::take(&mut self.atol);
         let mut data = CallbackData {
             sys,
             n: self.dim,
@@ -230,6 +238,8 @@ impl Integrator {
             first_rhs_seen: false,
             fatal: None,
             last_recoverable: None,
+            rtol: self.options.rtol,
+            atol: &atol,
         };
         // SAFETY: `data` lives until after the user-data pointer is cleared below.
         let result = unsafe {
@@ -238,6 +248,7 @@ impl Integrator {
             result
         };
         self.first_rhs = first_rhs;
+        self.atol = atol;
         result
     }
 
@@ -512,7 +523,7 @@ impl Drop for Integrator {
             if !self.matrix.is_null() {
                 sun::SUNMatDestroy(self.matrix);
             }
-            for v in [self.y, self.dky, self.ddky, self.abstol] {
+            for v in [self.y, self.dky, self.ddky] {
                 if !v.is_null() {
                     sun::N_VDestroy(v);
                 }

@@ -9,14 +9,16 @@
 //! `cmake` and `clang` on the build machine (`scripts/setup.sh`); see `docs/cvode.md`.
 
 mod callbacks;
+mod dense_inverse;
 mod error;
 mod integrator;
 mod options;
 mod solution;
 mod system;
+mod vector_ops;
 
 pub use error::{flag_name, ls_flag_name, CallbackError, CvodeError};
 pub use integrator::Integrator;
-pub use options::{AbsTol, Method, Options};
+pub use options::{AbsTol, LinearSolver, Method, Options};
 pub use solution::{Solution, Stats};
 pub use system::OdeSystem;

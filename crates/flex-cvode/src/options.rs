@@ -5,8 +5,8 @@ use crate::CvodeError;
 /// The linear multistep method and the nonlinear iteration that goes with it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Method {
-    /// BDF of orders 1–5 with Newton iteration, SUNDIALS' dense direct linear solver and the
-    /// system's exact Jacobian ([`crate::OdeSystem::jacobian`]). For stiff systems.
+    /// BDF of orders 1–5 with Newton iteration, a dense direct linear solver
+    /// ([`Options::linear_solver`]) and the system's exact Jacobian ([`crate::OdeSystem::jacobian`]). For stiff systems.
     Bdf,
     /// Adams–Moulton of orders 1–12 with fixed-point (functional) iteration; no Jacobian. For
     /// non-stiff systems, where it needs fewer right-hand-side evaluations than BDF.
@@ -26,6 +26,20 @@ impl Method {
             Method::Adams | Method::AdamsNewton => 12,
         }
     }
+}
+
+/// How the Newton methods solve their linear systems (I − γJ) x = b.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum LinearSolver {
+    /// The explicit inverse of I − γJ, formed at each setup (Gauss–Jordan with partial
+    /// pivoting) and applied as one matrix–vector product per solve: for small systems the
+    /// cheapest solve, since CVODE solves once per Newton iteration but sets up only every tens
+    /// of steps.
+    #[default]
+    DenseInverse,
+    /// SUNDIALS' dense LU (`SUNLinSol_Dense`: LU with partial pivoting at setup, two triangular
+    /// solves per solve).
+    DenseLu,
 }
 
 /// The absolute tolerance: one value for all components or one per component.
@@ -77,11 +91,14 @@ pub struct Options {
     /// Most steps between linear-solver setups, i.e. refactorisations of I − γJ (CVODE's
     /// `msbp`, ≥ 1; only for the Newton methods); `None`: CVODE's default, 20.
     pub lsetup_frequency: Option<usize>,
+    /// The linear solver of the Newton methods (default [`LinearSolver::DenseInverse`]).
+    pub linear_solver: LinearSolver,
 }
 
 impl Default for Options {
     /// BDF, rtol = 1e-6, atol = 1e-9, at most 100 000 steps, no step-size bounds, CVODE's
-    /// defaults for the maximum order and the Jacobian and setup frequencies.
+    /// defaults for the maximum order and the Jacobian and setup frequencies, the dense
+    /// inverse as linear solver.
     fn default() -> Self {
         Options {
             method: Method::Bdf,
@@ -93,6 +110,7 @@ impl Default for Options {
             max_order: None,
             jac_eval_frequency: None,
             lsetup_frequency: None,
+            linear_solver: LinearSolver::default(),
         }
     }
 }

@@ -89,7 +89,7 @@ fn mass_and_bias_lower<S: RealField + Copy>(model: &Model, d: &mut Data<S>) {
         let rho = d.rot[k] * cv::<S>(&b.com);
         let (w, al) = (d.omega[k], d.alpha[k]);
         let m: S = c(b.mass);
-        let iw = d.rot[k] * b.inertia.map(c::<S>) * d.rot[k].transpose();
+        let iw = b.world_inertia(&d.rot[k]);
         let a_bias = d.acc[k] + al.cross(&rho) + w.cross(&w.cross(&rho)) - g;
         let t_bias = iw * al + w.cross(&(iw * w));
         for j in 0..n {
@@ -369,7 +369,7 @@ pub(crate) fn elastic_mass_and_residual<S: RealField + Copy>(
         let rho = d.rot[k] * cv::<S>(&b.com);
         let (w, al) = (d.omega[k], d.alpha[k]);
         let mass: S = c(b.mass);
-        let iw = d.rot[k] * b.inertia.map(c::<S>) * d.rot[k].transpose();
+        let iw = b.world_inertia(&d.rot[k]);
         for e in 0..s {
             d.jv[e] = d.pe_vel[k * s + e] + d.pe_omega[k * s + e].cross(&rho);
             d.jw[e] = d.pe_omega[k * s + e];

@@ -49,6 +49,32 @@ pub(crate) struct RigidBody {
     pub mass: f64,
     pub com: Vector3<f64>,
     pub inertia: Matrix3<f64>,
+    /// Some(c) if `inertia` is exactly c·1 (a sphere, a point mass): then its world-axes inertia
+    /// R I Rᵀ is c·1 too, and the dynamics skip the two 3 × 3 products.
+    pub isotropic: Option<f64>,
+}
+
+impl RigidBody {
+    fn new(frame: usize, mass: f64, com: Vector3<f64>, inertia: Matrix3<f64>) -> Self {
+        let c = inertia[(0, 0)];
+        let isotropic = (inertia == Matrix3::from_diagonal_element(c)).then_some(c);
+        RigidBody {
+            frame,
+            mass,
+            com,
+            inertia,
+            isotropic,
+        }
+    }
+
+    /// The inertia about the centre of mass in world axes, R I Rᵀ for the frame rotation `r`.
+    #[inline]
+    pub fn world_inertia<S: nalgebra::RealField + Copy>(&self, r: &Matrix3<S>) -> Matrix3<S> {
+        match self.isotropic {
+            Some(c) => Matrix3::from_diagonal_element(nalgebra::convert(c)),
+            None => r * self.inertia.map(nalgebra::convert::<f64, S>) * r.transpose(),
+        }
+    }
 }
 
 /// A quadrature point of a beam's mass: position `x·dir + w(x)·bend` in the beam's root frame,
@@ -159,12 +185,9 @@ impl Model {
             let tip = match &joint.link {
                 LinkDesc::Rigid(r) => {
                     let tip = v3(r.direction) * r.length;
-                    model.bodies.push(RigidBody {
-                        frame: jf,
-                        mass: r.mass,
-                        com: v3(r.com),
-                        inertia: m3(r.inertia),
-                    });
+                    model
+                        .bodies
+                        .push(RigidBody::new(jf, r.mass, v3(r.com), m3(r.inertia)));
                     for b in &r.bodies {
                         let base = if b.site == Site::Tip {
                             tip
@@ -211,12 +234,12 @@ impl Model {
     }
 
     fn push_body(&mut self, frame: usize, base: Vector3<f64>, b: &BodyDesc) {
-        self.bodies.push(RigidBody {
+        self.bodies.push(RigidBody::new(
             frame,
-            mass: b.mass,
-            com: base + v3(b.com),
-            inertia: m3(b.inertia),
-        });
+            b.mass,
+            base + v3(b.com),
+            m3(b.inertia),
+        ));
     }
 
     /// Adds the frames, bodies, mass points and stiffness of a flexible link; returns its tip frame.
@@ -246,12 +269,12 @@ impl Model {
                 );
                 // The hinge's inertia acts about its axis only: it models the rotational inertia
                 // the vibration test identified, not a body with mass.
-                self.bodies.push(RigidBody {
-                    frame: hf,
-                    mass: 0.0,
-                    com: Vector3::zeros(),
-                    inertia: axis * axis.transpose() * h.inertia,
-                });
+                self.bodies.push(RigidBody::new(
+                    hf,
+                    0.0,
+                    Vector3::zeros(),
+                    axis * axis.transpose() * h.inertia,
+                ));
                 hf
             }
             None => joint_frame,

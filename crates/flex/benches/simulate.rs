@@ -3,7 +3,8 @@
 //! the forward simulation's solver settings (`flex_pmp::simulate::method_options`).
 //!
 //! Run: `cargo bench -p flex --bench simulate [-- --reps N --task PATH --rtol X --atol X
-//! --max-order Q --msbj K --msbp K --cvode-defaults --profile bdf|adams|adams-newton]`.
+//! --max-order Q --msbj K --msbp K --cvode-defaults --lu --profile bdf|adams|adams-newton]`.
+//! `--lu` solves the Newton systems with SUNDIALS' dense LU instead of the dense inverse.
 //! `--cvode-defaults` drops the order cap and the Jacobian / setup frequencies (CVODE's own
 //! defaults: order 5 or 12, 51 and 20 steps); `--max-order`, `--msbj`, `--msbp` then override
 //! them. Reports the median and fastest wall time of `simulate` (and of `simulate` + `analyse`,
@@ -100,7 +101,12 @@ fn main() {
         parse_opt("--msbp"),
     );
     let cvode_defaults = args.iter().any(|a| a == "--cvode-defaults");
+    // `--lu`: SUNDIALS' dense LU instead of the dense inverse for the Newton systems.
+    let dense_lu = args.iter().any(|a| a == "--lu");
     let tune = |o: &mut flex_cvode::Options| {
+        if dense_lu {
+            o.linear_solver = flex_cvode::LinearSolver::DenseLu;
+        }
         if cvode_defaults {
             o.max_order = None;
             o.jac_eval_frequency = None;
