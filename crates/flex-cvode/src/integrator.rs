@@ -140,7 +140,7 @@ impl Integrator {
             "CVodeInit",
         )?;
         // The tolerances reach the weights through `callbacks::error_weights` and the solve's
-        // CallbackData (validated: rtol ≥ 0, every atol > 0, the right length).
+        // CallbackData (validated: rtol > 0, every atol > 0, the right length).
         self.check(
             sun::CVodeWFtolerances(self.mem, Some(callbacks::error_weights)),
             "CVodeWFtolerances",
