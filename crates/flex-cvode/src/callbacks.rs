@@ -89,6 +89,15 @@ unsafe fn view_mut<'v>(v: N_Vector, n: usize) -> &'v mut [f64] {
     std::slice::from_raw_parts_mut(crate::vector_ops::parts(v).0, n)
 }
 
+/// The solve's [`CallbackData`] behind CVODE's `user_data`; None if none is set.
+///
+/// # Safety
+/// `Integrator::solve` sets user_data to a CallbackData that outlives every CVODE call of the
+/// solve and clears it afterwards; the callbacks use the reference only during their call.
+unsafe fn callback_data<'d, 'a>(user_data: *mut c_void) -> Option<&'d mut CallbackData<'a>> {
+    (user_data as *mut CallbackData<'a>).as_mut()
+}
+
 /// CVODE's `CVRhsFn`.
 pub(crate) unsafe extern "C" fn rhs(
     t: f64,
@@ -96,12 +105,10 @@ pub(crate) unsafe extern "C" fn rhs(
     ydot: N_Vector,
     user_data: *mut c_void,
 ) -> c_int {
-    if user_data.is_null() {
+    let Some(data) = callback_data(user_data) else {
         return -1;
-    }
-    // SAFETY: `Integrator::solve` sets user_data to a CallbackData that outlives every CVODE
-    // call of the solve and clears it afterwards; CVODE passes distinct length-n vectors.
-    let data = &mut *(user_data as *mut CallbackData);
+    };
+    // SAFETY: CVODE passes distinct length-n vectors.
     let n = data.n;
     let (y, ydot) = (view(y, n), view_mut(ydot, n));
     let outcome = catch_unwind(AssertUnwindSafe(|| data.sys.rhs(t, y, &mut *ydot)));
@@ -123,24 +130,15 @@ pub(crate) unsafe extern "C" fn error_weights(
     ewt: N_Vector,
     user_data: *mut c_void,
 ) -> c_int {
-    if user_data.is_null() {
+    let Some(data) = callback_data(user_data) else {
         return -1;
-    }
-    // SAFETY: as in `rhs`; CVODE passes distinct length-n vectors.
-    let data = &*(user_data as *const CallbackData);
+    };
+    // SAFETY: CVODE passes distinct length-n vectors.
     let n = data.n;
     let (y, w) = (view(y, n), view_mut(ewt, n));
-    match data.atol {
-        [a] => {
-            for (wi, yi) in w.iter_mut().zip(y) {
-                *wi = 1.0 / (data.rtol * yi.abs() + a);
-            }
-        }
-        atol => {
-            for ((wi, yi), a) in w.iter_mut().zip(y).zip(atol) {
-                *wi = 1.0 / (data.rtol * yi.abs() + a);
-            }
-        }
+    // One atol for all components, or one each: cycling covers both.
+    for ((wi, yi), a) in w.iter_mut().zip(y).zip(data.atol.iter().cycle()) {
+        *wi = 1.0 / (data.rtol * yi.abs() + a);
     }
     0
 }
@@ -156,12 +154,11 @@ pub(crate) unsafe extern "C" fn jacobian(
     _tmp2: N_Vector,
     _tmp3: N_Vector,
 ) -> c_int {
-    if user_data.is_null() {
+    let Some(data) = callback_data(user_data) else {
         return -1;
-    }
-    // SAFETY: as in `rhs`; `jac` is the n×n dense matrix given to CVodeSetLinearSolver, whose
-    // column-major data (leading dimension n) is contiguous.
-    let data = &mut *(user_data as *mut CallbackData);
+    };
+    // SAFETY: `jac` is the n×n dense matrix given to CVodeSetLinearSolver, whose column-major
+    // data (leading dimension n) is contiguous.
     let n = data.n;
     let (y, fy) = (view(y, n), view(fy, n));
     let jac = std::slice::from_raw_parts_mut(SUNDenseMatrix_Data(jac), n * n);

@@ -87,7 +87,7 @@ pub(crate) fn virtual_power_gradient(
         let r = d.rot[k];
         let rho = r * b.com;
         let (w, al, wv) = (d.omega[k], d.alpha[k], d.omega_virt[k]);
-        let iw = r * b.inertia * r.transpose();
+        let iw = b.world_inertia(&r);
         let acc = d.acc[k] + al.cross(&rho) + w.cross(&w.cross(&rho)) - g;
         let v = d.vel_virt[k] + wv.cross(&rho);
         let l = iw * w;
