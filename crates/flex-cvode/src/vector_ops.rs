@@ -7,11 +7,22 @@
 //! its private `Vaxpy_Serial`. [`install`] replaces the serial vector's `nvlinearsum` by
 //! [`linear_sum`], which does the in-place cases CVODE uses (z = x or z = y) in one loop and
 //! hands every other case to SUNDIALS' own `N_VLinearSum_Serial`; `nvscale` likewise by
-//! [`scale`], and `nvwrmsnorm` (the norm of the error and convergence tests) by [`wrms_norm`]. Hand-written because
-//! SUNDIALS has no cheaper entry point for this; the loops repeat `Vaxpy_Serial`'s operations in
-//! the same order, so results are bit for bit those of the library (tested against it in
-//! `tests`).
+//! [`scale`], and `nvwrmsnorm` (the norm of the error and convergence tests) by
+//! [`wrms_norm`].
+//!
+//! It also supplies three of the serial vector's fused operations, which SUNDIALS leaves
+//! unset by default and then runs as one `N_VScale` or `N_VLinearSum` call per vector:
+//! [`scale_add_multi`] (the Nordsieck update after every step, q + 1 vectors),
+//! [`scale_vector_array`] (its rescaling when h changes) and [`linear_combination`]
+//! (`CVodeGetDky`, twice per step in the recording, which at a step's end also skips the
+//! columns weighted by 0).
+//!
+//! Hand-written because SUNDIALS has no cheaper entry point for this. The loops repeat the
+//! library's operations in the same order, so results are bit for bit those CVODE computed
+//! without these paths (tested against it in `tests`; the linear combination up to the sign
+//! of an exact zero).
 
+use std::os::raw::c_int;
 use sundials_sys as sun;
 use sundials_sys::N_Vector;
 
@@ -26,25 +37,52 @@ pub(crate) unsafe fn parts(v: N_Vector) -> (*mut f64, usize) {
     ((*content).data, (*content).length as usize)
 }
 
-/// y ← a·x + y over n components, as SUNDIALS' `Vaxpy_Serial` computes it (including its
-/// a = ±1 cases, which skip the multiplication). Raw pointers because CVODE may pass x = y.
+/// The data of serial vector `v` as a slice.
 ///
 /// # Safety
-/// x and y must be valid for n reads / n reads and writes.
+/// `v` must be a live serial N_Vector whose data nothing writes while the slice lives.
 #[inline(always)]
-unsafe fn axpy(a: f64, x: *const f64, y: *mut f64, n: usize) {
+unsafe fn data<'a>(v: N_Vector) -> &'a [f64] {
+    let (d, n) = parts(v);
+    std::slice::from_raw_parts(d, n)
+}
+
+/// The data of serial vector `v` as a mutable slice.
+///
+/// # Safety
+/// `v` must be a live serial N_Vector whose data nothing else reads or writes while the slice
+/// lives.
+#[inline(always)]
+unsafe fn data_mut<'a>(v: N_Vector) -> &'a mut [f64] {
+    let (d, n) = parts(v);
+    std::slice::from_raw_parts_mut(d, n)
+}
+
+/// y ← a·x + y, as SUNDIALS' `Vaxpy_Serial` computes it (including its a = ±1 cases, which
+/// skip the multiplication). On slices, so that the compiler vectorises it: CVODE never
+/// passes x = y here except through [`axpy_self`].
+#[inline(always)]
+fn axpy(a: f64, x: &[f64], y: &mut [f64]) {
     if a == 1.0 {
-        for i in 0..n {
-            *y.add(i) += *x.add(i);
-        }
+        y.iter_mut().zip(x).for_each(|(y, x)| *y += *x);
     } else if a == -1.0 {
-        for i in 0..n {
-            *y.add(i) -= *x.add(i);
-        }
+        y.iter_mut().zip(x).for_each(|(y, x)| *y -= *x);
     } else {
-        for i in 0..n {
-            *y.add(i) += a * *x.add(i);
-        }
+        y.iter_mut().zip(x).for_each(|(y, x)| *y += a * *x);
+    }
+}
+
+/// y ← a·y + y, [`axpy`] with x = y (the same arithmetic element by element). Out of line
+/// and cold so that the hot path of [`linear_sum`] needs no saved registers.
+#[cold]
+#[inline(never)]
+fn axpy_self(a: f64, y: &mut [f64]) {
+    if a == 1.0 {
+        y.iter_mut().for_each(|y| *y += *y);
+    } else if a == -1.0 {
+        y.iter_mut().for_each(|y| *y -= *y);
+    } else {
+        y.iter_mut().for_each(|y| *y += a * *y);
     }
 }
 
@@ -53,15 +91,18 @@ unsafe fn axpy(a: f64, x: *const f64, y: *mut f64, n: usize) {
 /// # Safety
 /// Called by SUNDIALS with live serial vectors of one length.
 pub(crate) unsafe extern "C" fn linear_sum(a: f64, x: N_Vector, b: f64, y: N_Vector, z: N_Vector) {
-    // The same tests in the same order as N_VLinearSum_Serial.
-    if b == 1.0 && z == y {
-        let (xd, n) = parts(x);
-        axpy(a, xd, parts(y).0, n);
+    // The same tests in the same order as N_VLinearSum_Serial: z ← c·src + z.
+    let (c, src) = if b == 1.0 && z == y {
+        (a, x)
     } else if a == 1.0 && z == x {
-        let (yd, n) = parts(y);
-        axpy(b, yd, parts(x).0, n);
+        (b, y)
     } else {
-        sun::N_VLinearSum_Serial(a, x, b, y, z);
+        return sun::N_VLinearSum_Serial(a, x, b, y, z);
+    };
+    if src == z {
+        axpy_self(c, data_mut(z));
+    } else {
+        axpy(c, data(src), data_mut(z));
     }
 }
 
@@ -72,10 +113,7 @@ pub(crate) unsafe extern "C" fn linear_sum(a: f64, x: N_Vector, b: f64, y: N_Vec
 /// Called by SUNDIALS with live serial vectors of one length.
 pub(crate) unsafe extern "C" fn scale(c: f64, x: N_Vector, z: N_Vector) {
     if z == x {
-        let (xd, n) = parts(x);
-        for i in 0..n {
-            *xd.add(i) *= c;
-        }
+        data_mut(x).iter_mut().for_each(|x| *x *= c);
     } else {
         sun::N_VScale_Serial(c, x, z);
     }
@@ -88,14 +126,149 @@ pub(crate) unsafe extern "C" fn scale(c: f64, x: N_Vector, z: N_Vector) {
 /// # Safety
 /// Called by SUNDIALS with live serial vectors of one length.
 pub(crate) unsafe extern "C" fn wrms_norm(x: N_Vector, w: N_Vector) -> f64 {
-    let (xd, n) = parts(x);
-    let wd = parts(w).0;
-    let mut sum = 0.0;
-    for i in 0..n {
-        let p = *xd.add(i) * *wd.add(i);
-        sum += p * p;
+    let (x, w) = (data(x), data(w));
+    let sum = x.iter().zip(w).fold(0.0, |sum, (x, w)| {
+        let p = x * w;
+        sum + p * p
+    });
+    let n = x.len();
+    // For n a power of two 1/n is exact, and sum·(1/n) is then the correctly rounded sum/n
+    // like the division: the same bits, without the division's latency on the error test's
+    // critical path.
+    let mean = if n.is_power_of_two() {
+        sum * (1.0 / n as f64)
+    } else {
+        sum / n as f64
+    };
+    mean.sqrt()
+}
+
+/// z ← Σᵢ cᵢ·Xᵢ, SUNDIALS' `N_VLinearCombination_Serial`: `CVodeGetDky`'s interpolation
+/// (2 per step in the recording), which without a fused operation SUNDIALS runs as one
+/// `N_VScale` and q − k `N_VLinearSum` calls. The sum is accumulated in i for each component,
+/// as both the library's fused loop and that fallback do.
+///
+/// Terms whose coefficient is exactly 0 are skipped: at a step's end (s = 0) `CVodeGetDky`
+/// weights every Nordsieck column but the k-th by 0, so the recording's two calls become two
+/// scalings. Adding 0·x leaves every nonzero sum unchanged, so the result is the library's bit
+/// for bit except in the sign of an exact zero (−0 where the library may give +0), and in not
+/// propagating a non-finite x whose weight is 0 (CVODE's error test rejects those first).
+///
+/// # Safety
+/// Called by SUNDIALS with `nvec` ≥ 1 coefficients and live serial vectors of one length.
+pub(crate) unsafe extern "C" fn linear_combination(
+    nvec: c_int,
+    c: *mut f64,
+    xs: *mut N_Vector,
+    z: N_Vector,
+) -> sun::SUNErrCode {
+    let nvec = nvec.max(0) as usize;
+    let (c, xs) = (
+        std::slice::from_raw_parts(c, nvec),
+        std::slice::from_raw_parts(xs, nvec),
+    );
+    // z among the summands after the first (CVODE never does this): the library's own.
+    if nvec < 2 || xs[1..].contains(&z) {
+        return sun::N_VLinearCombination_Serial(
+            nvec as c_int,
+            c.as_ptr() as *mut f64,
+            xs.as_ptr() as *mut N_Vector,
+            z,
+        );
     }
-    (sum / n as f64).sqrt()
+    let zd = data_mut(z);
+    // Whether zd holds a partial sum yet.
+    let mut started = xs[0] == z;
+    if started && c[0] != 1.0 {
+        zd.iter_mut().for_each(|z| *z *= c[0]);
+    }
+    for (i, (&ci, &xi)) in c.iter().zip(xs).enumerate() {
+        if ci == 0.0 || (i == 0 && xi == z) {
+            continue;
+        }
+        let xd = data(xi);
+        if started {
+            zd.iter_mut().zip(xd).for_each(|(z, x)| *z += ci * *x);
+        } else {
+            zd.iter_mut().zip(xd).for_each(|(z, x)| *z = ci * *x);
+            started = true;
+        }
+    }
+    if !started {
+        zd.fill(0.0);
+    }
+    sun::SUN_SUCCESS
+}
+
+/// Zᵢ ← aᵢ·x + Yᵢ, SUNDIALS' `N_VScaleAddMulti_Serial`: the correction of the whole Nordsieck
+/// array after each step (q + 1 vectors, in place), which without a fused operation SUNDIALS
+/// runs as q + 1 `N_VLinearSum` calls. Same products and sums, so the same bits.
+///
+/// # Safety
+/// Called by SUNDIALS with `nvec` ≥ 1 coefficients and live serial vectors of one length.
+pub(crate) unsafe extern "C" fn scale_add_multi(
+    nvec: c_int,
+    a: *mut f64,
+    x: N_Vector,
+    ys: *mut N_Vector,
+    zs: *mut N_Vector,
+) -> sun::SUNErrCode {
+    let nvec = nvec.max(0) as usize;
+    let (a, y, z) = (
+        std::slice::from_raw_parts(a, nvec),
+        std::slice::from_raw_parts(ys, nvec),
+        std::slice::from_raw_parts(zs, nvec),
+    );
+    // x among the outputs (CVODE never does this): the library's own.
+    if z.contains(&x) {
+        return sun::N_VScaleAddMulti_Serial(nvec as c_int, a.as_ptr() as *mut f64, x, ys, zs);
+    }
+    let xd = data(x);
+    for ((&ai, &yi), &zi) in a.iter().zip(y).zip(z) {
+        if zi == yi {
+            data_mut(zi)
+                .iter_mut()
+                .zip(xd)
+                .for_each(|(z, x)| *z += ai * *x);
+        } else {
+            let yd = data(yi);
+            data_mut(zi)
+                .iter_mut()
+                .zip(xd.iter().zip(yd))
+                .for_each(|(z, (x, y))| *z = ai * *x + *y);
+        }
+    }
+    sun::SUN_SUCCESS
+}
+
+/// Zᵢ ← cᵢ·Xᵢ, SUNDIALS' `N_VScaleVectorArray_Serial`: the rescaling of the Nordsieck array
+/// when the step size changes (q vectors, in place), otherwise q `N_VScale` calls.
+///
+/// # Safety
+/// Called by SUNDIALS with `nvec` ≥ 1 coefficients and live serial vectors of one length.
+pub(crate) unsafe extern "C" fn scale_vector_array(
+    nvec: c_int,
+    c: *mut f64,
+    xs: *mut N_Vector,
+    zs: *mut N_Vector,
+) -> sun::SUNErrCode {
+    let nvec = nvec.max(0) as usize;
+    let (c, x, z) = (
+        std::slice::from_raw_parts(c, nvec),
+        std::slice::from_raw_parts(xs, nvec),
+        std::slice::from_raw_parts(zs, nvec),
+    );
+    for ((&ci, &xi), &zi) in c.iter().zip(x).zip(z) {
+        if zi == xi {
+            data_mut(zi).iter_mut().for_each(|z| *z *= ci);
+        } else {
+            data_mut(zi)
+                .iter_mut()
+                .zip(data(xi))
+                .for_each(|(z, x)| *z = ci * *x);
+        }
+    }
+    sun::SUN_SUCCESS
 }
 
 /// Installs the fast paths on serial vector `v`; vectors cloned from it afterwards
@@ -104,9 +277,13 @@ pub(crate) unsafe extern "C" fn wrms_norm(x: N_Vector, w: N_Vector) -> f64 {
 /// # Safety
 /// `v` must be a live serial N_Vector.
 pub(crate) unsafe fn install(v: N_Vector) {
-    (*(*v).ops).nvlinearsum = Some(linear_sum);
-    (*(*v).ops).nvscale = Some(scale);
-    (*(*v).ops).nvwrmsnorm = Some(wrms_norm);
+    let ops = &mut *(*v).ops;
+    ops.nvlinearsum = Some(linear_sum);
+    ops.nvscale = Some(scale);
+    ops.nvwrmsnorm = Some(wrms_norm);
+    ops.nvlinearcombination = Some(linear_combination);
+    ops.nvscaleaddmulti = Some(scale_add_multi);
+    ops.nvscalevectorarray = Some(scale_vector_array);
 }
 
 #[cfg(test)]
@@ -188,6 +365,157 @@ mod tests {
                 );
                 sun::N_VDestroy(x);
                 sun::N_VDestroy(w);
+            }
+            sun::SUNContext_Free(&mut ctx);
+        }
+    }
+
+    /// The fused operations against what SUNDIALS computes without them (its generic
+    /// fallback through N_VScale and N_VLinearSum, which CVODE ran before they were
+    /// installed), bit for bit (the linear combination up to the sign of a zero): every count
+    /// 1–8, in place and not, with coefficients that include ±1, 0 and repeats.
+    #[test]
+    fn fused_operations_match_the_unfused_fallback() {
+        unsafe {
+            let mut ctx: sun::SUNContext = std::ptr::null_mut();
+            assert_eq!(sun::SUNContext_Create(sun::SUN_COMM_NULL, &mut ctx), 0);
+            let n = 9;
+            let new = |seed: f64| {
+                let v = sun::N_VNew_Serial(n as sun::sunindextype, ctx);
+                let d = data_mut(v);
+                for (i, x) in d.iter_mut().enumerate() {
+                    *x = (seed * (i as f64 + 0.7)).cos() * 10f64.powi(i as i32 % 5 - 2);
+                }
+                v
+            };
+            let bits = |v: N_Vector| data(v).iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            let pool = [1.0, -1.0, 0.0, 0.37, -2.9, 0.37, 1e-7, 4.0];
+            for nvec in 1..=8usize {
+                for shift in 0..pool.len() {
+                    let c: Vec<f64> = (0..nvec).map(|i| pool[(i + shift) % pool.len()]).collect();
+                    // Each operation twice: once through ours, once through the fallback
+                    // (plain serial vectors have no fused operations), on fresh inputs.
+                    for in_place in [false, true] {
+                        let run = |fused: bool| {
+                            let xs: Vec<N_Vector> =
+                                (0..nvec).map(|i| new(1.1 + i as f64)).collect();
+                            let z = if in_place { xs[0] } else { new(9.3) };
+                            let mut xs_mut = xs.clone();
+                            if fused {
+                                linear_combination(
+                                    nvec as c_int,
+                                    c.as_ptr() as *mut f64,
+                                    xs_mut.as_mut_ptr(),
+                                    z,
+                                );
+                            } else {
+                                sun::N_VLinearCombination(
+                                    nvec as c_int,
+                                    c.as_ptr() as *mut f64,
+                                    xs_mut.as_mut_ptr(),
+                                    z,
+                                );
+                            }
+                            let out = bits(z);
+                            if !in_place {
+                                sun::N_VDestroy(z);
+                            }
+                            xs.into_iter().for_each(|v| sun::N_VDestroy(v));
+                            out
+                        };
+                        // Equal bits, except that a zero may differ in sign (see linear_combination).
+                        let (ours, theirs) = (run(true), run(false));
+                        for (o, t) in ours.iter().zip(&theirs) {
+                            let (o, t) = (f64::from_bits(*o), f64::from_bits(*t));
+                            assert!(
+                                o.to_bits() == t.to_bits() || (o == 0.0 && t == 0.0),
+                                "linear combination, {nvec} vectors, shift {shift}, in place {in_place}: {o:e} vs {t:e}"
+                            );
+                        }
+
+                        let run = |fused: bool| {
+                            let x = new(0.4);
+                            let mut ys: Vec<N_Vector> =
+                                (0..nvec).map(|i| new(2.3 + i as f64)).collect();
+                            let mut zs: Vec<N_Vector> = if in_place {
+                                ys.clone()
+                            } else {
+                                (0..nvec).map(|i| new(5.1 + i as f64)).collect()
+                            };
+                            let zp = if in_place {
+                                ys.as_mut_ptr()
+                            } else {
+                                zs.as_mut_ptr()
+                            };
+                            if fused {
+                                scale_add_multi(
+                                    nvec as c_int,
+                                    c.as_ptr() as *mut f64,
+                                    x,
+                                    ys.as_mut_ptr(),
+                                    zp,
+                                );
+                            } else {
+                                sun::N_VScaleAddMulti(
+                                    nvec as c_int,
+                                    c.as_ptr() as *mut f64,
+                                    x,
+                                    ys.as_mut_ptr(),
+                                    zp,
+                                );
+                            }
+                            let out: Vec<_> = zs.iter().map(|&z| bits(z)).collect();
+                            sun::N_VDestroy(x);
+                            ys.iter().for_each(|&v| sun::N_VDestroy(v));
+                            if !in_place {
+                                zs.iter().for_each(|&v| sun::N_VDestroy(v));
+                            }
+                            out
+                        };
+                        assert_eq!(
+                            run(true),
+                            run(false),
+                            "scale add multi, {nvec} vectors, shift {shift}, in place {in_place}"
+                        );
+
+                        let run = |fused: bool| {
+                            let mut xs: Vec<N_Vector> =
+                                (0..nvec).map(|i| new(3.7 + i as f64)).collect();
+                            let mut zs: Vec<N_Vector> = if in_place {
+                                xs.clone()
+                            } else {
+                                (0..nvec).map(|i| new(7.9 + i as f64)).collect()
+                            };
+                            let zp = if in_place {
+                                xs.as_mut_ptr()
+                            } else {
+                                zs.as_mut_ptr()
+                            };
+                            if fused {
+                                scale_vector_array(
+                                    nvec as c_int,
+                                    c.as_ptr() as *mut f64,
+                                    xs.as_mut_ptr(),
+                                    zp,
+                                );
+                            } else {
+                                sun::N_VScaleVectorArray(
+                                    nvec as c_int,
+                                    c.as_ptr() as *mut f64,
+                                    xs.as_mut_ptr(),
+                                    zp,
+                                );
+                            }
+                            let out: Vec<_> = zs.iter().map(|&z| bits(z)).collect();
+                            xs.iter().for_each(|&v| sun::N_VDestroy(v));
+                            if !in_place {
+                                zs.iter().for_each(|&v| sun::N_VDestroy(v));
+                            }
+                            out
+                        };
+                        assert_eq!(run(true), run(false), "scale vector array, {nvec} vectors, shift {shift}, in place {in_place}");
+                    }
+                }
             }
             sun::SUNContext_Free(&mut ctx);
         }

@@ -126,7 +126,8 @@ fn main() {
     let n = problem.model.n_state();
     let samples: Vec<f64> = (0..1001).map(|k| t_end * k as f64 / 1000.0).collect();
 
-    // `--profile bdf|adams`: only repeat the solve, for `perf record` (docs/performance.md).
+    // `--profile bdf|adams|adams-newton`: only repeat the solve (for `perf record`, see
+    // docs/performance.md), and print its fastest and median time.
     if let Some(name) = flag("--profile") {
         let method = match name.as_str() {
             "adams" => Method::Adams,
@@ -136,9 +137,20 @@ fn main() {
         let mut options = method_options(&problem, method);
         tune(&mut options);
         let mut integ = Integrator::new(n, options).expect("integrator");
-        for _ in 0..reps {
-            black_box(simulate(&problem, &input, &mut integ).expect("simulate"));
-        }
+        let mut times: Vec<f64> = (0..reps)
+            .map(|_| {
+                let start = Instant::now();
+                black_box(simulate(&problem, &input, &mut integ).expect("simulate"));
+                start.elapsed().as_secs_f64()
+            })
+            .collect();
+        let fastest = minimum(&times);
+        println!(
+            "{method:?}: fastest {:.3} ms ({:.0}×), median {:.3} ms of {reps}",
+            1e3 * fastest,
+            t_end / fastest,
+            1e3 * median(&mut times)
+        );
         return;
     }
 
@@ -226,12 +238,12 @@ fn main() {
         problem.task.name, problem.task.integrator.rtol, problem.task.integrator.atol
     );
     println!();
-    println!("| method | simulate, median (ms) | sim s / wall s | simulate, fastest (ms) | sim s / wall s | + analyse, 1001 rows (ms) | sim s / wall s | steps | rhs evals | jac evals | rhs + jac est. (ms, % of fastest) | total cost | energy check |");
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("| method | simulate, median (ms) | sim s / wall s | simulate, fastest (ms) | sim s / wall s | + analyse, 1001 rows (ms) | sim s / wall s | steps | rhs evals | jac evals | failed steps (error test / nonlinear) | rhs + jac est. (ms, % of fastest) | total cost | energy check |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for r in &runs {
         let est = r.stats.rhs_evals as f64 * rhs_s + r.stats.jac_evals as f64 * jac_s;
         println!(
-            "| {:?} | {:.3} | {:.0} | {:.3} | {:.0} | {:.3} | {:.0} | {} | {} | {} | {:.3} ({:.0} %) | {:.9e} | {:.1e} |",
+            "| {:?} | {:.3} | {:.0} | {:.3} | {:.0} | {:.3} | {:.0} | {} | {} | {} | {} / {} | {:.3} ({:.0} %) | {:.9e} | {:.1e} |",
             r.method,
             1e3 * r.simulate_s,
             t_end / r.simulate_s,
@@ -242,6 +254,8 @@ fn main() {
             r.stats.steps,
             r.stats.rhs_evals,
             r.stats.jac_evals,
+            r.stats.error_test_failures,
+            r.stats.nonlinear_failures,
             1e3 * est,
             100.0 * est / r.simulate_min_s,
             r.total_cost,
