@@ -28,9 +28,12 @@ pub struct Integrator {
     mem: *mut c_void,
     /// The state CVODE integrates; also the template for every vector CVODE clones.
     y: N_Vector,
-    /// Outputs of `CVodeGetDky`: ẏ and ÿ at each step.
+    /// ẏ and ÿ at each step (from the Nordsieck array and `CVodeGetDky`).
     dky: N_Vector,
     ddky: N_Vector,
+    /// ẏ from zn[1]/h instead of `CVodeGetDky(t, 1)` (always, but for the test that compares
+    /// the two).
+    dky_from_nordsieck: bool,
     /// The absolute tolerance: one entry, or one per component (what
     /// `callbacks::error_weights` reads through the solve's CallbackData).
     atol: Vec<f64>,
@@ -96,6 +99,7 @@ impl Integrator {
             y: ptr::null_mut(),
             dky: ptr::null_mut(),
             ddky: ptr::null_mut(),
+            dky_from_nordsieck: true,
             atol,
             matrix: ptr::null_mut(),
             linsol: ptr::null_mut(),
@@ -350,11 +354,7 @@ impl Integrator {
                 }
                 solution.push(t0, y0, (*data).first_rhs, None);
             }
-            self.check_at(
-                sun::CVodeGetDky(self.mem, tret, 1, self.dky),
-                "CVodeGetDky",
-                tret,
-            )?;
+            self.first_derivative_at_step(tret)?;
             let mut order: c_int = 0;
             self.check_at(
                 sun::CVodeGetLastOrder(self.mem, &mut order),
@@ -386,6 +386,62 @@ impl Integrator {
         solution.set_stats(self.stats()?);
         self.points_hint = self.points_hint.max(solution.len());
         Ok(solution)
+    }
+
+    /// ẏ at the end of the step just taken (time `t`), into `self.dky`.
+    ///
+    /// `CVodeGetDky(t, 1)` at a step's end reduces to zn[1]·(1/h), the Nordsieck array's
+    /// first-derivative column over the step size (zn[j] = hʲ y⁽ʲ⁾/j!), but costs ~550
+    /// instructions a step for its checks and its coefficient loops over all q columns (3 % of
+    /// a simulation). The column and h are read through CVODE's public getters instead and the
+    /// product formed here: the same operations, so the same bits (tested against
+    /// `CVodeGetDky` below). h is the step just taken: CVODE rescales zn to a new step size
+    /// only when the next step begins.
+    ///
+    /// # Safety
+    /// Called in a solve, after a successful `CVode` step.
+    unsafe fn first_derivative_at_step(&mut self, t: f64) -> Result<(), CvodeError> {
+        if !self.dky_from_nordsieck {
+            return self.check_at(sun::CVodeGetDky(self.mem, t, 1, self.dky), "CVodeGetDky", t);
+        }
+        let (mut tcur, mut gamma, mut rl1) = (0.0, 0.0, 0.0);
+        let (mut ypred, mut yn, mut fn_, mut zn1): (N_Vector, N_Vector, N_Vector, N_Vector) = (
+            ptr::null_mut(),
+            ptr::null_mut(),
+            ptr::null_mut(),
+            ptr::null_mut(),
+        );
+        let mut user_data: *mut c_void = ptr::null_mut();
+        self.check_at(
+            sun::CVodeGetNonlinearSystemData(
+                self.mem,
+                &mut tcur,
+                &mut ypred,
+                &mut yn,
+                &mut fn_,
+                &mut gamma,
+                &mut rl1,
+                &mut zn1,
+                &mut user_data,
+            ),
+            "CVodeGetNonlinearSystemData",
+            t,
+        )?;
+        let mut h = 0.0;
+        self.check_at(
+            sun::CVodeGetLastStep(self.mem, &mut h),
+            "CVodeGetLastStep",
+            t,
+        )?;
+        // As CVodeGetDky scales: by SUNRpowerI(h, −1) = 1/h.
+        let r = 1.0 / h;
+        let n = self.dim;
+        let zn1 = std::slice::from_raw_parts(sun::N_VGetArrayPointer(zn1), n);
+        let dky = std::slice::from_raw_parts_mut(sun::N_VGetArrayPointer(self.dky), n);
+        for (d, z) in dky.iter_mut().zip(zn1) {
+            *d = z * r;
+        }
+        Ok(())
     }
 
     /// The error for a negative flag from `CVode`: the callback's own error if one was fatal.
@@ -530,6 +586,64 @@ impl Drop for Integrator {
             }
             if !self.ctx.is_null() {
                 sun::SUNContext_Free(&mut self.ctx);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::CallbackError;
+
+    /// A damped, driven 3-state system whose solution keeps every Nordsieck column busy.
+    struct Driven;
+
+    impl OdeSystem for Driven {
+        fn dim(&self) -> usize {
+            3
+        }
+        fn rhs(&mut self, t: f64, y: &[f64], ydot: &mut [f64]) -> Result<(), CallbackError> {
+            ydot[0] = y[1];
+            ydot[1] = -40.0 * y[0] - 0.3 * y[1] + (3.0 * t).sin() + y[2] * y[2];
+            ydot[2] = -2.0 * y[2] + 0.1 * y[0];
+            Ok(())
+        }
+        fn jacobian(
+            &mut self,
+            _t: f64,
+            y: &[f64],
+            _fy: &[f64],
+            jac: &mut [f64],
+        ) -> Result<(), CallbackError> {
+            // Column-major.
+            jac.copy_from_slice(&[0.0, -40.0, 0.1, 1.0, -0.3, 0.0, 0.0, 2.0 * y[2], -2.0]);
+            Ok(())
+        }
+    }
+
+    /// ẏ recorded from zn[1]/h equals CVODE's own `CVodeGetDky(t, 1)` at every step, bit for
+    /// bit up to the sign of a zero, for each method and both directions of time.
+    #[test]
+    fn first_derivative_from_the_nordsieck_array_is_cvodes_own() {
+        for method in [Method::AdamsNewton, Method::Bdf, Method::Adams] {
+            for (t0, t1) in [(0.0, 4.0), (4.0, 0.0)] {
+                let solve = |from_nordsieck: bool| {
+                    let mut it = Integrator::new(3, Options::new(method, 1e-9, 1e-11)).unwrap();
+                    it.dky_from_nordsieck = from_nordsieck;
+                    it.solve(&mut Driven, t0, &[1.0, 0.0, 0.5], t1).unwrap()
+                };
+                let (ours, theirs) = (solve(true), solve(false));
+                assert_eq!(ours.times(), theirs.times(), "{method:?}");
+                assert!(ours.len() > 100, "{method:?}: {} steps", ours.len());
+                for k in 0..ours.len() {
+                    for (a, b) in ours.derivative(k).iter().zip(theirs.derivative(k)) {
+                        assert!(
+                            a.to_bits() == b.to_bits() || (*a == 0.0 && *b == 0.0),
+                            "{method:?} from {t0}, step {k}: {a:e} vs {b:e}"
+                        );
+                    }
+                }
             }
         }
     }
