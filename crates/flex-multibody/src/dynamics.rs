@@ -174,16 +174,21 @@ pub(crate) fn cholesky_solve_in_place<S: RealField + Copy>(
     b: &mut DVector<S>,
 ) -> Result<(), DynamicsError> {
     let n = a.nrows();
+    debug_assert!(
+        a.ncols() == n && b.len() == n,
+        "{n} × {} system, {} right-hand sides",
+        a.ncols(),
+        b.len()
+    );
+    if n == 2 {
+        return cholesky_solve_2x2(a.as_mut_slice(), b.as_mut_slice());
+    }
     for j in 0..n {
         let mut djj = a[(j, j)];
         for k in 0..j {
             djj -= a[(j, k)] * a[(j, k)];
         }
-        // Not greater than zero, or incomparable (NaN): not positive definite.
-        if djj.partial_cmp(&S::zero()) != Some(std::cmp::Ordering::Greater) {
-            return Err(DynamicsError::NotPositiveDefinite);
-        }
-        let ljj = djj.sqrt();
+        let ljj = positive_pivot(djj)?.sqrt();
         a[(j, j)] = ljj;
         for i in j + 1..n {
             let mut v = a[(i, j)];
@@ -194,6 +199,37 @@ pub(crate) fn cholesky_solve_in_place<S: RealField + Copy>(
         }
     }
     cholesky_substitute(a, b);
+    Ok(())
+}
+
+/// `d` if it is greater than zero; not greater, or incomparable (NaN): not positive definite.
+#[inline(always)]
+fn positive_pivot<S: RealField + Copy>(d: S) -> Result<S, DynamicsError> {
+    match d.partial_cmp(&S::zero()) {
+        Some(std::cmp::Ordering::Greater) => Ok(d),
+        _ => Err(DynamicsError::NotPositiveDefinite),
+    }
+}
+
+/// [`cholesky_solve_in_place`] for n = 2 (column-major `a`): M_ee of a one-element beam, the
+/// state equation's solve on remspatial, where the general loops' index arithmetic and
+/// branches cost more than the 2 × 2 arithmetic (~360 instructions a call). Straight-line
+/// code with the general path's operations in its order, so the same bits (tested).
+#[inline(always)]
+fn cholesky_solve_2x2<S: RealField + Copy>(a: &mut [S], b: &mut [S]) -> Result<(), DynamicsError> {
+    let (a00, a10, a11) = (a[0], a[1], a[3]);
+    let l00 = positive_pivot(a00)?.sqrt();
+    let l10 = a10 / l00;
+    let l11 = positive_pivot(a11 - l10 * l10)?.sqrt();
+    a[0] = l00;
+    a[1] = l10;
+    a[3] = l11;
+    // L y = b, then Lᵀ x = y.
+    let y0 = b[0] / l00;
+    let y1 = (b[1] - l10 * y0) / l11;
+    let x1 = y1 / l11;
+    b[0] = (y0 - l10 * x1) / l00;
+    b[1] = x1;
     Ok(())
 }
 
@@ -530,6 +566,31 @@ mod tests {
             // relative; 1e-13 leaves room for the condition number.
             let err = (&x - &reference).amax();
             assert!(err <= 1e-13 * reference.amax(), "n = {n}: error {err:e}");
+        }
+        // The 2 × 2 path against the general one (a 2 × 2 system embedded in a 3 × 3 one with
+        // a decoupled third row runs the general loops with the same operations on the
+        // first two rows), bit for bit.
+        for seed in 0..50 {
+            let f = |k: u32| ((seed * 7 + k) as f64 * 0.618).fract();
+            let (p, q, r) = (0.1 + 2.0 * f(1), f(2) - 0.5, 0.1 + 2.0 * f(3));
+            let a = DMatrix::from_row_slice(2, 2, &[p * p + 0.3, p * q, p * q, q * q + r]);
+            let rhs = DVector::from_vec(vec![f(4) - 0.5, f(5) * 3.0]);
+            let (mut l2, mut x2) = (a.clone(), rhs.clone());
+            cholesky_solve_in_place(&mut l2, &mut x2).expect("SPD");
+            let mut l3 = DMatrix::identity(3, 3);
+            l3.view_mut((0, 0), (2, 2)).copy_from(&a);
+            let mut x3 = DVector::from_vec(vec![rhs[0], rhs[1], 0.0]);
+            cholesky_solve_in_place(&mut l3, &mut x3).expect("SPD");
+            for i in 0..2 {
+                assert_eq!(x2[i].to_bits(), x3[i].to_bits(), "seed {seed}: x[{i}]");
+                for j in 0..=i {
+                    assert_eq!(
+                        l2[(i, j)].to_bits(),
+                        l3[(i, j)].to_bits(),
+                        "seed {seed}: L[{i}{j}]"
+                    );
+                }
+            }
         }
         let mut indefinite = DMatrix::from_row_slice(2, 2, &[1.0, 2.0, 2.0, 1.0]);
         let mut x = DVector::from_element(2, 1.0);
