@@ -79,9 +79,29 @@ pub(crate) fn invert(n: usize, a: &mut [f64], inv: &mut [f64]) -> Result<(), usi
     Ok(())
 }
 
-/// y = A b for the n × n column-major `a`.
+/// y = A b for the n × n column-major `a`, each y_i summed over j in order.
 #[inline]
 fn multiply(n: usize, a: &[f64], b: &[f64], y: &mut [f64]) {
+    // Up to 16 components the sums run in a local array, which the compiler knows aliases
+    // nothing: the column updates then vectorise without a runtime overlap test per column
+    // (which had cost more than the arithmetic at n = 8). Same operations, same bits.
+    const LOCAL: usize = 16;
+    if (1..=LOCAL).contains(&n) {
+        let mut acc = [0.0; LOCAL];
+        let acc = &mut acc[..n];
+        let (last, a) = (n - 1, &a[..n * n]);
+        for (bj, col) in b[..last].iter().zip(a.chunks_exact(n)) {
+            for (yi, aij) in acc.iter_mut().zip(col) {
+                *yi += aij * bj;
+            }
+        }
+        // The last column's update writes y (a separate copy would be a memcpy call).
+        let bj = b[last];
+        for ((yi, si), aij) in y.iter_mut().zip(acc.iter()).zip(&a[last * n..]) {
+            *yi = si + aij * bj;
+        }
+        return;
+    }
     y.fill(0.0);
     for (j, &bj) in b.iter().enumerate() {
         for (yi, aij) in y.iter_mut().zip(&a[j * n..(j + 1) * n]) {
@@ -242,6 +262,24 @@ mod tests {
         multiply(n, &inv, &b, &mut x);
         let r = &a * DMatrix::from_column_slice(n, 1, &x) - DMatrix::from_column_slice(n, 1, &b);
         assert!(r.amax() < 1e-13, "residual {r}");
+    }
+
+    /// Both paths of `multiply` (local sums up to n = 16, in place beyond) give each y_i as
+    /// the in-order sum over j, bit for bit.
+    #[test]
+    fn multiply_sums_each_row_in_order() {
+        for n in [1, 3, 8, 16, 17, 25] {
+            let a: Vec<f64> = (0..n * n).map(|k| ((k * 13) as f64 * 0.37).sin()).collect();
+            let b: Vec<f64> = (0..n)
+                .map(|j| ((j * 5) as f64 * 0.71).cos() * 1e3)
+                .collect();
+            let mut y = vec![f64::NAN; n];
+            multiply(n, &a, &b, &mut y);
+            for (i, yi) in y.iter().enumerate() {
+                let sum = (0..n).fold(0.0, |s, j| s + a[i + j * n] * b[j]);
+                assert_eq!(yi.to_bits(), sum.to_bits(), "n = {n}, row {i}");
+            }
+        }
     }
 
     #[test]

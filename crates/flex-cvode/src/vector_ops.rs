@@ -86,7 +86,9 @@ fn axpy_self(a: f64, y: &mut [f64]) {
     }
 }
 
-/// z ← a·x + b·y, SUNDIALS' `N_VLinearSum_Serial` with its two in-place axpy cases inlined.
+/// z ← a·x + b·y, SUNDIALS' `N_VLinearSum_Serial` with its two in-place axpy cases and the
+/// four out-of-place cases CVODE's Newton iteration and error test use (x ± y, c·x ± y)
+/// inlined; the rarer a = ±b and general cases go to the library.
 ///
 /// # Safety
 /// Called by SUNDIALS with live serial vectors of one length.
@@ -97,7 +99,7 @@ pub(crate) unsafe extern "C" fn linear_sum(a: f64, x: N_Vector, b: f64, y: N_Vec
     } else if a == 1.0 && z == x {
         (b, y)
     } else {
-        return sun::N_VLinearSum_Serial(a, x, b, y, z);
+        return out_of_place_sum(a, x, b, y, z);
     };
     if src == z {
         axpy_self(c, data_mut(z));
@@ -106,16 +108,60 @@ pub(crate) unsafe extern "C" fn linear_sum(a: f64, x: N_Vector, b: f64, y: N_Vec
     }
 }
 
-/// z ← c·x, SUNDIALS' `N_VScale_Serial` with its in-place case (z = x, which CVODE's step-size
-/// rescaling of the Nordsieck array uses) inlined.
+/// N_VLinearSum_Serial's cases after its two axpy tests, in its order: VSum (a = b = 1),
+/// VDiff (a, b = ±1, ∓1), VLin1 (a or b = 1: c·v₁ + v₂) and VLin2 (a or b = −1: c·v₁ − v₂),
+/// each with the library's expression; the rest is the library's own.
+#[inline(always)]
+unsafe fn out_of_place_sum(a: f64, x: N_Vector, b: f64, y: N_Vector, z: N_Vector) {
+    if a == 1.0 && b == 1.0 {
+        zip2(x, y, z, |x, y| x + y);
+    } else if a == 1.0 && b == -1.0 {
+        zip2(x, y, z, |x, y| x - y);
+    } else if a == -1.0 && b == 1.0 {
+        zip2(y, x, z, |y, x| y - x);
+    } else if a == 1.0 {
+        zip2(y, x, z, |y, x| b * y + x);
+    } else if b == 1.0 {
+        zip2(x, y, z, |x, y| a * x + y);
+    } else if a == -1.0 {
+        zip2(y, x, z, |y, x| b * y - x);
+    } else if b == -1.0 {
+        zip2(x, y, z, |x, y| a * x - y);
+    } else {
+        sun::N_VLinearSum_Serial(a, x, b, y, z);
+    }
+}
+
+/// z_i ← f(u_i, v_i). On raw pointers: z may be u or v (each component is read before it is
+/// written).
+#[inline(always)]
+unsafe fn zip2(u: N_Vector, v: N_Vector, z: N_Vector, f: impl Fn(f64, f64) -> f64) {
+    let (ud, n) = parts(u);
+    let (vd, zd) = (parts(v).0, parts(z).0);
+    for i in 0..n {
+        *zd.add(i) = f(*ud.add(i), *vd.add(i));
+    }
+}
+
+/// z ← c·x, SUNDIALS' `N_VScale_Serial`: in place (CVODE's step-size rescaling of the
+/// Nordsieck array), its negation case, and otherwise c·x, which for c = 1 (CVODE's output of
+/// y) is the library's copy bit for bit, without a memcpy call.
 ///
 /// # Safety
 /// Called by SUNDIALS with live serial vectors of one length.
 pub(crate) unsafe extern "C" fn scale(c: f64, x: N_Vector, z: N_Vector) {
     if z == x {
         data_mut(x).iter_mut().for_each(|x| *x *= c);
+    } else if c == -1.0 {
+        data_mut(z)
+            .iter_mut()
+            .zip(data(x))
+            .for_each(|(z, x)| *z = -*x);
     } else {
-        sun::N_VScale_Serial(c, x, z);
+        data_mut(z)
+            .iter_mut()
+            .zip(data(x))
+            .for_each(|(z, x)| *z = c * *x);
     }
 }
 
@@ -307,7 +353,7 @@ mod tests {
                 v
             };
             let read = |v: N_Vector| std::slice::from_raw_parts(parts(v).0, n).to_vec();
-            let coefficients = [1.0, -1.0, 0.0, 0.3, -2.7, 1e-9];
+            let coefficients = [1.0, -1.0, 0.0, 0.3, -0.3, -2.7, 1e-9];
             let bits = |v: &(Vec<f64>, Vec<f64>, Vec<f64>)| {
                 [&v.0, &v.1, &v.2].map(|v| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>())
             };
