@@ -430,8 +430,15 @@ pub(crate) fn elastic_mass_and_residual<S: RealField + Copy>(
         let (wdot, bw, rho) = point_motion(d, p);
         let (w, al) = (d.omega[k], d.alpha[k]);
         let mass: S = c(p.mass);
+        // On a frame no elastic coordinate moves (a beam's root at a joint) the frame's
+        // elastic partial velocities are zero, and only the shape functions move the point.
+        let moved = model.frames_moved_by_elastic[k];
         for e in 0..s {
-            d.jv[e] = d.pe_vel[k * s + e] + d.pe_omega[k * s + e].cross(&rho);
+            d.jv[e] = if moved {
+                d.pe_vel[k * s + e] + d.pe_omega[k * s + e].cross(&rho)
+            } else {
+                Vector3::zeros()
+            };
         }
         // A beam's shape functions carry only its own (elastic) coordinates.
         for &(idx, coef) in &p.shape[..p.nshape] {

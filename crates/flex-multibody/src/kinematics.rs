@@ -261,30 +261,52 @@ pub(crate) fn elastic_frames<S: RealField + Copy>(model: &Model, d: &mut Data<S>
     let two: S = c(2.0);
     for (k, fr) in model.frames.iter().enumerate() {
         let z = Vector3::zeros();
-        let (rp, pp, wp, vp, ap, aap) = match fr.parent {
-            Some(p) => (
-                d.rot[p], d.pos[p], d.omega[p], d.vel[p], d.alpha[p], d.acc[p],
-            ),
-            None => (Matrix3::identity(), z, z, z, z, z),
-        };
         let FrameAxes { axis, turn, slide } = frame_axes(fr);
         let rl = rotation(&fr.turn_k, &fr.turn_k2, d.q[turn]);
         let local = frame_offset(fr, &d.q);
-        let ax = rp * cv::<S>(&axis);
-        let lin = slide.map(|(bend, i)| (rp * cv::<S>(&bend), i));
-        let dvec = rp * local;
-        d.rot[k] = rp * rl;
+        // A root frame's parent is the inertial frame: its pose and motion are the relative
+        // ones, without the products with the identity and the zero vectors (the same values;
+        // at most an exact zero's sign differs).
+        let parent = fr.parent.map(|p| {
+            (
+                d.rot[p], d.pos[p], d.omega[p], d.vel[p], d.alpha[p], d.acc[p],
+            )
+        });
+        let (ax, lin, dvec) = match parent {
+            Some((rp, ..)) => (
+                rp * cv::<S>(&axis),
+                slide.map(|(bend, i)| (rp * cv::<S>(&bend), i)),
+                rp * local,
+            ),
+            None => (
+                cv::<S>(&axis),
+                slide.map(|(bend, i)| (cv::<S>(&bend), i)),
+                local,
+            ),
+        };
+        d.rot[k] = parent.map_or(rl, |(rp, ..)| rp * rl);
         d.rel_rot[k] = rl;
         d.dvec[k] = dvec;
-        d.pos[k] = pp + dvec;
+        d.pos[k] = parent.map_or(dvec, |(_, pp, ..)| pp + dvec);
         if let Some(u) = u {
             let rel_w = ax * d.qd[turn];
             let rel_v = lin.map_or(z, |(l, i)| l * d.qd[i]);
-            d.omega[k] = wp + rel_w;
-            d.vel[k] = vp + wp.cross(&dvec) + rel_v;
             let joint_accel = if turn < m { ax * u[turn] } else { z };
-            d.alpha[k] = ap + wp.cross(&rel_w) + joint_accel;
-            d.acc[k] = aap + ap.cross(&dvec) + wp.cross(&wp.cross(&dvec)) + wp.cross(&rel_v) * two;
+            match parent {
+                Some((_, _, wp, vp, ap, aap)) => {
+                    d.omega[k] = wp + rel_w;
+                    d.vel[k] = vp + wp.cross(&dvec) + rel_v;
+                    d.alpha[k] = ap + wp.cross(&rel_w) + joint_accel;
+                    d.acc[k] =
+                        aap + ap.cross(&dvec) + wp.cross(&wp.cross(&dvec)) + wp.cross(&rel_v) * two;
+                }
+                None => {
+                    d.omega[k] = rel_w;
+                    d.vel[k] = rel_v;
+                    d.alpha[k] = joint_accel;
+                    d.acc[k] = z;
+                }
+            }
         }
         // A frame no elastic coordinate moves keeps the zero partial velocities it was created
         // with.
