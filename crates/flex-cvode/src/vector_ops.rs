@@ -479,44 +479,39 @@ mod tests {
                             );
                         }
 
-                        let run = |fused: bool| {
-                            let x = new(0.4);
-                            let mut ys: Vec<N_Vector> =
-                                (0..nvec).map(|i| new(2.3 + i as f64)).collect();
-                            let mut zs: Vec<N_Vector> = if in_place {
-                                ys.clone()
+                        // nvec fresh vectors; the outputs are the inputs themselves in place.
+                        let array =
+                            |seed: f64| (0..nvec).map(|i| new(seed + i as f64)).collect::<Vec<_>>();
+                        let outputs = |inputs: &Vec<N_Vector>, seed: f64| {
+                            if in_place {
+                                inputs.clone()
                             } else {
-                                (0..nvec).map(|i| new(5.1 + i as f64)).collect()
-                            };
-                            let zp = if in_place {
-                                ys.as_mut_ptr()
-                            } else {
-                                zs.as_mut_ptr()
-                            };
-                            if fused {
-                                scale_add_multi(
-                                    nvec as c_int,
-                                    c.as_ptr() as *mut f64,
-                                    x,
-                                    ys.as_mut_ptr(),
-                                    zp,
-                                );
-                            } else {
-                                sun::N_VScaleAddMulti(
-                                    nvec as c_int,
-                                    c.as_ptr() as *mut f64,
-                                    x,
-                                    ys.as_mut_ptr(),
-                                    zp,
-                                );
+                                array(seed)
                             }
-                            let out: Vec<_> = zs.iter().map(|&z| bits(z)).collect();
-                            sun::N_VDestroy(x);
-                            ys.iter().for_each(|&v| sun::N_VDestroy(v));
+                        };
+                        // The outputs' bits; frees every vector.
+                        let finish = |inputs: Vec<N_Vector>, outputs: Vec<N_Vector>| {
+                            let out: Vec<_> = outputs.iter().map(|&z| bits(z)).collect();
+                            inputs.iter().for_each(|&v| sun::N_VDestroy(v));
                             if !in_place {
-                                zs.iter().for_each(|&v| sun::N_VDestroy(v));
+                                outputs.iter().for_each(|&v| sun::N_VDestroy(v));
                             }
                             out
+                        };
+                        let cp = c.as_ptr() as *mut f64;
+
+                        let run = |fused: bool| {
+                            let x = new(0.4);
+                            let mut ys = array(2.3);
+                            let mut zs = outputs(&ys, 5.1);
+                            let op = if fused {
+                                scale_add_multi
+                            } else {
+                                sun::N_VScaleAddMulti
+                            };
+                            op(nvec as c_int, cp, x, ys.as_mut_ptr(), zs.as_mut_ptr());
+                            sun::N_VDestroy(x);
+                            finish(ys, zs)
                         };
                         assert_eq!(
                             run(true),
@@ -525,41 +520,21 @@ mod tests {
                         );
 
                         let run = |fused: bool| {
-                            let mut xs: Vec<N_Vector> =
-                                (0..nvec).map(|i| new(3.7 + i as f64)).collect();
-                            let mut zs: Vec<N_Vector> = if in_place {
-                                xs.clone()
+                            let mut xs = array(3.7);
+                            let mut zs = outputs(&xs, 7.9);
+                            let op = if fused {
+                                scale_vector_array
                             } else {
-                                (0..nvec).map(|i| new(7.9 + i as f64)).collect()
+                                sun::N_VScaleVectorArray
                             };
-                            let zp = if in_place {
-                                xs.as_mut_ptr()
-                            } else {
-                                zs.as_mut_ptr()
-                            };
-                            if fused {
-                                scale_vector_array(
-                                    nvec as c_int,
-                                    c.as_ptr() as *mut f64,
-                                    xs.as_mut_ptr(),
-                                    zp,
-                                );
-                            } else {
-                                sun::N_VScaleVectorArray(
-                                    nvec as c_int,
-                                    c.as_ptr() as *mut f64,
-                                    xs.as_mut_ptr(),
-                                    zp,
-                                );
-                            }
-                            let out: Vec<_> = zs.iter().map(|&z| bits(z)).collect();
-                            xs.iter().for_each(|&v| sun::N_VDestroy(v));
-                            if !in_place {
-                                zs.iter().for_each(|&v| sun::N_VDestroy(v));
-                            }
-                            out
+                            op(nvec as c_int, cp, xs.as_mut_ptr(), zs.as_mut_ptr());
+                            finish(xs, zs)
                         };
-                        assert_eq!(run(true), run(false), "scale vector array, {nvec} vectors, shift {shift}, in place {in_place}");
+                        assert_eq!(
+                            run(true),
+                            run(false),
+                            "scale vector array, {nvec} vectors, shift {shift}, in place {in_place}"
+                        );
                     }
                 }
             }
