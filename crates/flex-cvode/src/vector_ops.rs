@@ -59,8 +59,9 @@ unsafe fn data_mut<'a>(v: N_Vector) -> &'a mut [f64] {
 }
 
 /// y ← a·x + y, as SUNDIALS' `Vaxpy_Serial` computes it (including its a = ±1 cases, which
-/// skip the multiplication). On slices, so that the compiler vectorises it: CVODE never
-/// passes x = y here except through [`axpy_self`].
+/// skip the multiplication, keeping it off the predictor's chain of dependent sums). On
+/// distinct slices, so that the compiler vectorises it; [`linear_sum`] sends x = y to
+/// [`zip2`].
 #[inline(always)]
 fn axpy(a: f64, x: &[f64], y: &mut [f64]) {
     if a == 1.0 {
@@ -69,20 +70,6 @@ fn axpy(a: f64, x: &[f64], y: &mut [f64]) {
         y.iter_mut().zip(x).for_each(|(y, x)| *y -= *x);
     } else {
         y.iter_mut().zip(x).for_each(|(y, x)| *y += a * *x);
-    }
-}
-
-/// y ← a·y + y, [`axpy`] with x = y (the same arithmetic element by element). Out of line
-/// and cold so that the hot path of [`linear_sum`] needs no saved registers.
-#[cold]
-#[inline(never)]
-fn axpy_self(a: f64, y: &mut [f64]) {
-    if a == 1.0 {
-        y.iter_mut().for_each(|y| *y += *y);
-    } else if a == -1.0 {
-        y.iter_mut().for_each(|y| *y -= *y);
-    } else {
-        y.iter_mut().for_each(|y| *y += a * *y);
     }
 }
 
@@ -102,7 +89,9 @@ pub(crate) unsafe extern "C" fn linear_sum(a: f64, x: N_Vector, b: f64, y: N_Vec
         return out_of_place_sum(a, x, b, y, z);
     };
     if src == z {
-        axpy_self(c, data_mut(z));
+        // y ← c·y + y, which CVODE never asks for: multiplying by c = ±1 is exact, so one
+        // expression gives Vaxpy_Serial's bits for every c.
+        zip2(z, z, z, |y, x| y + c * x);
     } else {
         axpy(c, data(src), data_mut(z));
     }
