@@ -15,9 +15,9 @@
 //! dual-number passes of f. Its forward sweep costs almost nothing: every quantity it needs is
 //! linear in q̈ and w, so it follows from the kinematics f already ran.
 
-use crate::kinematics::{frame_axes, frame_offset, Data, FrameAxes};
+use crate::kinematics::{c, cv, frame_axes, frame_offset, Data, FrameAxes};
 use crate::model::Model;
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{Matrix3, RealField, Vector3};
 
 /// The reverse-mode gradient of the virtual power
 ///
@@ -41,13 +41,17 @@ use nalgebra::{Matrix3, Vector3};
 /// bodies first, then frames leaf to root. s itself is never needed, only its gradient. One
 /// sweep costs a few forward passes, where forward mode needs 2n; it is tested against the
 /// dual-number Jacobian.
-pub(crate) fn virtual_power_gradient(
+///
+/// Generic over the scalar: on dual numbers (x, u and p carrying a direction) the same sweep
+/// gives the directional derivative of (∂f/∂x)ᵀ p, the forward-over-reverse second derivatives
+/// of the Hessian-vector products.
+pub(crate) fn virtual_power_gradient<S: RealField + Copy>(
     model: &Model,
-    d: &mut Data<f64>,
-    qdd: &[f64],
-    w_full: &[f64],
-    q_bar: &mut [f64],
-    qd_bar: &mut [f64],
+    d: &mut Data<S>,
+    qdd: &[S],
+    w_full: &[S],
+    q_bar: &mut [S],
+    qd_bar: &mut [S],
 ) {
     let z = Vector3::zeros();
     for k in 0..d.rot.len() {
@@ -58,13 +62,14 @@ pub(crate) fn virtual_power_gradient(
         d.bar_omega_virt[k] = z;
         d.bar_vel_virt[k] = z;
     }
-    q_bar.fill(0.0);
-    qd_bar.fill(0.0);
-    let g = model.gravity;
+    q_bar.fill(S::zero());
+    qd_bar.fill(S::zero());
+    let g = cv::<S>(&model.gravity);
+    let two: S = c(2.0);
 
     // Adjoint of acc = a + α×ρ + ω×(ω×ρ) − g for the adjoint `acc_bar`: into the frame's bars,
     // returning ρ̄'s contribution.
-    let acc_adjoint = |d: &mut Data<f64>, k: usize, rho: &Vector3<f64>, acc_bar: &Vector3<f64>| {
+    let acc_adjoint = |d: &mut Data<S>, k: usize, rho: &Vector3<S>, acc_bar: &Vector3<S>| {
         let (w, al) = (d.omega[k], d.alpha[k]);
         d.bar_acc[k] += acc_bar;
         d.bar_alpha[k] += rho.cross(acc_bar);
@@ -85,7 +90,9 @@ pub(crate) fn virtual_power_gradient(
             continue;
         }
         let r = d.rot[k];
-        let rho = r * b.com;
+        let com = cv::<S>(&b.com);
+        let mass: S = c(b.mass);
+        let rho = r * com;
         let (w, al, wv) = (d.omega[k], d.alpha[k], d.omega_virt[k]);
         let iw = b.world_inertia(&r);
         let acc = d.acc[k] + al.cross(&rho) + w.cross(&w.cross(&rho)) - g;
@@ -93,8 +100,8 @@ pub(crate) fn virtual_power_gradient(
         let l = iw * w;
         let torque = iw * al + w.cross(&l);
         // s_b = m V·acc + Ω·T
-        let v_bar = acc * b.mass;
-        let acc_bar = v * b.mass;
+        let v_bar = acc * mass;
+        let acc_bar = v * mass;
         d.bar_vel_virt[k] += v_bar;
         d.bar_omega_virt[k] += rho.cross(&v_bar) + torque;
         let mut rho_bar = v_bar.cross(&wv);
@@ -108,55 +115,61 @@ pub(crate) fn virtual_power_gradient(
         iw_bar += l_bar * w.transpose();
         d.bar_omega[k] += iw * l_bar;
         // I_w = R I Rᵀ, ρ = R c
-        d.bar_rot[k] += (iw_bar + iw_bar.transpose()) * r * b.inertia + rho_bar * b.com.transpose();
+        d.bar_rot[k] += (iw_bar + iw_bar.transpose()) * r * b.inertia.map(c::<S>)
+            + rho_bar * com.transpose();
     }
     for p in &model.points {
         let k = p.frame;
-        let (mut wdef, mut wdot, mut wddot, mut wvirt) = (0.0, 0.0, 0.0, 0.0);
+        let (mut wdef, mut wdot, mut wddot, mut wvirt) = (S::zero(), S::zero(), S::zero(), S::zero());
         for &(idx, coef) in &p.shape[..p.nshape] {
+            let coef: S = c(coef);
             wdef += d.q[idx] * coef;
             wdot += d.qd[idx] * coef;
             wddot += qdd[idx] * coef;
             wvirt += w_full[idx] * coef;
         }
         let r = d.rot[k];
-        let bw = r * p.bend;
-        let rho = r * p.axial + bw * wdef;
+        let (axial, bend) = (cv::<S>(&p.axial), cv::<S>(&p.bend));
+        let mass: S = c(p.mass);
+        let bw = r * bend;
+        let rho = r * axial + bw * wdef;
         let (w, al, wv) = (d.omega[k], d.alpha[k], d.omega_virt[k]);
         let acc = d.acc[k]
             + al.cross(&rho)
             + w.cross(&w.cross(&rho))
-            + w.cross(&bw) * (2.0 * wdot)
+            + w.cross(&bw) * (two * wdot)
             + bw * wddot
             - g;
         let v = d.vel_virt[k] + wv.cross(&rho) + bw * wvirt;
-        let v_bar = acc * p.mass;
-        let acc_bar = v * p.mass;
+        let v_bar = acc * mass;
+        let acc_bar = v * mass;
         d.bar_vel_virt[k] += v_bar;
         d.bar_omega_virt[k] += rho.cross(&v_bar);
         let mut rho_bar = v_bar.cross(&wv);
         let mut bw_bar = v_bar * wvirt;
         rho_bar += acc_adjoint(d, k, &rho, &acc_bar);
-        d.bar_omega[k] += bw.cross(&acc_bar) * (2.0 * wdot);
-        bw_bar += acc_bar.cross(&w) * (2.0 * wdot) + acc_bar * wddot;
-        let wdot_bar = 2.0 * acc_bar.dot(&w.cross(&bw));
+        d.bar_omega[k] += bw.cross(&acc_bar) * (two * wdot);
+        bw_bar += acc_bar.cross(&w) * (two * wdot) + acc_bar * wddot;
+        let wdot_bar = two * acc_bar.dot(&w.cross(&bw));
         // ρ = R axial + bw wdef, bw = R bend
         bw_bar += rho_bar * wdef;
         let wdef_bar = rho_bar.dot(&bw);
-        d.bar_rot[k] += rho_bar * p.axial.transpose() + bw_bar * p.bend.transpose();
+        d.bar_rot[k] += rho_bar * axial.transpose() + bw_bar * bend.transpose();
         for &(idx, coef) in &p.shape[..p.nshape] {
+            let coef: S = c(coef);
             q_bar[idx] += coef * wdef_bar;
             qd_bar[idx] += coef * wdot_bar;
         }
     }
-    // wᵀ K q_e
+    // wᵀ K q_e (every entry: a dual number's real part may be zero where its derivative is not)
     let (m, s) = (model.n_rigid(), model.n_elastic());
     let stiff = model.stiffness();
     for a in 0..s {
         let wa = w_full[m + a];
-        if wa != 0.0 {
-            for b in 0..s {
-                q_bar[m + b] += stiff[(a, b)] * wa;
+        for b in 0..s {
+            let kab = stiff[(a, b)];
+            if kab != 0.0 {
+                q_bar[m + b] += wa * c::<S>(kab);
             }
         }
     }
@@ -171,7 +184,8 @@ pub(crate) fn virtual_power_gradient(
             turn: rate,
             slide: lin,
         } = frame_axes(fr);
-        let local = frame_offset::<f64>(fr, &d.q);
+        let axis = cv::<S>(&axis);
+        let local = frame_offset::<S>(fr, &d.q);
         let (rb, wb, alb, ab, wvb, vvb) = (
             d.bar_rot[k],
             d.bar_omega[k],
@@ -186,7 +200,7 @@ pub(crate) fn virtual_power_gradient(
         let mut rp_bar = rb * rl.transpose();
         // R_k = R_p rl(θ): ∂rl/∂θ = [axis]× rl.
         let rl_bar = rp.transpose() * rb;
-        q_bar[rate] += rl_bar.dot(&(fr.turn_k * rl));
+        q_bar[rate] += rl_bar.dot(&(fr.turn_k.map(c::<S>) * rl));
         // ω_k = ω_p + A q̇
         let mut wp_bar = wb;
         let mut ax_bar = wb * d.qd[rate];
@@ -211,10 +225,11 @@ pub(crate) fn virtual_power_gradient(
         ax_bar += wvb * w_full[rate];
         dv_bar += vvb.cross(&wvp);
         if let Some((bend, wi)) = lin {
+            let bend = cv::<S>(&bend);
             let bv = rp * bend;
             let rel_v = bv * d.qd[wi];
-            wp_bar += rel_v.cross(&ab) * 2.0;
-            let rel_v_bar = ab.cross(&wp) * 2.0;
+            wp_bar += rel_v.cross(&ab) * two;
+            let rel_v_bar = ab.cross(&wp) * two;
             let bv_bar = rel_v_bar * d.qd[wi] + ab * qdd[wi] + vvb * w_full[wi];
             qd_bar[wi] += rel_v_bar.dot(&bv);
             // d = R_p local with local ∋ bend·q_w

@@ -260,7 +260,12 @@ fn cholesky_substitute<S: RealField + Copy>(l: &DMatrix<S>, b: &mut DVector<S>) 
 /// m·a and moment I·α under w, accumulated from the leaves to the root as a force and a moment
 /// about each frame's origin, and projected on the joint axes. O(frames + bodies), where
 /// forming M_er takes the rigid partial velocities and O(bodies · m · s) products.
-pub(crate) fn joint_coupling(model: &Model, d: &mut Data<f64>, w: &[f64], out: &mut [f64]) {
+pub(crate) fn joint_coupling<S: RealField + Copy>(
+    model: &Model,
+    d: &mut Data<S>,
+    w: &[S],
+    out: &mut [S],
+) {
     let (m, s) = (model.n_rigid(), model.n_elastic());
     let nf = model.frames.len();
     for k in 0..nf {
@@ -283,30 +288,32 @@ pub(crate) fn joint_coupling(model: &Model, d: &mut Data<f64>, w: &[f64], out: &
             continue;
         }
         let r = d.rot[k];
-        let rho = r * b.com;
-        let f = (d.acc_w[k] + d.alpha_w[k].cross(&rho)) * b.mass;
+        let rho = r * cv::<S>(&b.com);
+        let f = (d.acc_w[k] + d.alpha_w[k].cross(&rho)) * c::<S>(b.mass);
         d.force[k] += f;
-        d.moment[k] += rho.cross(&f) + r * (b.inertia * (r.transpose() * d.alpha_w[k]));
+        d.moment[k] +=
+            rho.cross(&f) + r * (b.inertia.map(c::<S>) * (r.transpose() * d.alpha_w[k]));
     }
     for p in &model.points {
         let k = p.frame;
-        let (mut wdef, mut wacc) = (0.0, 0.0);
+        let (mut wdef, mut wacc) = (S::zero(), S::zero());
         for &(idx, coef) in &p.shape[..p.nshape] {
+            let coef: S = c(coef);
             wdef += d.q[idx] * coef;
             wacc += w[idx - m] * coef;
         }
-        let bw = d.rot[k] * p.bend;
-        let rho = d.rot[k] * p.axial + bw * wdef;
-        let f = (d.acc_w[k] + d.alpha_w[k].cross(&rho) + bw * wacc) * p.mass;
+        let bw = d.rot[k] * cv::<S>(&p.bend);
+        let rho = d.rot[k] * cv::<S>(&p.axial) + bw * wdef;
+        let f = (d.acc_w[k] + d.alpha_w[k].cross(&rho) + bw * wacc) * c::<S>(p.mass);
         d.force[k] += f;
         d.moment[k] += rho.cross(&f);
     }
-    out.fill(0.0);
+    out.fill(S::zero());
     for (k, fr) in model.frames.iter().enumerate().rev() {
         if let Motion::Revolute { axis, coord } = fr.motion {
             if coord < m {
                 let rp = fr.parent.map_or(Matrix3::identity(), |p| d.rot[p]);
-                out[coord] = (rp * axis).dot(&d.moment[k]);
+                out[coord] = (rp * cv::<S>(&axis)).dot(&d.moment[k]);
             }
         }
         if let Some(p) = fr.parent {
@@ -319,7 +326,7 @@ pub(crate) fn joint_coupling(model: &Model, d: &mut Data<f64>, w: &[f64], out: &
 
 /// Solves M_ee x = `d.rhs_e` in place with the factor that [`elastic_state_derivative`] left in
 /// `d.mee` (two triangular solves; no refactorisation).
-pub(crate) fn solve_with_elastic_factor(d: &mut Data<f64>) {
+pub(crate) fn solve_with_elastic_factor<S: RealField + Copy>(d: &mut Data<S>) {
     cholesky_substitute(&d.mee, &mut d.rhs_e);
 }
 

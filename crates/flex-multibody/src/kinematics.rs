@@ -335,7 +335,12 @@ pub(crate) fn elastic_frames<S: RealField + Copy>(model: &Model, d: &mut Data<S>
 /// `alpha`, `acc`, and sets `omega_virt`, `vel_virt` to the velocities under the virtual elastic
 /// rates `w_e` (length s; zero joint rates): the frames' full motion for q̈ = (u, qdd_e) and the
 /// virtual velocity w = (0, w_e), by linearity, in O(frames · s) instead of a second pass.
-pub(crate) fn add_elastic_motion(model: &Model, d: &mut Data<f64>, qdd_e: &[f64], w_e: &[f64]) {
+pub(crate) fn add_elastic_motion<S: RealField + Copy>(
+    model: &Model,
+    d: &mut Data<S>,
+    qdd_e: &[S],
+    w_e: &[S],
+) {
     let s = model.n_elastic();
     for k in 0..model.frames.len() {
         let (mut al, mut ac, mut wv, mut vv) = (

@@ -5,7 +5,7 @@ use crate::adjoint;
 use crate::dynamics::{self, check_len, mass_and_bias, DynamicsError};
 use crate::kinematics::{self, frames, Data};
 use crate::model::Model;
-use nalgebra::{DMatrix, DVector, Vector3};
+use nalgebra::{DMatrix, DVector, RealField, Vector3};
 use num_dual::Dual64;
 
 /// Scratch space for evaluating one [`Model`]: one `f64` workspace and one dual-number workspace
@@ -21,6 +21,12 @@ pub struct Workspace {
     /// q̈ and the virtual velocity (0, M_ee⁻¹ p_q̇e) of [`Model::state_jacobian_transpose_product`].
     qdd: Vec<f64>,
     w_virt: Vec<f64>,
+    /// The same and the costate, on dual numbers, for the directional derivatives of
+    /// [`Model::costate_products_tangent`].
+    qdd_ad: Vec<Dual64>,
+    w_virt_ad: Vec<Dual64>,
+    pd: Vec<Dual64>,
+    out_ad: Vec<Dual64>,
 }
 
 /// The energies of a configuration and motion, J.
@@ -58,6 +64,10 @@ impl Model {
             forces: vec![0.0; self.n_coords()],
             qdd: vec![0.0; self.n_coords()],
             w_virt: vec![0.0; self.n_coords()],
+            qdd_ad: vec![Dual64::from(0.0); self.n_coords()],
+            w_virt_ad: vec![Dual64::from(0.0); self.n_coords()],
+            pd: vec![Dual64::from(0.0); self.n_state()],
+            out_ad: vec![Dual64::from(0.0); self.n_state()],
         }
     }
 
@@ -224,37 +234,8 @@ impl Model {
         if !all_finite(p) {
             return Err(DynamicsError::NonFinite("costate"));
         }
-        // f, leaving M_ee's factor (all that w = M_ee⁻¹ p_q̇e needs) and the frames' motion under
-        // q̈ = (u, 0) with the elastic partial velocities.
-        dynamics::elastic_state_derivative(self, &mut ws.f, x, u)?;
+        state_costate_product(self, &mut ws.f, x, u, p, &mut ws.qdd, &mut ws.w_virt, out)?;
         xdot.copy_from_slice(&ws.f.xdot);
-        if s == 0 {
-            // Only f_q = q̇ depends on x: its transpose moves p_q onto the rate entries.
-            out[..nc].fill(0.0);
-            out[nc..].copy_from_slice(&p[..nc]);
-            return Ok(());
-        }
-        let d = &mut ws.f;
-        for a in 0..s {
-            d.rhs_e[a] = p[nc + m + a];
-        }
-        dynamics::solve_with_elastic_factor(d);
-        ws.qdd[..m].copy_from_slice(u);
-        ws.qdd[m..].copy_from_slice(&d.xdot[nc + m..]);
-        ws.w_virt[..m].fill(0.0);
-        for a in 0..s {
-            ws.w_virt[m + a] = d.rhs_e[a];
-        }
-        // The forward sweep of the virtual power: the frames' motion at the true q̈ and under the
-        // virtual rates, by linearity from what f left (no second kinematic pass).
-        kinematics::add_elastic_motion(self, d, &ws.qdd[m..], &ws.w_virt[m..]);
-        let (q_bar, qd_bar) = out.split_at_mut(nc);
-        adjoint::virtual_power_gradient(self, &mut ws.f, &ws.qdd, &ws.w_virt, q_bar, qd_bar);
-        // (∂f/∂x)ᵀp = [−∇_q s; p_q − ∇_q̇ s]
-        for i in 0..nc {
-            q_bar[i] = -q_bar[i];
-            qd_bar[i] = p[i] - qd_bar[i];
-        }
         if !all_finite(xdot) || !all_finite(out) {
             return Err(DynamicsError::NonFinite("costate derivative"));
         }
@@ -282,24 +263,144 @@ impl Model {
         if !all_finite(x) || !all_finite(p) {
             return Err(DynamicsError::NonFinite("state or costate"));
         }
-        if s == 0 {
-            out.copy_from_slice(&p[nc..nc + m]);
-            return Ok(());
+        input_costate_product(self, &mut ws.f, x, p, out)
+    }
+
+    /// The state equation and its directional derivative (the tangent of a forward
+    /// sensitivity): f(x, u) into `xdot` and ∂f/∂x δx + ∂f/∂u δu into `dxdot` (both length n),
+    /// by one dual-number pass of the state equation carrying the direction (`dx`, length n;
+    /// `du`, length m, rad/s²). Exact; about the cost of two evaluations of f.
+    #[allow(clippy::too_many_arguments)]
+    pub fn state_tangent(
+        &self,
+        ws: &mut Workspace,
+        x: &[f64],
+        u: &[f64],
+        dx: &[f64],
+        du: &[f64],
+        xdot: &mut [f64],
+        dxdot: &mut [f64],
+    ) -> Result<(), DynamicsError> {
+        self.check_state(x, u)?;
+        let n = self.n_state();
+        check_len("δx", dx.len(), n)?;
+        check_len("δu", du.len(), self.n_rigid())?;
+        check_len("ẋ", xdot.len(), n)?;
+        check_len("δẋ", dxdot.len(), n)?;
+        if !all_finite(dx) || !all_finite(du) {
+            return Err(DynamicsError::NonFinite("direction"));
         }
-        let d = &mut ws.f;
-        d.set_coords(&x[..nc], &x[nc..]);
-        // Only M_ee and M_re w enter, both from the poses and the elastic partial velocities.
-        kinematics::elastic_frames(self, d, None);
-        dynamics::elastic_mass_and_residual(self, d, false);
-        for a in 0..s {
-            d.rhs_e[a] = p[nc + m + a];
+        for i in 0..n {
+            ws.xd[i] = Dual64::new(x[i], dx[i]);
         }
-        dynamics::cholesky_solve_in_place(&mut d.mee, &mut d.rhs_e)?;
-        let w = std::mem::replace(&mut d.rhs_e, DVector::zeros(0));
-        dynamics::joint_coupling(self, d, w.as_slice(), out);
-        d.rhs_e = w;
+        for (j, (&a, &b)) in u.iter().zip(du).enumerate() {
+            ws.ud[j] = Dual64::new(a, b);
+        }
+        dynamics::elastic_state_derivative(self, &mut ws.ad, &ws.xd, &ws.ud)?;
+        for i in 0..n {
+            xdot[i] = ws.ad.xdot[i].re;
+            dxdot[i] = ws.ad.xdot[i].eps;
+        }
+        if !all_finite(xdot) || !all_finite(dxdot) {
+            return Err(DynamicsError::NonFinite("state tangent"));
+        }
+        Ok(())
+    }
+
+    /// (∂f/∂x)ᵀ p into `out` and its directional derivative along (δx, δu, δp) into `dout`:
+    /// (∂f/∂x)ᵀ δp + ∂/∂(x, u)[(∂f/∂x)ᵀ p]·(δx, δu) — the right-hand side of the second-order
+    /// adjoint (the costate's tangent) that Hessian-vector products of J need. The reverse
+    /// sweep of [`Model::state_jacobian_transpose_product`] run once on dual numbers (forward
+    /// over reverse): exact, about three of its f64 cost. Lengths: x, p, δx, δp, out, dout n;
+    /// u, δu m.
+    #[allow(clippy::too_many_arguments)]
+    pub fn state_jacobian_transpose_product_tangent(
+        &self,
+        ws: &mut Workspace,
+        x: &[f64],
+        u: &[f64],
+        p: &[f64],
+        dx: &[f64],
+        du: &[f64],
+        dp: &[f64],
+        out: &mut [f64],
+        dout: &mut [f64],
+    ) -> Result<(), DynamicsError> {
+        self.check_state(x, u)?;
+        let n = self.n_state();
+        for (what, v) in [("costate", p), ("δx", dx), ("δp", dp)] {
+            check_len(what, v.len(), n)?;
+            if !all_finite(v) {
+                return Err(DynamicsError::NonFinite(what));
+            }
+        }
+        check_len("δu", du.len(), self.n_rigid())?;
+        check_len("output", out.len(), n)?;
+        check_len("output tangent", dout.len(), n)?;
+        if !all_finite(du) {
+            return Err(DynamicsError::NonFinite("δu"));
+        }
+        for i in 0..n {
+            ws.xd[i] = Dual64::new(x[i], dx[i]);
+            ws.pd[i] = Dual64::new(p[i], dp[i]);
+        }
+        for (j, (&a, &b)) in u.iter().zip(du).enumerate() {
+            ws.ud[j] = Dual64::new(a, b);
+        }
+        state_costate_product(
+            self,
+            &mut ws.ad,
+            &ws.xd,
+            &ws.ud,
+            &ws.pd,
+            &mut ws.qdd_ad,
+            &mut ws.w_virt_ad,
+            &mut ws.out_ad,
+        )?;
+        for i in 0..n {
+            out[i] = ws.out_ad[i].re;
+            dout[i] = ws.out_ad[i].eps;
+        }
+        if !all_finite(out) || !all_finite(dout) {
+            return Err(DynamicsError::NonFinite("costate tangent"));
+        }
+        Ok(())
+    }
+
+    /// (∂f/∂u)ᵀ p into `out` (length m) and its directional derivative along (δx, δp) into
+    /// `dout`: (∂f/∂u)ᵀ δp + ∂/∂x[(∂f/∂u)ᵀ p]·δx (f is affine in u, so there is no δu term).
+    /// [`Model::input_jacobian_transpose_product`] on dual numbers; exact.
+    #[allow(clippy::too_many_arguments)]
+    pub fn input_jacobian_transpose_product_tangent(
+        &self,
+        ws: &mut Workspace,
+        x: &[f64],
+        p: &[f64],
+        dx: &[f64],
+        dp: &[f64],
+        out: &mut [f64],
+        dout: &mut [f64],
+    ) -> Result<(), DynamicsError> {
+        let (n, m) = (self.n_state(), self.n_rigid());
+        for (what, v) in [("state", x), ("costate", p), ("δx", dx), ("δp", dp)] {
+            check_len(what, v.len(), n)?;
+            if !all_finite(v) {
+                return Err(DynamicsError::NonFinite(what));
+            }
+        }
+        check_len("output", out.len(), m)?;
+        check_len("output tangent", dout.len(), m)?;
+        for i in 0..n {
+            ws.xd[i] = Dual64::new(x[i], dx[i]);
+            ws.pd[i] = Dual64::new(p[i], dp[i]);
+        }
+        input_costate_product(self, &mut ws.ad, &ws.xd, &ws.pd, &mut ws.out_ad[..m])?;
         for j in 0..m {
-            out[j] = p[nc + j] - out[j];
+            out[j] = ws.out_ad[j].re;
+            dout[j] = ws.out_ad[j].eps;
+        }
+        if !all_finite(out) || !all_finite(dout) {
+            return Err(DynamicsError::NonFinite("input costate tangent"));
         }
         Ok(())
     }
@@ -496,4 +597,84 @@ impl Model {
         frames(self, &mut ws.f);
         Ok(())
     }
+}
+
+/// (∂f/∂x)ᵀ p into `out` and f into `d.xdot` (see [`Model::state_jacobian_transpose_product`]),
+/// generic over the scalar so that dual numbers carrying a direction in x, u and p give its
+/// directional derivative (forward over reverse). `qdd` and `w_virt` are scratch of length m + s.
+#[allow(clippy::too_many_arguments)]
+fn state_costate_product<S: RealField + Copy>(
+    model: &Model,
+    d: &mut Data<S>,
+    x: &[S],
+    u: &[S],
+    p: &[S],
+    qdd: &mut [S],
+    w_virt: &mut [S],
+    out: &mut [S],
+) -> Result<(), DynamicsError> {
+    let (m, s) = (model.n_rigid(), model.n_elastic());
+    let nc = m + s;
+    // f, leaving M_ee's factor (all that w = M_ee⁻¹ p_q̇e needs) and the frames' motion under
+    // q̈ = (u, 0) with the elastic partial velocities.
+    dynamics::elastic_state_derivative(model, d, x, u)?;
+    if s == 0 {
+        // Only f_q = q̇ depends on x: its transpose moves p_q onto the rate entries.
+        out[..nc].fill(S::zero());
+        out[nc..].copy_from_slice(&p[..nc]);
+        return Ok(());
+    }
+    for a in 0..s {
+        d.rhs_e[a] = p[nc + m + a];
+    }
+    dynamics::solve_with_elastic_factor(d);
+    qdd[..m].copy_from_slice(u);
+    qdd[m..].copy_from_slice(&d.xdot[nc + m..]);
+    w_virt[..m].fill(S::zero());
+    for a in 0..s {
+        w_virt[m + a] = d.rhs_e[a];
+    }
+    // The forward sweep of the virtual power: the frames' motion at the true q̈ and under the
+    // virtual rates, by linearity from what f left (no second kinematic pass).
+    kinematics::add_elastic_motion(model, d, &qdd[m..], &w_virt[m..]);
+    let (q_bar, qd_bar) = out.split_at_mut(nc);
+    adjoint::virtual_power_gradient(model, d, qdd, w_virt, q_bar, qd_bar);
+    // (∂f/∂x)ᵀp = [−∇_q s; p_q − ∇_q̇ s]
+    for i in 0..nc {
+        q_bar[i] = -q_bar[i];
+        qd_bar[i] = p[i] - qd_bar[i];
+    }
+    Ok(())
+}
+
+/// (∂f/∂u)ᵀ p into `out` (see [`Model::input_jacobian_transpose_product`]), generic over the
+/// scalar as [`state_costate_product`].
+fn input_costate_product<S: RealField + Copy>(
+    model: &Model,
+    d: &mut Data<S>,
+    x: &[S],
+    p: &[S],
+    out: &mut [S],
+) -> Result<(), DynamicsError> {
+    let (m, s) = (model.n_rigid(), model.n_elastic());
+    let nc = m + s;
+    if s == 0 {
+        out.copy_from_slice(&p[nc..nc + m]);
+        return Ok(());
+    }
+    d.set_coords(&x[..nc], &x[nc..]);
+    // Only M_ee and M_re w enter, both from the poses and the elastic partial velocities.
+    kinematics::elastic_frames(model, d, None);
+    dynamics::elastic_mass_and_residual(model, d, false);
+    for a in 0..s {
+        d.rhs_e[a] = p[nc + m + a];
+    }
+    dynamics::cholesky_solve_in_place(&mut d.mee, &mut d.rhs_e)?;
+    let w = std::mem::replace(&mut d.rhs_e, DVector::zeros(0));
+    dynamics::joint_coupling(model, d, w.as_slice(), out);
+    d.rhs_e = w;
+    for j in 0..m {
+        out[j] = p[nc + j] - out[j];
+    }
+    Ok(())
 }

@@ -225,6 +225,114 @@ fn jacobian_transpose_products_equal_the_jacobians_transposes() {
     }
 }
 
+/// The tangents (forward-mode directional derivatives) of f, of (∂f/∂x)ᵀp and of (∂f/∂u)ᵀp —
+/// what forward sensitivities and the second-order adjoint of Hessian-vector products integrate
+/// — against the dual-number Jacobians: δf = (∂f/∂x)δx + (∂f/∂u)δu exactly, and the second
+/// derivatives against central differences of those exact Jacobians along the direction.
+#[test]
+fn tangents_match_the_jacobians_and_their_central_differences() {
+    let mut rng = Rng::new(11);
+    for name in BENCHMARKS {
+        let model = benchmark(name);
+        let mut ws = model.workspace();
+        let (n, m) = (model.n_state(), model.n_rigid());
+        for _ in 0..4 {
+            let x = random_state(&model, &mut rng);
+            let u: Vec<f64> = (0..m).map(|_| rng.uniform(-2.0, 2.0)).collect();
+            let p: Vec<f64> = (0..n).map(|_| rng.uniform(-1.0, 1.0)).collect();
+            let dx: Vec<f64> = (0..n).map(|_| rng.uniform(-1.0, 1.0)).collect();
+            let du: Vec<f64> = (0..m).map(|_| rng.uniform(-1.0, 1.0)).collect();
+            let dp: Vec<f64> = (0..n).map(|_| rng.uniform(-1.0, 1.0)).collect();
+            let jac = |ws: &mut flex_multibody::Workspace, x: &[f64], u: &[f64]| {
+                let (mut f, mut fx, mut fu) =
+                    (vec![0.0; n], DMatrix::zeros(n, n), DMatrix::zeros(n, m));
+                model
+                    .state_jacobians(ws, x, u, &mut f, &mut fx, &mut fu)
+                    .unwrap();
+                (fx, fu)
+            };
+            let (fx, fu) = jac(&mut ws, &x, &u);
+            let dxv = nalgebra::DVector::from_column_slice(&dx);
+            let duv = nalgebra::DVector::from_column_slice(&du);
+            let (pv, dpv) = (
+                nalgebra::DVector::from_column_slice(&p),
+                nalgebra::DVector::from_column_slice(&dp),
+            );
+
+            // δf: both exact forward mode (the elastic-row and the full path), round-off apart.
+            let (mut f, mut df) = (vec![0.0; n], vec![0.0; n]);
+            model
+                .state_tangent(&mut ws, &x, &u, &dx, &du, &mut f, &mut df)
+                .unwrap();
+            let expected = &fx * &dxv + &fu * &duv;
+            let scale = fx.abs() * dxv.abs() + fu.abs() * duv.abs();
+            for i in 0..n {
+                assert!(
+                    (df[i] - expected[i]).abs() <= 1e-10 * scale[i].max(1e-6 * scale.max()),
+                    "{name}: δf[{i}] {} vs {}",
+                    df[i],
+                    expected[i]
+                );
+            }
+
+            // The second derivatives: central differences of the exact Jacobians along (δx, δu)
+            // with h = 1e-5 (relative to O(1) states): truncation ~h²·f''' ≈ 1e-10 of the
+            // curvature even on LAURA-SARA's longer chain, round-off ~1e-16/h ≈ 1e-11;
+            // tolerance 1e-6 of each entry's scale.
+            let h = 1e-5;
+            let shift = |s: f64| {
+                let xs: Vec<f64> = x.iter().zip(&dx).map(|(a, b)| a + s * b).collect();
+                let us: Vec<f64> = u.iter().zip(&du).map(|(a, b)| a + s * b).collect();
+                (xs, us)
+            };
+            let (xp, up) = shift(h);
+            let (xm, um) = shift(-h);
+            let (fxp, fup) = jac(&mut ws, &xp, &up);
+            let (fxm, fum) = jac(&mut ws, &xm, &um);
+            let dfx = (fxp - fxm) / (2.0 * h);
+            let dfu = (fup - fum) / (2.0 * h);
+
+            let (mut out, mut dout) = (vec![0.0; n], vec![0.0; n]);
+            model
+                .state_jacobian_transpose_product_tangent(
+                    &mut ws, &x, &u, &p, &dx, &du, &dp, &mut out, &mut dout,
+                )
+                .unwrap();
+            let expected = fx.transpose() * &dpv + dfx.transpose() * &pv;
+            let scale = fx.abs().transpose() * dpv.abs() + dfx.abs().transpose() * pv.abs();
+            for i in 0..n {
+                let err = (dout[i] - expected[i]).abs();
+                assert!(
+                    err <= 1e-6 * scale[i].max(1e-3 * scale.max()),
+                    "{name}: tangent of (∂f/∂x)ᵀp entry {i}: {} vs {} (scale {:e})",
+                    dout[i],
+                    expected[i],
+                    scale[i]
+                );
+            }
+
+            let (mut out, mut dout) = (vec![0.0; m], vec![0.0; m]);
+            model
+                .input_jacobian_transpose_product_tangent(
+                    &mut ws, &x, &p, &dx, &dp, &mut out, &mut dout,
+                )
+                .unwrap();
+            // f is affine in u, so ∂f/∂u varies with x alone: dfu is its derivative along δx.
+            let expected = fu.transpose() * &dpv + dfu.transpose() * &pv;
+            let scale = fu.abs().transpose() * dpv.abs() + dfu.abs().transpose() * pv.abs();
+            for j in 0..m {
+                let err = (dout[j] - expected[j]).abs();
+                assert!(
+                    err <= 1e-6 * scale[j].max(1e-3 * scale.max()),
+                    "{name}: tangent of (∂f/∂u)ᵀp joint {j}: {} vs {}",
+                    dout[j],
+                    expected[j]
+                );
+            }
+        }
+    }
+}
+
 /// Highest natural frequency (rad/s) at the zero configuration, for choosing an RK4 step.
 fn highest_frequency(model: &Model) -> f64 {
     let mut ws = model.workspace();
