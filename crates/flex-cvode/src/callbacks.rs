@@ -7,7 +7,9 @@ use std::ffi::CStr;
 use std::os::raw::{c_char, c_int, c_void};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
-use sundials_sys::{N_Vector, SUNContext, SUNDenseMatrix_Data, SUNErrCode, SUNMatrix};
+use sundials_sys::{
+    N_Vector, SUNContext, SUNDenseMatrix_Data, SUNDenseMatrix_LData, SUNErrCode, SUNMatrix,
+};
 
 use crate::{CallbackError, OdeSystem};
 
@@ -157,11 +159,12 @@ pub(crate) unsafe extern "C" fn jacobian(
     let Some(data) = callback_data(user_data) else {
         return -1;
     };
-    // SAFETY: `jac` is the n×n dense matrix given to CVodeSetLinearSolver, whose column-major
-    // data (leading dimension n) is contiguous.
+    // SAFETY: `jac` is the dense matrix given to CVodeSetLinearSolver (n × n, or the block of a
+    // block-diagonal solver), whose column-major data is contiguous.
     let n = data.n;
     let (y, fy) = (view(y, n), view(fy, n));
-    let jac = std::slice::from_raw_parts_mut(SUNDenseMatrix_Data(jac), n * n);
+    let len = SUNDenseMatrix_LData(jac) as usize;
+    let jac = std::slice::from_raw_parts_mut(SUNDenseMatrix_Data(jac), len);
     let outcome = catch_unwind(AssertUnwindSafe(|| data.sys.jacobian(t, y, fy, &mut *jac)));
     data.settle(t, "Jacobian", outcome)
 }

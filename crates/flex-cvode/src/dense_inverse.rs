@@ -1,6 +1,7 @@
 //! A matrix-based SUNLinearSolver for the Newton systems (I − γJ) x = b of small dense
 //! problems: the explicit inverse, formed at each setup and applied as one matrix–vector
-//! product per solve.
+//! product per solve — or, for a block-diagonal J with one repeated block (a batch of linear
+//! systems sharing one matrix), the inverse of the block applied to every block of b.
 //!
 //! Why not SUNDIALS' dense LU (`SUNLinSol_Dense`): for the 8–14 states of our state equation
 //! its solve (`denseGETRS`) cost ~75 ns per call through per-column pointers, with n divisions
@@ -22,7 +23,10 @@ use sundials_sys::{N_Vector, SUNContext, SUNLinearSolver, SUNMatrix};
 
 /// What the solver's `content` points to.
 struct Content {
+    /// The matrix's (the block's) size.
     n: usize,
+    /// How many blocks the vectors hold (1: a plain dense system).
+    blocks: usize,
     /// (I − γJ)⁻¹, column-major.
     inverse: Vec<f64>,
     /// Gauss–Jordan workspace: the matrix being reduced, column-major.
@@ -166,10 +170,17 @@ unsafe extern "C" fn solve(
     let n = c.n;
     let bp = crate::vector_ops::parts(b).0;
     let xp = crate::vector_ops::parts(x).0;
-    // Copy b first: CVODE passes distinct vectors, but a solve into b itself stays correct.
-    c.rhs
-        .copy_from_slice(std::slice::from_raw_parts(bp as *const f64, n));
-    multiply(n, &c.inverse, &c.rhs, std::slice::from_raw_parts_mut(xp, n));
+    for k in 0..c.blocks {
+        // Copy b first: CVODE passes distinct vectors, but a solve into b itself stays correct.
+        c.rhs
+            .copy_from_slice(std::slice::from_raw_parts(bp.add(k * n) as *const f64, n));
+        multiply(
+            n,
+            &c.inverse,
+            &c.rhs,
+            std::slice::from_raw_parts_mut(xp.add(k * n), n),
+        );
+    }
     0
 }
 
@@ -200,18 +211,19 @@ unsafe extern "C" fn free(ls: SUNLinearSolver) -> sun::SUNErrCode {
     sun::SUN_SUCCESS
 }
 
-/// A new solver for n × n dense matrices, freed by `SUNLinSolFree` (null if SUNDIALS could
-/// not allocate the solver object).
+/// A new solver for n × n dense matrices applied to vectors of `blocks` blocks of length n,
+/// freed by `SUNLinSolFree` (null if SUNDIALS could not allocate the solver object).
 ///
 /// # Safety
 /// `ctx` must be a live SUNContext.
-pub(crate) unsafe fn new(n: usize, ctx: SUNContext) -> SUNLinearSolver {
+pub(crate) unsafe fn new(n: usize, blocks: usize, ctx: SUNContext) -> SUNLinearSolver {
     let ls = sun::SUNLinSolNewEmpty(ctx);
     if ls.is_null() {
         return ls;
     }
     let content = Box::new(Content {
         n,
+        blocks,
         inverse: vec![0.0; n * n],
         work: vec![0.0; n * n],
         rhs: vec![0.0; n],

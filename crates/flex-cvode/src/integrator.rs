@@ -151,12 +151,20 @@ impl Integrator {
         )?;
         match self.options.method {
             Method::Bdf | Method::AdamsNewton => {
+                // `validate` checked that a block divides the dimension.
+                let size = self.options.linear_solver.matrix_size(self.dim);
+                let nm = size as sun::sunindextype;
                 self.matrix =
-                    self.non_null(sun::SUNDenseMatrix(n, n, self.ctx), "SUNDenseMatrix")?;
+                    self.non_null(sun::SUNDenseMatrix(nm, nm, self.ctx), "SUNDenseMatrix")?;
                 self.linsol = match self.options.linear_solver {
-                    LinearSolver::DenseInverse => {
-                        self.non_null(dense_inverse::new(self.dim, self.ctx), "SUNLinSolNewEmpty")?
-                    }
+                    LinearSolver::DenseInverse => self.non_null(
+                        dense_inverse::new(self.dim, 1, self.ctx),
+                        "SUNLinSolNewEmpty",
+                    )?,
+                    LinearSolver::BlockDiagonal { block } => self.non_null(
+                        dense_inverse::new(block, self.dim / block, self.ctx),
+                        "SUNLinSolNewEmpty",
+                    )?,
                     LinearSolver::DenseLu => self.non_null(
                         sun::SUNLinSol_Dense(self.y, self.matrix, self.ctx),
                         "SUNLinSol_Dense",

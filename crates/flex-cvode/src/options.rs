@@ -40,6 +40,26 @@ pub enum LinearSolver {
     /// SUNDIALS' dense LU (`SUNLinSol_Dense`: LU with partial pivoting at setup, two triangular
     /// solves per solve).
     DenseLu,
+    /// For systems whose Jacobian is block diagonal with one repeated `block` × `block` block
+    /// (`block` divides the dimension): the explicit inverse of I − γJ_block, applied to each
+    /// block of the right-hand side. [`crate::OdeSystem::jacobian`] then writes only that
+    /// block (its `jac` has length `block`²). For batches of linear systems sharing one matrix,
+    /// such as the forward sensitivities ẏ_k = A(t) y_k + b_k(t), k = 1..K, where a dense
+    /// (nK)² matrix would cost (nK)³ per setup instead of n³.
+    BlockDiagonal {
+        /// The block's size (≥ 1).
+        block: usize,
+    },
+}
+
+impl LinearSolver {
+    /// The size of the matrix CVODE forms for a system of dimension `dim`.
+    pub(crate) fn matrix_size(self, dim: usize) -> usize {
+        match self {
+            LinearSolver::DenseInverse | LinearSolver::DenseLu => dim,
+            LinearSolver::BlockDiagonal { block } => block,
+        }
+    }
 }
 
 /// The absolute tolerance: one value for all components or one per component.
@@ -156,6 +176,13 @@ impl Options {
         }
         if self.max_steps == 0 {
             return bad("max_steps must be at least 1".to_string());
+        }
+        if let LinearSolver::BlockDiagonal { block } = self.linear_solver {
+            if block == 0 || dim % block != 0 {
+                return bad(format!(
+                    "block-diagonal linear solver: block {block} does not divide the dimension {dim}"
+                ));
+            }
         }
         for (name, v) in [("max_step", self.max_step), ("init_step", self.init_step)] {
             if let Some(h) = v {

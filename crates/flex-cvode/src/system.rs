@@ -18,6 +18,8 @@ pub trait OdeSystem {
 
     /// Writes the dense Jacobian ∂f/∂y at (t, y) into `jac`, column-major:
     /// `jac[i + j * n] = ∂f_i/∂y_j` (length n²). `fy` is f(t, y), already computed by CVODE.
+    /// With [`crate::LinearSolver::BlockDiagonal`] the system promises that ∂f/∂y is block
+    /// diagonal with one repeated b × b block, and `jac` is that block (length b²).
     ///
     /// Needed by [`crate::Method::Bdf`] (Newton iteration); never called by
     /// [`crate::Method::Adams`]. `jac` is zero-filled on entry (CVODE zeroes the matrix before each

@@ -339,3 +339,79 @@ fn backward_costate_of_a_linear_system() {
         assert!(e_pair < 1e-8, "{method:?} pairing deviation {e_pair:e}");
     }
 }
+
+/// A batch of K forced oscillators ẏ_k = A y_k + b_k(t) sharing one matrix A (what forward
+/// sensitivities are), solved as one system with the block-diagonal linear solver, matches
+/// the closed form of each: x'' = −ω² x + c_k, x(0) = x'(0) = 0 gives x = c_k (1 − cos ωt)/ω².
+/// The Jacobian callback writes the 2 × 2 block only.
+#[test]
+fn block_diagonal_solver_integrates_a_batch_sharing_one_matrix() {
+    struct Batch {
+        omega: f64,
+        forcing: Vec<f64>,
+        jac_len: usize,
+    }
+    impl flex_cvode::OdeSystem for Batch {
+        fn dim(&self) -> usize {
+            2 * self.forcing.len()
+        }
+        fn rhs(
+            &mut self,
+            _t: f64,
+            y: &[f64],
+            ydot: &mut [f64],
+        ) -> Result<(), flex_cvode::CallbackError> {
+            for (k, c) in self.forcing.iter().enumerate() {
+                ydot[2 * k] = y[2 * k + 1];
+                ydot[2 * k + 1] = -self.omega * self.omega * y[2 * k] + c;
+            }
+            Ok(())
+        }
+        fn jacobian(
+            &mut self,
+            _t: f64,
+            _y: &[f64],
+            _fy: &[f64],
+            jac: &mut [f64],
+        ) -> Result<(), flex_cvode::CallbackError> {
+            self.jac_len = jac.len();
+            jac.copy_from_slice(&[0.0, -self.omega * self.omega, 1.0, 0.0]);
+            Ok(())
+        }
+    }
+    let forcing = vec![1.0, -2.0, 0.5, 3.0, 0.0];
+    let omega = 3.0;
+    let mut sys = Batch {
+        omega,
+        forcing: forcing.clone(),
+        jac_len: 0,
+    };
+    let n = 2 * forcing.len();
+    for method in [Method::Bdf, Method::AdamsNewton] {
+        let mut o = tight(method);
+        o.linear_solver = flex_cvode::LinearSolver::BlockDiagonal { block: 2 };
+        let mut integ = Integrator::new(n, o).unwrap();
+        let t_end = 4.0;
+        let sol = integ.solve(&mut sys, 0.0, &vec![0.0; n], t_end).unwrap();
+        assert_eq!(sys.jac_len, 4, "{method:?}: the callback sees the block");
+        let y = sol.final_state();
+        for (k, c) in forcing.iter().enumerate() {
+            let x = c * (1.0 - (omega * t_end).cos()) / (omega * omega);
+            let v = c * (omega * t_end).sin() / omega;
+            // rtol 1e-10 over ~2 periods: global error ≲ 1e-8 of the amplitude.
+            assert!(
+                (y[2 * k] - x).abs() <= 1e-8 * (1.0 + c.abs()),
+                "{method:?} k = {k}: {} vs {x}",
+                y[2 * k]
+            );
+            assert!((y[2 * k + 1] - v).abs() <= 1e-8 * (1.0 + c.abs()) * omega);
+        }
+    }
+    // A block that does not divide the dimension is rejected.
+    let mut o = tight(Method::Bdf);
+    o.linear_solver = flex_cvode::LinearSolver::BlockDiagonal { block: 3 };
+    assert!(matches!(
+        Integrator::new(n, o),
+        Err(CvodeError::InvalidInput(_))
+    ));
+}
