@@ -115,12 +115,13 @@ pub(crate) fn virtual_power_gradient<S: RealField + Copy>(
         iw_bar += l_bar * w.transpose();
         d.bar_omega[k] += iw * l_bar;
         // I_w = R I Rᵀ, ρ = R c
-        d.bar_rot[k] += (iw_bar + iw_bar.transpose()) * r * b.inertia.map(c::<S>)
-            + rho_bar * com.transpose();
+        d.bar_rot[k] +=
+            (iw_bar + iw_bar.transpose()) * r * b.inertia.map(c::<S>) + rho_bar * com.transpose();
     }
     for p in &model.points {
         let k = p.frame;
-        let (mut wdef, mut wdot, mut wddot, mut wvirt) = (S::zero(), S::zero(), S::zero(), S::zero());
+        let (mut wdef, mut wdot, mut wddot, mut wvirt) =
+            (S::zero(), S::zero(), S::zero(), S::zero());
         for &(idx, coef) in &p.shape[..p.nshape] {
             let coef: S = c(coef);
             wdef += d.q[idx] * coef;

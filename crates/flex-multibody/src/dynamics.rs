@@ -291,8 +291,7 @@ pub(crate) fn joint_coupling<S: RealField + Copy>(
         let rho = r * cv::<S>(&b.com);
         let f = (d.acc_w[k] + d.alpha_w[k].cross(&rho)) * c::<S>(b.mass);
         d.force[k] += f;
-        d.moment[k] +=
-            rho.cross(&f) + r * (b.inertia.map(c::<S>) * (r.transpose() * d.alpha_w[k]));
+        d.moment[k] += rho.cross(&f) + r * (b.inertia.map(c::<S>) * (r.transpose() * d.alpha_w[k]));
     }
     for p in &model.points {
         let k = p.frame;

@@ -27,6 +27,20 @@ pub struct Workspace {
     w_virt_ad: Vec<Dual64>,
     pd: Vec<Dual64>,
     out_ad: Vec<Dual64>,
+    /// Scratch of [`Model::hamiltonian_hessian`].
+    hess: HessianScratch,
+}
+
+/// Unit directions and the columns they give, for [`Model::hamiltonian_hessian`].
+#[derive(Debug, Clone, Default)]
+struct HessianScratch {
+    dx: Vec<f64>,
+    du: Vec<f64>,
+    dp: Vec<f64>,
+    out: Vec<f64>,
+    col: Vec<f64>,
+    out_u: Vec<f64>,
+    col_u: Vec<f64>,
 }
 
 /// The energies of a configuration and motion, J.
@@ -68,6 +82,15 @@ impl Model {
             w_virt_ad: vec![Dual64::from(0.0); self.n_coords()],
             pd: vec![Dual64::from(0.0); self.n_state()],
             out_ad: vec![Dual64::from(0.0); self.n_state()],
+            hess: HessianScratch {
+                dx: vec![0.0; self.n_state()],
+                du: vec![0.0; self.n_rigid()],
+                dp: vec![0.0; self.n_state()],
+                out: vec![0.0; self.n_state()],
+                col: vec![0.0; self.n_state()],
+                out_u: vec![0.0; self.n_rigid()],
+                col_u: vec![0.0; self.n_rigid()],
+            },
         }
     }
 
@@ -403,6 +426,136 @@ impl Model {
             return Err(DynamicsError::NonFinite("input costate tangent"));
         }
         Ok(())
+    }
+
+    /// ∂f/∂x (n × n) and ∂f/∂u (n × m) from n + m tangents of the elastic rows
+    /// ([`Model::state_tangent`]), also writing f into `xdot`: the same exact Jacobians as
+    /// [`Model::state_jacobians`] up to rounding, about 2.5 times cheaper (the elastic rows alone
+    /// instead of the whole mass matrix in every pass). For the forward sensitivities, which
+    /// need both at every right-hand side; the state's Newton iteration keeps
+    /// [`Model::state_jacobian_x`], whose rounding its tuned step counts were measured with.
+    pub fn state_jacobians_elastic(
+        &self,
+        ws: &mut Workspace,
+        x: &[f64],
+        u: &[f64],
+        xdot: &mut [f64],
+        fx: &mut DMatrix<f64>,
+        fu: &mut DMatrix<f64>,
+    ) -> Result<(), DynamicsError> {
+        self.check_state(x, u)?;
+        let (n, m) = (self.n_state(), self.n_rigid());
+        check_len("ẋ", xdot.len(), n)?;
+        check_len("∂f/∂x rows", fx.nrows(), n)?;
+        check_len("∂f/∂x columns", fx.ncols(), n)?;
+        check_len("∂f/∂u rows", fu.nrows(), n)?;
+        check_len("∂f/∂u columns", fu.ncols(), m)?;
+        for i in 0..n {
+            ws.xd[i] = Dual64::from(x[i]);
+        }
+        for j in 0..m {
+            ws.ud[j] = Dual64::from(u[j]);
+        }
+        for col in 0..n + m {
+            if col < n {
+                ws.xd[col].eps = 1.0;
+            } else {
+                ws.ud[col - n].eps = 1.0;
+            }
+            dynamics::elastic_state_derivative(self, &mut ws.ad, &ws.xd, &ws.ud)?;
+            for r in 0..n {
+                let v = ws.ad.xdot[r];
+                if col < n {
+                    fx[(r, col)] = v.eps;
+                } else {
+                    fu[(r, col - n)] = v.eps;
+                }
+                if col == 0 {
+                    xdot[r] = v.re;
+                }
+            }
+            if col < n {
+                ws.xd[col].eps = 0.0;
+            } else {
+                ws.ud[col - n].eps = 0.0;
+            }
+        }
+        if !all_finite(xdot)
+            || !fx.iter().all(|v| v.is_finite())
+            || !fu.iter().all(|v| v.is_finite())
+        {
+            return Err(DynamicsError::NonFinite("Jacobian"));
+        }
+        Ok(())
+    }
+
+    /// The Hessian W = ∇²_{(x,u)} (pᵀ f) ((n + m) × (n + m), x first) of the costate-weighted
+    /// state equation at (x, u, p), into `w`: the second-order part of the Hamiltonian's
+    /// Hessian, which the exact Hessian of J contracts with the forward sensitivities. Column j
+    /// is the tangent of ((∂f/∂x)ᵀp, (∂f/∂u)ᵀp) along the j-th unit vector
+    /// ([`Model::state_jacobian_transpose_product_tangent`] and
+    /// [`Model::input_jacobian_transpose_product_tangent`]); the u–u block is zero since f is
+    /// affine in u. Exact (forward over reverse).
+    pub fn hamiltonian_hessian(
+        &self,
+        ws: &mut Workspace,
+        x: &[f64],
+        u: &[f64],
+        p: &[f64],
+        w: &mut DMatrix<f64>,
+    ) -> Result<(), DynamicsError> {
+        let (n, m) = (self.n_state(), self.n_rigid());
+        check_len("W rows", w.nrows(), n + m)?;
+        check_len("W columns", w.ncols(), n + m)?;
+        // The scratch vectors leave the workspace for the calls that borrow it.
+        let mut sc = std::mem::take(&mut ws.hess);
+        let result = (|| {
+            sc.dx.fill(0.0);
+            sc.du.fill(0.0);
+            sc.dp.fill(0.0);
+            for j in 0..n + m {
+                if j < n {
+                    sc.dx[j] = 1.0;
+                } else {
+                    sc.du[j - n] = 1.0;
+                }
+                self.state_jacobian_transpose_product_tangent(
+                    ws,
+                    x,
+                    u,
+                    p,
+                    &sc.dx,
+                    &sc.du,
+                    &sc.dp,
+                    &mut sc.out,
+                    &mut sc.col,
+                )?;
+                for i in 0..n {
+                    w[(i, j)] = sc.col[i];
+                }
+                if j < n {
+                    self.input_jacobian_transpose_product_tangent(
+                        ws,
+                        x,
+                        p,
+                        &sc.dx,
+                        &sc.dp,
+                        &mut sc.out_u,
+                        &mut sc.col_u,
+                    )?;
+                    sc.dx[j] = 0.0;
+                } else {
+                    sc.col_u.fill(0.0);
+                    sc.du[j - n] = 0.0;
+                }
+                for i in 0..m {
+                    w[(n + i, j)] = sc.col_u[i];
+                }
+            }
+            Ok(())
+        })();
+        ws.hess = sc;
+        result
     }
 
     /// Torque-driven forward dynamics: q̈ (length m + s) from joint torques τ (N·m, length m),

@@ -333,6 +333,90 @@ fn tangents_match_the_jacobians_and_their_central_differences() {
     }
 }
 
+/// The Jacobians from the elastic rows equal the full-path dual-number ones, and the Hessian
+/// of pᵀf is symmetric (its x–u blocks come from two different passes) and matches central
+/// differences of the exact Jacobians' transposes applied to p.
+#[test]
+fn elastic_jacobians_and_the_hamiltonian_hessian_match_the_full_path() {
+    let mut rng = Rng::new(5);
+    for name in BENCHMARKS {
+        let model = benchmark(name);
+        let mut ws = model.workspace();
+        let (n, m) = (model.n_state(), model.n_rigid());
+        for _ in 0..3 {
+            let x = random_state(&model, &mut rng);
+            let u: Vec<f64> = (0..m).map(|_| rng.uniform(-2.0, 2.0)).collect();
+            let p: Vec<f64> = (0..n).map(|_| rng.uniform(-1.0, 1.0)).collect();
+            let jac = |ws: &mut flex_multibody::Workspace, x: &[f64], u: &[f64]| {
+                let (mut f, mut fx, mut fu) =
+                    (vec![0.0; n], DMatrix::zeros(n, n), DMatrix::zeros(n, m));
+                model
+                    .state_jacobians(ws, x, u, &mut f, &mut fx, &mut fu)
+                    .unwrap();
+                (fx, fu)
+            };
+            let (fx, fu) = jac(&mut ws, &x, &u);
+            let (mut f, mut ex, mut eu) =
+                (vec![0.0; n], DMatrix::zeros(n, n), DMatrix::zeros(n, m));
+            model
+                .state_jacobians_elastic(&mut ws, &x, &u, &mut f, &mut ex, &mut eu)
+                .unwrap();
+            // Two exact forward-mode paths: round-off of different operation orders.
+            assert!(
+                (&ex - &fx).amax() <= 1e-10 * fx.amax(),
+                "{name}: ∂f/∂x differs by {:e}",
+                (&ex - &fx).amax()
+            );
+            assert!((&eu - &fu).amax() <= 1e-10 * fu.amax(), "{name}: ∂f/∂u");
+
+            let mut w = DMatrix::zeros(n + m, n + m);
+            model
+                .hamiltonian_hessian(&mut ws, &x, &u, &p, &mut w)
+                .unwrap();
+            let scale = w.amax();
+            assert!(
+                (&w - w.transpose()).amax() <= 1e-9 * scale,
+                "{name}: W asymmetric by {:e} of {scale:e}",
+                (&w - w.transpose()).amax()
+            );
+            let pv = nalgebra::DVector::from_column_slice(&p);
+            // Central differences of the exact Jacobians, h = 1e-5 (see the tangents' test).
+            let h = 1e-5;
+            for j in 0..n + m {
+                let (mut xp, mut xm, mut up, mut um) = (x.clone(), x.clone(), u.clone(), u.clone());
+                if j < n {
+                    xp[j] += h;
+                    xm[j] -= h;
+                } else {
+                    up[j - n] += h;
+                    um[j - n] -= h;
+                }
+                let (fxp, fup) = jac(&mut ws, &xp, &up);
+                let (fxm, fum) = jac(&mut ws, &xm, &um);
+                let cx = (fxp - fxm).transpose() * &pv / (2.0 * h);
+                let cu = (fup - fum).transpose() * &pv / (2.0 * h);
+                for i in 0..n {
+                    assert!(
+                        (w[(i, j)] - cx[i]).abs() <= 1e-6 * scale,
+                        "{name}: W[{i},{j}] {} vs {}",
+                        w[(i, j)],
+                        cx[i]
+                    );
+                }
+                for i in 0..m {
+                    assert!(
+                        (w[(n + i, j)] - cu[i]).abs() <= 1e-6 * scale,
+                        "{name}: W[{},{j}] {} vs {}",
+                        n + i,
+                        w[(n + i, j)],
+                        cu[i]
+                    );
+                }
+            }
+        }
+    }
+}
+
 /// Highest natural frequency (rad/s) at the zero configuration, for choosing an RK4 step.
 fn highest_frequency(model: &Model) -> f64 {
     let mut ws = model.workspace();
