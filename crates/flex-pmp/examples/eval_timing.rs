@@ -127,6 +127,30 @@ fn main() {
     }
     let tu = t8.elapsed().as_secs_f64() / (k / 10) as f64;
     println!("(df/du)^T p: {:.2} us", tu * 1e6);
+    let (dx, dun) = (vec![0.01; n], vec![0.2; m]);
+    let mut dxd = vec![0.0; n];
+    let t10 = Instant::now();
+    for _ in 0..k / 10 {
+        p.model
+            .state_tangent(&mut ws, &xs, &u, &dx, &dun, &mut xd, &mut dxd)
+            .unwrap();
+    }
+    let tt = t10.elapsed().as_secs_f64() / (k / 10) as f64;
+    let mut dout = vec![0.0; n];
+    let t11 = Instant::now();
+    for _ in 0..k / 10 {
+        p.model
+            .state_jacobian_transpose_product_tangent(
+                &mut ws, &xs, &u, &pc, &dx, &dun, &pc, &mut out, &mut dout,
+            )
+            .unwrap();
+    }
+    let tst = t11.elapsed().as_secs_f64() / (k / 10) as f64;
+    println!(
+        "state tangent: {:.2} us, (df/dx)^T p tangent: {:.2} us",
+        tt * 1e6,
+        tst * 1e6
+    );
     println!(
         "f: {:.2} us, Jacobians: {:.2} us, (df/dx)^T p: {:.2} us",
         tf * 1e6,

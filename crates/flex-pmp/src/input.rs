@@ -171,3 +171,95 @@ impl JointInput for LineInput {
         Some(3)
     }
 }
+
+/// What the optimiser varies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum Mode {
+    /// Path and speed: one spline per moving joint ("Optimal").
+    Free,
+    /// Speed along the straight joint-space line only ("Constrained", thesis §4.3.2).
+    Line,
+}
+
+/// The optimiser's input parameterisation: the splines of [`Mode::Free`] or the line of
+/// [`Mode::Line`], with knot values U (knot-major, N × channels). u(t) is linear in U.
+#[derive(Debug, Clone)]
+pub enum KnotInput {
+    Free(SplineInput),
+    Line(LineInput),
+}
+
+impl KnotInput {
+    /// The parameterisation of `mode` on `basis` with knot values `values` (N × channels).
+    pub fn new(
+        problem: &Problem,
+        mode: Mode,
+        basis: SplineBasis,
+        values: &[f64],
+    ) -> Result<Self, SplineError> {
+        Ok(match mode {
+            Mode::Free => KnotInput::Free(SplineInput::new(problem, basis, values)?),
+            Mode::Line => KnotInput::Line(LineInput::new(problem, basis, values)?),
+        })
+    }
+
+    /// Zero knot values on `basis`.
+    pub fn zeros(problem: &Problem, mode: Mode, basis: SplineBasis) -> Result<Self, SplineError> {
+        let values = vec![0.0; basis.knot_count() * Self::channels_of(problem, mode)];
+        Self::new(problem, mode, basis, &values)
+    }
+
+    /// Spline channels of `mode`: one per moving joint, or one for the line.
+    pub fn channels_of(problem: &Problem, mode: Mode) -> usize {
+        match mode {
+            Mode::Free => problem.moving.len(),
+            Mode::Line => 1,
+        }
+    }
+
+    /// The mode.
+    pub fn mode(&self) -> Mode {
+        match self {
+            KnotInput::Free(_) => Mode::Free,
+            KnotInput::Line(_) => Mode::Line,
+        }
+    }
+
+    /// Replaces the knot values without allocating.
+    pub fn set_values(&mut self, values: &[f64]) -> Result<(), SplineError> {
+        match self {
+            KnotInput::Free(p) => p.set_values(values),
+            KnotInput::Line(p) => p.set_values(values),
+        }
+    }
+
+    /// ∂u_j/∂(channel c) for joint `j`: 1 for the joint a free channel drives (0 for the
+    /// others), the line's direction q_d − q₀ (rad) for the line's channel.
+    pub fn joint_weight(&self, j: usize, c: usize) -> f64 {
+        match self {
+            KnotInput::Free(p) => f64::from(u8::from(p.moving()[c] == j)),
+            KnotInput::Line(p) => p.direction()[j],
+        }
+    }
+}
+
+impl JointInput for KnotInput {
+    fn accel(&self, t: f64, u: &mut [f64]) {
+        match self {
+            KnotInput::Free(p) => p.accel(t, u),
+            KnotInput::Line(p) => p.accel(t, u),
+        }
+    }
+    fn breakpoints(&self) -> Vec<f64> {
+        match self {
+            KnotInput::Free(p) => p.breakpoints(),
+            KnotInput::Line(p) => p.breakpoints(),
+        }
+    }
+    fn polynomial_degree(&self) -> Option<usize> {
+        match self {
+            KnotInput::Free(p) => p.polynomial_degree(),
+            KnotInput::Line(p) => p.polynomial_degree(),
+        }
+    }
+}

@@ -10,6 +10,8 @@ pub mod input;
 pub mod optimize;
 pub mod problem;
 pub mod quintic;
+pub mod sensitivity;
 pub mod simulate;
 pub mod spline;
 pub mod task;
+pub mod trust_region;

@@ -3,9 +3,13 @@
 
 use crate::bfgs::{self, KnownCurvature, Objective, Stop};
 use crate::costate::{costate, Hamiltonian};
-use crate::input::{JointInput, LineInput, SplineInput};
+use crate::input::KnotInput;
+pub use crate::input::Mode;
 use crate::problem::{Costs, Problem};
 use crate::quintic::quintic_knot_accelerations;
+use crate::sensitivity::{
+    derivatives, sensitivities, sensitivity_options, Derivatives, UnitDirections,
+};
 use crate::simulate::{costs, integrator_options, simulate, SimError};
 use crate::spline::{SplineBasis, SplineError};
 
@@ -14,15 +18,6 @@ const GAUSS_POINTS: usize = 4;
 use flex_cvode::{Integrator, Solution};
 use flex_multibody::GravityStiffness;
 use nalgebra::{DMatrix, DVector};
-
-/// What the optimiser varies.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-pub enum Mode {
-    /// Path and speed: one spline per moving joint ("Optimal").
-    Free,
-    /// Speed along the straight joint-space line only ("Constrained", thesis §4.3.2).
-    Line,
-}
 
 /// How ∂J/∂U is computed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -143,41 +138,13 @@ pub enum OptimizeError {
     Bfgs(String),
 }
 
-/// The input parameterisation of a mode.
-#[derive(Debug, Clone)]
-enum Param {
-    Free(SplineInput),
-    Line(LineInput),
-}
-
-impl JointInput for Param {
-    fn accel(&self, t: f64, u: &mut [f64]) {
-        match self {
-            Param::Free(p) => p.accel(t, u),
-            Param::Line(p) => p.accel(t, u),
-        }
-    }
-    fn breakpoints(&self) -> Vec<f64> {
-        match self {
-            Param::Free(p) => p.breakpoints(),
-            Param::Line(p) => p.breakpoints(),
-        }
-    }
-    fn polynomial_degree(&self) -> Option<usize> {
-        match self {
-            Param::Free(p) => p.polynomial_degree(),
-            Param::Line(p) => p.polynomial_degree(),
-        }
-    }
-}
-
 /// J(U) and ∂J/∂U for one knot grid: a forward solve, the cost quadrature, a backward costate
 /// solve and the projection of ∂H/∂u on the spline basis.
 pub struct Evaluator<'a> {
     problem: &'a Problem,
     basis: SplineBasis,
     gradient: GradientKind,
-    param: Param,
+    param: KnotInput,
     channels: usize,
     integrator: Integrator,
     costate_integrator: Integrator,
@@ -186,6 +153,8 @@ pub struct Evaluator<'a> {
     nodes: Vec<(f64, f64)>,
     samples: Vec<f64>,
     cached: Option<(Vec<f64>, Solution, Costs)>,
+    /// The forward sensitivities' integrator and unit directions, made at the first Hessian.
+    sens: Option<(Integrator, UnitDirections)>,
     /// Forward solves done so far.
     pub evaluations: usize,
     /// Forward + backward solves with a gradient.
@@ -201,23 +170,8 @@ impl<'a> Evaluator<'a> {
         gradient: GradientKind,
     ) -> Result<Self, OptimizeError> {
         let basis = SplineBasis::new(problem.task.duration, knots)?;
-        let (param, channels) = match mode {
-            Mode::Free => {
-                let m = problem.moving.len();
-                let zeros = vec![0.0; knots * m];
-                (
-                    Param::Free(SplineInput::new(problem, basis.clone(), &zeros)?),
-                    m,
-                )
-            }
-            Mode::Line => {
-                let zeros = vec![0.0; knots];
-                (
-                    Param::Line(LineInput::new(problem, basis.clone(), &zeros)?),
-                    1,
-                )
-            }
-        };
+        let param = KnotInput::zeros(problem, mode, basis.clone())?;
+        let channels = KnotInput::channels_of(problem, mode);
         // ∂H/∂u oscillates with the arm's natural frequencies: panels of 4 Gauss points no
         // longer than a third of the highest one's period keep the projection accurate to
         // ~1e-7 even on coarse grids (4-point Gauss error ~ (ωh)⁸/10⁶ per panel).
@@ -240,6 +194,7 @@ impl<'a> Evaluator<'a> {
             costate_integrator,
             panels,
             cached: None,
+            sens: None,
             evaluations: 0,
             gradients: 0,
         })
@@ -251,11 +206,7 @@ impl<'a> Evaluator<'a> {
     }
 
     fn set(&mut self, x: &[f64]) -> Result<(), OptimizeError> {
-        match &mut self.param {
-            Param::Free(p) => p.set_values(x)?,
-            Param::Line(p) => p.set_values(x)?,
-        }
-        Ok(())
+        Ok(self.param.set_values(x)?)
     }
 
     /// Simulates at knot values `x` (cached), returning the costs.
@@ -283,13 +234,14 @@ impl<'a> Evaluator<'a> {
         let mut ham = Hamiltonian::new(self.problem, &self.param, fwd, &bwd);
         let m = self.problem.model.n_rigid();
         let mut dh = vec![0.0; m];
-        let project = |dh: &[f64], out: &mut [f64], param: &Param, moving: &[usize]| match param {
-            Param::Free(_) => {
+        let project = |dh: &[f64], out: &mut [f64], param: &KnotInput, moving: &[usize]| match param
+        {
+            KnotInput::Free(_) => {
                 for (c, &j) in moving.iter().enumerate() {
                     out[c] = dh[j];
                 }
             }
-            Param::Line(p) => {
+            KnotInput::Line(p) => {
                 out[0] = dh.iter().zip(p.direction()).map(|(a, b)| a * b).sum();
             }
         };
@@ -331,9 +283,82 @@ impl<'a> Evaluator<'a> {
         Ok(c)
     }
 
+    /// J, ∂J/∂U and ∂²J/∂U² at `x` from the forward sensitivities (crate::sensitivity): the
+    /// exact Hessian if `exact` (one costate solve more), the Gauss–Newton matrix plus the
+    /// Inputs term's exact Hessian otherwise. One forward solve (cached), one sensitivity solve
+    /// of dimension n·K for the K unknowns, and the quadrature.
+    pub fn derivatives_at(
+        &mut self,
+        x: &[f64],
+        exact: bool,
+    ) -> Result<(Costs, Derivatives), OptimizeError> {
+        let c = self.costs_at(x)?;
+        self.set(x)?;
+        if self.sens.is_none() {
+            let dirs = UnitDirections::new(self.problem, &self.param, &self.basis)?;
+            let dim = self.problem.model.n_state() * dirs.count();
+            let integ =
+                Integrator::new(dim, sensitivity_options(self.problem)).map_err(SimError::from)?;
+            self.sens = Some((integ, dirs));
+        }
+        let (_, fwd, _) = self.cached.as_ref().expect("costs_at caches the solution");
+        let (integ, dirs) = self.sens.as_mut().expect("made above");
+        let t0 = std::time::Instant::now();
+        let sens = sensitivities(self.problem, &self.param, dirs, fwd, integ)?;
+        if std::env::var("FLEX_PROFILE").is_ok() {
+            eprintln!(
+                "sens solve {:.1} ms, {:?}",
+                t0.elapsed().as_secs_f64() * 1e3,
+                sens.stats()
+            );
+        }
+        let bwd = if exact {
+            self.gradients += 1;
+            Some(costate(
+                self.problem,
+                &self.param,
+                fwd,
+                &mut self.costate_integrator,
+            )?)
+        } else {
+            None
+        };
+        let t1 = std::time::Instant::now();
+        let d = derivatives(
+            self.problem,
+            &self.param,
+            dirs,
+            fwd,
+            &sens,
+            bwd.as_ref(),
+            &self.nodes,
+        )?;
+        if std::env::var("FLEX_PROFILE").is_ok() {
+            eprintln!(
+                "quadrature {:.1} ms ({} nodes)",
+                t1.elapsed().as_secs_f64() * 1e3,
+                self.nodes.len()
+            );
+        }
+        Ok((c, d))
+    }
+
     /// The forward solution at the last evaluated point.
     pub fn last_solution(&self) -> Option<&Solution> {
         self.cached.as_ref().map(|(_, s, _)| s)
+    }
+}
+
+impl crate::trust_region::SecondOrderObjective for Evaluator<'_> {
+    fn dim(&self) -> usize {
+        self.basis.knot_count() * self.channels
+    }
+    fn value(&mut self, x: &[f64]) -> Result<f64, String> {
+        self.costs_at(x).map(|c| c.total).map_err(|e| e.to_string())
+    }
+    fn derivatives(&mut self, x: &[f64]) -> Result<(f64, Vec<f64>, DMatrix<f64>), String> {
+        let (c, d) = self.derivatives_at(x, true).map_err(|e| e.to_string())?;
+        Ok((c.total, d.gradient, d.hessian))
     }
 }
 
@@ -365,10 +390,7 @@ impl Objective for Evaluator<'_> {
         let (m, nc) = (self.problem.model.n_rigid(), self.problem.model.n_coords());
         let ch = self.channels;
         // ∂u_j/∂(channel c): 1 for the joint a free channel drives, the line's direction.
-        let du = |j: usize, c: usize| match &self.param {
-            Param::Free(_) => f64::from(u8::from(self.problem.moving[c] == j)),
-            Param::Line(p) => p.direction()[j],
-        };
+        let du = |j: usize, c: usize| self.param.joint_weight(j, c);
         let mut rows = Vec::with_capacity(2 * m);
         for w in [&a, &b] {
             for j in 0..m {

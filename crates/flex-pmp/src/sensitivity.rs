@@ -1,0 +1,337 @@
+//! Forward sensitivities of the state with respect to the knot values, and from them the
+//! gradient and the exact Hessian of J.
+//!
+//! With u(t) = Σ_k U_k ∂u/∂U_k(t) linear in the knot values, S_k(t) = ∂x(t)/∂U_k solves the
+//! linearised state equation along the trajectory,
+//!
+//! Ṡ_k = (∂f/∂x) S_k + (∂f/∂u) δu_k(t),  S_k(0) = 0,  δu_k = ∂u/∂U_k,
+//!
+//! one n-vector per unknown, all sharing the matrix ∂f/∂x: CVODE integrates them as one system
+//! of dimension n·K whose Newton matrix is block diagonal with one repeated block
+//! ([`flex_cvode::LinearSolver::BlockDiagonal`]). With L = ½xᵀQx + ½uᵀRu, Φ = ½x_eᵀPx_e and
+//! H = L + pᵀf the Hamiltonian (p the costate of thesis eq. 3.5–3.6), J's derivatives are
+//!
+//! ∂J/∂U_k = ∫ (S_kᵀ Q x + δu_kᵀ R u) dt + S_k(T)ᵀ P x_e,
+//! ∂²J/∂U_k∂U_l = ∫ z_kᵀ ∇²H z_l dt + S_k(T)ᵀ P S_l(T),  z_k = (S_k, δu_k),
+//!
+//! with ∇²H = diag(Q, R) + ∇²(pᵀf) (the second-order sensitivity formula of optimal control;
+//! the second derivatives of the trajectory drop out through the costate). Without the pᵀf
+//! term this is the Gauss–Newton matrix of J's sums of squares (strain, final state) plus the
+//! exact, constant Hessian of the Inputs term; the term is the curvature the residuals' own
+//! nonlinearity adds, which on these problems is what bends the low-cost valley (it is
+//! proportional to the costate, i.e. to how much vibration is left, but the Inputs term's
+//! curvature γT³ ∫φ² is smaller still).
+
+use crate::input::{JointInput, KnotInput};
+use crate::problem::Problem;
+use crate::simulate::SimError;
+use crate::spline::{Spline, SplineBasis, SplineError};
+use flex_cvode::{CallbackError, Integrator, LinearSolver, OdeSystem, Options, Solution};
+use flex_multibody::Workspace;
+use nalgebra::DMatrix;
+
+/// The input directions δu_k = ∂u/∂U_k of every unknown k (knot-major: k = knot·channels + c),
+/// from the cardinal splines of the knot grid.
+#[derive(Debug, Clone)]
+pub struct UnitDirections {
+    cardinals: Vec<Spline>,
+    /// ∂u_j/∂(channel c), row-major channels × joints.
+    weights: Vec<f64>,
+    channels: usize,
+    joints: usize,
+    phi: std::cell::RefCell<Vec<f64>>,
+}
+
+impl UnitDirections {
+    /// The unit directions of `input`'s parameterisation on `basis`.
+    pub fn new(
+        problem: &Problem,
+        input: &KnotInput,
+        basis: &SplineBasis,
+    ) -> Result<Self, SplineError> {
+        let channels = KnotInput::channels_of(problem, input.mode());
+        let joints = problem.model.n_rigid();
+        let cardinals = (0..basis.knot_count())
+            .map(|k| basis.cardinal_spline(k))
+            .collect::<Result<Vec<_>, _>>()?;
+        let mut weights = vec![0.0; channels * joints];
+        for c in 0..channels {
+            for j in 0..joints {
+                weights[c * joints + j] = input.joint_weight(j, c);
+            }
+        }
+        Ok(UnitDirections {
+            phi: std::cell::RefCell::new(vec![0.0; cardinals.len()]),
+            cardinals,
+            weights,
+            channels,
+            joints,
+        })
+    }
+
+    /// The number of unknowns K.
+    pub fn count(&self) -> usize {
+        self.cardinals.len() * self.channels
+    }
+
+    /// δu_k(t) for every k into `out[k·m + j]` (m joints; rad/s² per unit of U_k).
+    pub fn eval(&self, t: f64, out: &mut [f64]) {
+        let (ch, m) = (self.channels, self.joints);
+        let mut phi = self.phi.borrow_mut();
+        for (p, s) in phi.iter_mut().zip(&self.cardinals) {
+            *p = s.eval(t).u;
+        }
+        for (knot, &p) in phi.iter().enumerate() {
+            for c in 0..ch {
+                let k = knot * ch + c;
+                for j in 0..m {
+                    out[k * m + j] = p * self.weights[c * m + j];
+                }
+            }
+        }
+    }
+}
+
+/// The K forward sensitivities as one ODE of dimension n·K (block k = S_k) along a stored
+/// forward solution.
+pub struct SensitivityOde<'a, I: JointInput> {
+    problem: &'a Problem,
+    input: &'a I,
+    directions: &'a UnitDirections,
+    forward: &'a Solution,
+    ws: Workspace,
+    x: Vec<f64>,
+    u: Vec<f64>,
+    f: Vec<f64>,
+    fx: DMatrix<f64>,
+    fu: DMatrix<f64>,
+    du: Vec<f64>,
+}
+
+impl<'a, I: JointInput> SensitivityOde<'a, I> {
+    /// The sensitivities of `problem`'s state along `forward` (driven by `input`) to the
+    /// unknowns of `directions`.
+    pub fn new(
+        problem: &'a Problem,
+        input: &'a I,
+        directions: &'a UnitDirections,
+        forward: &'a Solution,
+    ) -> Self {
+        let (n, m) = (problem.model.n_state(), problem.model.n_rigid());
+        SensitivityOde {
+            problem,
+            input,
+            directions,
+            forward,
+            ws: problem.workspace(),
+            x: vec![0.0; n],
+            u: vec![0.0; m],
+            f: vec![0.0; n],
+            fx: DMatrix::zeros(n, n),
+            fu: DMatrix::zeros(n, m),
+            du: vec![0.0; m * directions.count()],
+        }
+    }
+
+    fn linearise(&mut self, t: f64) -> Result<(), CallbackError> {
+        self.forward.eval(t, &mut self.x);
+        self.input.accel(t, &mut self.u);
+        self.problem
+            .model
+            .state_jacobians_elastic(
+                &mut self.ws,
+                &self.x,
+                &self.u,
+                &mut self.f,
+                &mut self.fx,
+                &mut self.fu,
+            )
+            .map_err(|e| CallbackError::Fatal(e.to_string()))
+    }
+}
+
+impl<I: JointInput> OdeSystem for SensitivityOde<'_, I> {
+    fn dim(&self) -> usize {
+        self.problem.model.n_state() * self.directions.count()
+    }
+
+    fn rhs(&mut self, t: f64, y: &[f64], ydot: &mut [f64]) -> Result<(), CallbackError> {
+        self.linearise(t)?;
+        self.directions.eval(t, &mut self.du);
+        let (n, m) = (self.fx.nrows(), self.fu.ncols());
+        let nc = n / 2;
+        for (k, (s, sd)) in y.chunks_exact(n).zip(ydot.chunks_exact_mut(n)).enumerate() {
+            let du = &self.du[k * m..(k + 1) * m];
+            // The kinematic rows are exact copies: q̇ rows take the rate entries, the joint
+            // acceleration rows the input direction; only the elastic rows need ∂f/∂x.
+            sd[..nc].copy_from_slice(&s[nc..]);
+            sd[nc..nc + m].copy_from_slice(du);
+            for r in nc + m..n {
+                let mut v = 0.0;
+                for c in 0..n {
+                    v += self.fx[(r, c)] * s[c];
+                }
+                for c in 0..m {
+                    v += self.fu[(r, c)] * du[c];
+                }
+                sd[r] = v;
+            }
+        }
+        Ok(())
+    }
+
+    /// The block ∂f/∂x (the system is block diagonal with it).
+    fn jacobian(
+        &mut self,
+        t: f64,
+        _y: &[f64],
+        _fy: &[f64],
+        jac: &mut [f64],
+    ) -> Result<(), CallbackError> {
+        self.linearise(t)?;
+        jac.copy_from_slice(self.fx.as_slice());
+        Ok(())
+    }
+}
+
+/// CVODE settings for the sensitivities of `problem` with `count` unknowns: the forward
+/// simulation's method settings and tolerances (the sensitivities have the state's units per
+/// unit of U, of the same order on these problems), Adams–Newton, and the block-diagonal
+/// solver.
+pub fn sensitivity_options(problem: &Problem) -> Options {
+    let mut o = crate::simulate::method_options(problem, flex_cvode::Method::AdamsNewton);
+    o.linear_solver = LinearSolver::BlockDiagonal {
+        block: problem.model.n_state(),
+    };
+    o
+}
+
+/// Integrates the sensitivities from S(0) = 0 along `forward`.
+pub fn sensitivities<I: JointInput>(
+    problem: &Problem,
+    input: &I,
+    directions: &UnitDirections,
+    forward: &Solution,
+    integrator: &mut Integrator,
+) -> Result<Solution, SimError> {
+    let mut ode = SensitivityOde::new(problem, input, directions, forward);
+    let y0 = vec![0.0; ode.dim()];
+    Ok(integrator.solve(&mut ode, 0.0, &y0, problem.task.duration)?)
+}
+
+/// J's gradient and Hessian at one point, from the forward sensitivities (module docs).
+#[derive(Debug, Clone)]
+pub struct Derivatives {
+    /// ∂J/∂U (length K).
+    pub gradient: Vec<f64>,
+    /// ∂²J/∂U² (K × K, symmetric): exact with the costate term, Gauss–Newton without it.
+    pub hessian: DMatrix<f64>,
+}
+
+/// Assembles [`Derivatives`] by quadrature at `nodes` (t, weight; s) along the forward
+/// solution, the sensitivities and, for the exact Hessian, the costate `backward`. The nodes
+/// must integrate the piecewise-cubic inputs' products exactly (Gauss nodes within the knot
+/// intervals, as [`SplineBasis::composite_nodes`] gives) and resolve the arm's oscillations.
+#[allow(clippy::too_many_arguments)]
+pub fn derivatives<I: JointInput>(
+    problem: &Problem,
+    input: &I,
+    directions: &UnitDirections,
+    forward: &Solution,
+    sens: &Solution,
+    backward: Option<&Solution>,
+    nodes: &[(f64, f64)],
+) -> Result<Derivatives, SimError> {
+    let model = &problem.model;
+    let (n, m, s) = (model.n_state(), model.n_rigid(), model.n_elastic());
+    let kk = directions.count();
+    let r = problem.r_weight;
+    let elastic = problem.elastic_range();
+    let mut ws = problem.workspace();
+    let mut grad = vec![0.0; kk];
+    let mut hess = DMatrix::<f64>::zeros(kk, kk);
+    let (mut x, mut p, mut u) = (vec![0.0; n], vec![0.0; n], vec![0.0; m]);
+    let mut sv = vec![0.0; n * kk];
+    let mut du = vec![0.0; m * kk];
+    // Q S_k's elastic rows (s × K) and the node's z_k = (S_k, δu_k) ((n + m) × K).
+    let mut qs = DMatrix::<f64>::zeros(s, kk);
+    let mut z = DMatrix::<f64>::zeros(n + m, kk);
+    let mut w = DMatrix::<f64>::zeros(n + m, n + m);
+    let q = &problem.q_strain;
+    for &(t, wt) in nodes {
+        forward.eval(t, &mut x);
+        sens.eval(t, &mut sv);
+        input.accel(t, &mut u);
+        directions.eval(t, &mut du);
+        let xe = &x[elastic.clone()];
+        for k in 0..kk {
+            let sk = &sv[k * n..(k + 1) * n];
+            let duk = &du[k * m..(k + 1) * m];
+            let mut g = 0.0;
+            for a in 0..s {
+                let mut v = 0.0;
+                for b in 0..s {
+                    v += q[(a, b)] * sk[elastic.start + b];
+                }
+                qs[(a, k)] = v;
+                g += v * xe[a];
+            }
+            g += r * duk.iter().zip(&u).map(|(a, b)| a * b).sum::<f64>();
+            grad[k] += wt * g;
+            for i in 0..n {
+                z[(i, k)] = sk[i];
+            }
+            for j in 0..m {
+                z[(n + j, k)] = duk[j];
+            }
+        }
+        // Gauss–Newton part: Σ_ab S_ka Q_ab S_lb + r δu_k·δu_l.
+        for l in 0..kk {
+            for k in 0..=l {
+                let mut v = 0.0;
+                for a in 0..s {
+                    v += sv[k * n + elastic.start + a] * qs[(a, l)];
+                }
+                for j in 0..m {
+                    v += r * du[k * m + j] * du[l * m + j];
+                }
+                hess[(k, l)] += wt * v;
+            }
+        }
+        if let Some(bwd) = backward {
+            bwd.eval(t, &mut p);
+            model.hamiltonian_hessian(&mut ws, &x, &u, &p, &mut w)?;
+            let wz = &w * &z;
+            for l in 0..kk {
+                for k in 0..=l {
+                    let v: f64 = (0..n + m).map(|i| z[(i, k)] * wz[(i, l)]).sum();
+                    hess[(k, l)] += wt * v;
+                }
+            }
+        }
+    }
+    // The final-state terms.
+    let st = sens.final_state();
+    let xt = forward.final_state();
+    let mut pxe = vec![0.0; n];
+    problem.final_cost_gradient(xt, &mut pxe);
+    let mut ps = DMatrix::<f64>::zeros(n, kk);
+    for k in 0..kk {
+        let sk = &st[k * n..(k + 1) * n];
+        grad[k] += sk.iter().zip(&pxe).map(|(a, b)| a * b).sum::<f64>();
+        for i in 0..n {
+            ps[(i, k)] = (0..n).map(|j| problem.p[(i, j)] * sk[j]).sum();
+        }
+    }
+    for l in 0..kk {
+        for k in 0..=l {
+            let v: f64 = (0..n).map(|i| st[k * n + i] * ps[(i, l)]).sum();
+            hess[(k, l)] += v;
+            hess[(l, k)] = hess[(k, l)];
+        }
+    }
+    Ok(Derivatives {
+        gradient: grad,
+        hessian: hess,
+    })
+}
