@@ -168,6 +168,7 @@ pub fn generalized_eigen(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::exact::{angular_frequency, tip_body_roots};
     use approx::assert_relative_eq;
 
     // Deliberately non-unit properties so that wrong scalings show up.
@@ -177,7 +178,7 @@ mod tests {
 
     /// ω = λ² √(EI / (ρA L⁴)) for the dimensionless root λ = βL.
     fn omega_of(b: &Beam, lambda: f64) -> f64 {
-        lambda * lambda * (b.ei / (b.mass_per_length * b.length.powi(4))).sqrt()
+        angular_frequency(lambda, b.length, b.ei, b.mass_per_length)
     }
 
     /// βL of a FE angular frequency ω (inverse of `omega_of`).
@@ -185,94 +186,9 @@ mod tests {
         (omega / (b.ei / (b.mass_per_length * b.length.powi(4))).sqrt()).sqrt()
     }
 
-    /// Frequency equation of a clamped beam with tip mass ratio μ = M_t/(ρA L) and rotary
-    /// inertia ratio j = J_t/(ρA L³), divided by cosh λ to keep it O(1) for large λ.
-    ///
-    /// Derivation: w = A(cosh βx − cos βx) + B(sinh βx − sin βx) satisfies the clamp; the
-    /// natural boundary conditions of T − V with the tip body are EI w''(L) = J_t ω² w'(L) and
-    /// EI w'''(L) = −M_t ω² w(L). With ω² = β⁴EI/(ρA) these read
-    /// [(C+c) − jλ³(S+s)] A + [(S+s) − jλ³(C−c)] B = 0 and
-    /// [(S−s) + μλ(C−c)] A + [(C+c) + μλ(S−s)] B = 0 (C = cosh λ, c = cos λ, S, s likewise);
-    /// half their determinant is the expression below (checked by
-    /// `frequency_equation_is_half_the_boundary_determinant`).
-    fn frequency_equation(lambda: f64, mu: f64, j: f64) -> f64 {
-        let (s, c) = lambda.sin_cos();
-        let (sh, ch) = (lambda.sinh(), lambda.cosh());
-        let l3 = lambda.powi(3);
-        (1.0 + c * ch + lambda * mu * (c * sh - s * ch) - l3 * j * (ch * s + sh * c)
-            + l3 * lambda * mu * j * (1.0 - c * ch))
-            / ch
-    }
-
-    /// The first `count` positive roots of `f`, bracketed on a grid of step `step` and refined
-    /// by bisection to the limit of double precision.
-    fn roots(f: impl Fn(f64) -> f64, count: usize, step: f64) -> Vec<f64> {
-        let mut found = Vec::new();
-        let mut a = step;
-        while found.len() < count {
-            let b = a + step;
-            let (fa, fb) = (f(a), f(b));
-            if fa == 0.0 {
-                found.push(a);
-            } else if fa * fb < 0.0 {
-                let (mut lo, mut hi, flo) = (a, b, fa);
-                for _ in 0..200 {
-                    let mid = 0.5 * (lo + hi);
-                    if mid <= lo || mid >= hi {
-                        break;
-                    }
-                    if f(mid) * flo > 0.0 {
-                        lo = mid;
-                    } else {
-                        hi = mid;
-                    }
-                }
-                found.push(0.5 * (lo + hi));
-            }
-            a = b;
-        }
-        found
-    }
-
-    #[test]
-    fn frequency_equation_is_half_the_boundary_determinant() {
-        for &(lambda, mu, j) in &[
-            (0.7, 0.0, 0.0),
-            (2.3, 25.0, 0.0),
-            (4.1, 3.0, 0.02),
-            (9.0, 0.5, 0.3),
-        ] {
-            let (s, c) = f64::sin_cos(lambda);
-            let (sh, ch) = (lambda.sinh(), lambda.cosh());
-            let l3 = lambda.powi(3);
-            let a11 = (ch + c) - j * l3 * (sh + s);
-            let a12 = (sh + s) - j * l3 * (ch - c);
-            let a21 = (sh - s) + mu * lambda * (ch - c);
-            let a22 = (ch + c) + mu * lambda * (sh - s);
-            let det = a11 * a22 - a12 * a21;
-            // Same quantity summed differently: rounding relative to the largest term, which is
-            // up to λ⁴μj·cosh² λ.
-            let scale = (1.0 + l3 * lambda * mu * j + lambda * mu + l3 * j) * ch * ch;
-            assert!(
-                (0.5 * det / ch - frequency_equation(lambda, mu, j)).abs() <= 1e-13 * scale / ch,
-                "λ={lambda} μ={mu} j={j}"
-            );
-        }
-    }
-
-    #[test]
-    fn bare_cantilever_roots_match_tabulated_values() {
-        let tabulated = [1.875104, 4.694091, 7.854757];
-        let computed = roots(|l| frequency_equation(l, 0.0, 0.0), 3, 0.05);
-        for (t, c) in tabulated.iter().zip(&computed) {
-            // Tabulated to 6 decimals.
-            assert!((t - c).abs() < 6e-7, "{t} vs {c}");
-        }
-    }
-
     #[test]
     fn frequencies_converge_to_euler_bernoulli_closed_form() {
-        let exact = roots(|l| frequency_equation(l, 0.0, 0.0), 3, 0.05);
+        let exact = tip_body_roots(0.0, 0.0, 3);
         let mut previous = f64::INFINITY;
         let mut report = Vec::new();
         for elements in [1, 2, 4, 8, 16] {
@@ -323,7 +239,7 @@ mod tests {
                 rotary_inertia: j * beam_mass * b.length * b.length,
             };
             let modes = cantilever_modes(&b, &tip).unwrap();
-            let exact = roots(|l| frequency_equation(l, mu, j), 2, 0.01);
+            let exact = tip_body_roots(mu, j, 2);
             // Measured with 24 elements: worst 4.97e-7 (μ = 25, j = 0, mode 2, λ = 3.93); the
             // others are 3e-10 … 8e-8. The FE value must also lie above the exact one
             // (Rayleigh–Ritz, the tip body being represented exactly).

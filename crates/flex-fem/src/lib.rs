@@ -7,6 +7,7 @@ pub mod beam;
 pub mod cantilever;
 pub mod element;
 pub mod error;
+pub mod exact;
 pub mod hermite;
 
 pub use beam::{Beam, Location};
