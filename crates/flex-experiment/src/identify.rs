@@ -14,7 +14,7 @@ use crate::fit::{fit_damped_sinusoid, DampedSinusoid};
 use crate::gauges::GaugeEstimator;
 use crate::params::{Param, ParamKind};
 use crate::records::GaugeRecord;
-use crate::spectrum::{default_segment, peaks, welch, Spectrum};
+use crate::spectrum::{default_segment, peaks, welch, Spectrum, NATURAL_FREQUENCY_PEAKS};
 use flex_multibody::desc::ChainDesc;
 use flex_multibody::{GravityStiffness, Model};
 
@@ -102,14 +102,12 @@ pub struct RecordAnalysis {
     pub slope_psd: Spectrum,
     /// Welch PSD of the tip deflection, m²/Hz.
     pub deflection_psd: Spectrum,
-    /// Peaks of the slope PSD, Hz.
+    /// Peaks of the slope PSD that stand out of the noise
+    /// ([`NATURAL_FREQUENCY_PEAKS`]), ascending, Hz.
     pub peaks_hz: Vec<f64>,
     /// The decaying sinusoid fitted to the tip slope at its lowest peak.
     pub fit: DampedSinusoid,
 }
-
-/// Relative height (to the largest) above which a spectral bin may be a peak.
-const PEAK_REL: f64 = 1e-3;
 
 /// Analyses a record with the planning beam's estimator: the first two gauge columns are M₁
 /// and M₂ at the estimator's positions.
@@ -125,14 +123,9 @@ pub fn analyse_record(rec: &GaugeRecord, est: &GaugeEstimator) -> Result<RecordA
     let nseg = default_segment(n);
     let slope_psd = welch(&slope, fs, nseg)?;
     let deflection_psd = welch(&defl, fs, nseg)?;
-    // A peak must also stand a decade above the median (the noise floor).
-    let mut sorted = slope_psd.psd[1..].to_vec();
-    sorted.sort_by(f64::total_cmp);
-    let floor = sorted[sorted.len() / 2];
-    let df = slope_psd.freq[1];
-    let peaks_hz: Vec<f64> = peaks(&slope_psd, PEAK_REL)
-        .into_iter()
-        .filter(|&f| slope_psd.psd[(f / df).round() as usize] > 10.0 * floor)
+    let peaks_hz: Vec<f64> = peaks(&slope_psd, &NATURAL_FREQUENCY_PEAKS)
+        .iter()
+        .map(|p| p.freq_hz)
         .collect();
     let f0 = *peaks_hz.first().ok_or_else(|| {
         input("no spectral peak stands above the noise: is this a free-vibration record?")
@@ -367,7 +360,13 @@ pub fn identify(
     for (i, p) in avg.psd.iter_mut().enumerate() {
         *p = same.iter().map(|r| r.slope_psd.psd[i]).sum::<f64>() / same.len() as f64;
     }
-    let mut measured: Vec<f64> = peaks(&avg, PEAK_REL);
+    // Only peaks that stand out of the noise, as for a single record: averaging lowers the
+    // noise's scatter, not its level, so a global height threshold would list noise ripples
+    // and the skirts of the first mode as frequencies.
+    let mut measured: Vec<f64> = peaks(&avg, &NATURAL_FREQUENCY_PEAKS)
+        .iter()
+        .map(|p| p.freq_hz)
+        .collect();
     let df = grid.freq[1];
     // The fitted frequency replaces the peak it refines (the lowest one, within two bins).
     measured.retain(|&f| (f - target).abs() > 2.0 * df);
