@@ -14,6 +14,24 @@
 //! least integrated coupling, and [`trajectory`] turns such a path into a joint-angle history with
 //! the quintic's speed profile (an initial guess for the optimiser).
 //!
+//! REMSPATIAL's forearm rolls about its own axis, so its shoulder coupling scales as cos² of
+//! the elbow angle (and the elbow's own coupling vanishes):
+//!
+//! ```
+//! use flex_coupling::coupling_matrix;
+//! use flex_multibody::{file::load_model, Model};
+//! use std::path::Path;
+//!
+//! let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/remspatial.toml");
+//! let model = Model::new(load_model(Path::new(path)).unwrap());
+//! let mut ws = model.workspace();
+//! let level = coupling_matrix(&model, &mut ws, &[0.0, 0.0]).unwrap();
+//! let rolled = coupling_matrix(&model, &mut ws, &[0.0, 60f64.to_radians()]).unwrap();
+//! assert!(level[(0, 0)] > 0.0);
+//! assert!((rolled[(0, 0)] / level[(0, 0)] - 0.25).abs() < 1e-12);
+//! assert!(rolled[(1, 1)].abs() < 1e-12 * level[(0, 0)]);
+//! ```
+//!
 //! Q̃'s units are those of (M_ee⁻¹ M_reᵀ)ᵀ K⁻¹ (M_ee⁻¹ M_reᵀ) per rad² of joint motion: mixed
 //! (m/N, rad/(N·m)) because q_e mixes deflections and rotations. Only relative values (shading,
 //! directions, path costs) carry meaning.

@@ -79,8 +79,22 @@ fn pd_tracks_testbed_polynomial() {
     // The slew must actually have happened: the shoulder ends within 1° of 120°.
     let last = log.rows.last().unwrap();
     assert!((last.q[0].to_degrees() - 120.0).abs() < 1.0);
-    // Vibration was excited and measured: positive strain cost, strain energy peaks mid-motion.
-    assert!(a.costs.strain > 0.0 && a.costs.total >= a.costs.strain);
+    // Vibration was excited and measured as the model predicts: the measured strain cost
+    // within 3 % of the model's for the quintic (the independent reference's Strain for
+    // testbed-task1, tests/reference/reference.json; measured 0.7 % below: the plant's truth
+    // differs from the model and its gauges are noisy, see cli_experiment.rs).
+    let reference: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(root().join("tests/reference/reference.json")).unwrap(),
+    )
+    .unwrap();
+    let model_strain = reference["polynomial"]["testbed-task1"]["costs"]["Strain"]
+        .as_f64()
+        .unwrap();
+    assert!(
+        (a.costs.strain - model_strain).abs() <= 0.03 * model_strain,
+        "measured strain {} vs model {model_strain}",
+        a.costs.strain
+    );
     assert!(elapsed < 60.0, "the 4 s run took {elapsed} s");
 }
 

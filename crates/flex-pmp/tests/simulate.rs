@@ -47,10 +47,9 @@ fn polynomial_of_every_task_passes_the_energy_check() {
             "{name}: energy check {:.2e}",
             a.energy_check_max_rel_error
         );
+        // The costs' values are checked against the independent reference in
+        // `reference_quintic.rs`; here only that the motion excites the beam.
         assert!(a.costs.strain > 0.0 && a.costs.inputs > 0.0 && a.costs.final_ >= 0.0);
-        assert!(
-            (a.costs.total - (a.costs.final_ + a.costs.strain + a.costs.inputs)).abs() <= 1e-15
-        );
     }
 }
 

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::process::Output;
 
 mod common;
-use common::{flex, stderr, temp_dir};
+use common::{flex, root, stderr, temp_dir};
 
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
@@ -43,7 +43,7 @@ fn polynomial_csv(dir: &Path) -> PathBuf {
 
 /// The polynomial on the emulated testbed: log.csv has 401 rows of the documented columns,
 /// summary.json has table 4.4's errors (below 1°, as the thesis's) and table 4.6's costs
-/// (strain > 0, total = sum of the parts to round-off), and both figures are written.
+/// (the measured strain close to the model's), and both figures are written.
 #[test]
 fn run_experiment_polynomial() {
     let dir = temp_dir("run");
@@ -74,13 +74,21 @@ fn run_experiment_polynomial() {
     assert_eq!(angle.len(), 2);
     assert!(angle.iter().all(|&a| a < 1.0), "{angle:?}");
     assert_eq!(numbers(&sum["tracking_error"]["rate_rad_s"]).len(), 2);
-    let c = &sum["cost"];
-    let parts: f64 = ["final", "strain", "inputs"]
-        .iter()
-        .map(|k| c[k].as_f64().unwrap())
-        .sum();
-    assert!(c["strain"].as_f64().unwrap() > 0.0);
-    assert!((c["total"].as_f64().unwrap() - parts).abs() <= 1e-12 * parts);
+    // The measured strain cost (table 4.6) against the model's for the same motion, the
+    // independent reference's Strain of the quintic on testbed-task1 (6.515e-4,
+    // tests/reference/reference.json). The plant is not the model (two elements, a 5 % softer
+    // hinge, 0.5 % damping, noisy gauges read through the one-element estimator), and the PD
+    // lags the set points: measured 0.7 % below. 3 % still catches a wrong scale of the gauge
+    // estimate or of Q, or the hinge's spring energy counted as strain.
+    let reference = json(&root().join("tests/reference/reference.json"));
+    let model_strain = reference["polynomial"]["testbed-task1"]["costs"]["Strain"]
+        .as_f64()
+        .unwrap();
+    let strain = sum["cost"]["strain"].as_f64().unwrap();
+    assert!(
+        (strain - model_strain).abs() <= 0.03 * model_strain,
+        "measured strain {strain} vs model {model_strain}"
+    );
     for fig in ["rates.svg", "strain_energy.svg"] {
         assert!(
             std::fs::read_to_string(out.join(fig))
@@ -129,8 +137,10 @@ fn vibration_test_and_identify() {
     let sum = json(&out.join("summary.json"));
     let after = numbers(&sum["model_frequencies_hz_after"]);
     let measured = numbers(&sum["measured_frequencies_hz"]);
-    // Truth: the plant file's two-element beam on a 640 N·m/rad hinge.
-    let truth = 2.21434;
+    // Truth: the locked first frequency of the plant file's truth model (its two-element beam
+    // on a 640 N·m/rad hinge, gravity included), 2.2143 Hz. `natural_modes` itself is checked
+    // against the independent reference in flex-multibody's `reference_modes` test.
+    let truth = plant_first_frequency("plants/testbed.toml");
     assert!((measured[0] - truth).abs() < 0.02 * truth, "{measured:?}");
     assert!((after[0] - measured[0]).abs() < 1e-6 * measured[0]);
     assert!(sum["damping_ratio"].as_f64().unwrap() > 0.0);
@@ -147,6 +157,58 @@ fn vibration_test_and_identify() {
     for (a, b) in back.iter().zip(&after) {
         assert!((a - b).abs() < 1e-9 * b, "{back:?} vs {after:?}");
     }
+}
+
+/// The first natural frequency (Hz) of a plant file's truth model with the joints locked at 0.
+fn plant_first_frequency(plant: &str) -> f64 {
+    let config = flex_experiment::plant_file::load_plant(&root().join(plant)).unwrap();
+    let model = flex_multibody::Model::new(config.truth);
+    let mut ws = model.workspace();
+    let q_r = vec![0.0; model.n_rigid()];
+    model
+        .natural_modes(&mut ws, &q_r, flex_multibody::GravityStiffness::Include)
+        .unwrap()
+        .frequencies_hz[0]
+}
+
+/// `flex identify` on the records of the independent truth testbed (`tests/reference/vibration`:
+/// 4 elements, 610 N·m/rad, ζ = 1.2 %, 2 % gauge noise; its `truth.json`): the first measured
+/// frequency is the truth's first mode within 1 % (not a noise peak), the fitted hinge
+/// stiffness within 2 % and the damping ratio within 15 %.
+#[test]
+fn identify_independent_reference_records() {
+    let dir = temp_dir("identify-reference");
+    let out = dir.join("id");
+    let o = flex(&[
+        "identify",
+        "tests/reference/vibration/pluck.csv",
+        "tests/reference/vibration/strike.csv",
+        "tests/reference/vibration/slap.csv",
+        "--model",
+        "models/testbed.toml",
+        "--out",
+        s(&out),
+        "--free",
+        "hinge.stiffness",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let truth = json(&root().join("tests/reference/vibration/truth.json"));
+    let f1 = truth["f1_hz"].as_f64().unwrap();
+    let sum = json(&out.join("summary.json"));
+    let measured = numbers(&sum["measured_frequencies_hz"]);
+    assert!(
+        (measured[0] - f1).abs() <= 0.01 * f1,
+        "{measured:?} vs {f1}"
+    );
+    let stiffness = sum["parameters"]["elbow.hinge.stiffness"]["after"]
+        .as_f64()
+        .unwrap();
+    let k = truth["hinge_stiffness"].as_f64().unwrap();
+    assert!((stiffness - k).abs() <= 0.02 * k, "{stiffness} vs {k}");
+    let zeta = sum["damping_ratio"].as_f64().unwrap();
+    let zeta_truth = truth["damping_ratio"].as_f64().unwrap();
+    assert!((zeta - zeta_truth).abs() <= 0.15 * zeta_truth, "{zeta}");
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// Bad input exits 2 with a message saying what is wrong, and writes nothing.

@@ -199,7 +199,29 @@ fn polynomial_writes_trajectory_summary_and_figures() {
     let keys: Vec<&str> = c.keys().map(String::as_str).collect();
     assert_eq!(keys, ["final", "inputs", "strain", "total"]);
     assert!(c.values().all(|v| v.is_finite() && *v >= 0.0), "{c:?}");
-    assert!((c["total"] - (c["final"] + c["strain"] + c["inputs"])).abs() <= 1e-15 * c["total"]);
+    // The costs as the independent reference has them (tests/reference/reference.json, the
+    // quintic on testbed-task1): this run integrates at the task's rtol 1e-8, which leaves the
+    // small Final (9.3e-6) 4.5e-7 relative off the reference and the others below 1e-8
+    // (crates/flex-pmp/tests/reference_quintic.rs compares at the reference's tolerances).
+    let reference: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(root().join("tests/reference/reference.json")).unwrap(),
+    )
+    .unwrap();
+    let r = &reference["polynomial"]["testbed-task1"]["costs"];
+    for (key, ref_key, tol) in [
+        ("final", "Final", 1e-5),
+        ("strain", "Strain", 1e-6),
+        ("inputs", "Inputs", 1e-6),
+        ("total", "Total", 1e-6),
+    ] {
+        let e = r[ref_key].as_f64().unwrap();
+        let rel = (c[key] - e).abs() / e;
+        assert!(
+            rel <= tol,
+            "{key}: {} vs reference {e} (rel {rel:.1e})",
+            c[key]
+        );
+    }
     // Inputs = ½ γ T³ ∫ q̈² dt = ½ γ Δ² ∫₀¹ σ''² dτ = ½ γ Δ² · 120/7 for the quintic, ≈ 3.76e-9
     // (benchmarks.md). The quadrature integrates u², a polynomial of degree 6 per interval,
     // exactly, so only rounding remains.
