@@ -24,6 +24,13 @@ for t in pluck strike slap; do
 done
 "$FLEX" identify "$OUT"/vibration/{pluck,strike,slap}.csv --model models/testbed.toml \
   --out "$OUT/identify" --free hinge.stiffness
+# The independent truth testbed's records (tests/reference/vibration): the hinge fitted, and
+# the beam's EI fitted with the hinge left at the model's (wrong) value.
+REF=tests/reference/vibration
+for free in hinge.stiffness ei; do
+  "$FLEX" identify "$REF"/{pluck,strike,slap}.csv --model models/testbed.toml \
+    --out "$OUT/reference-identify/$free" --free "$free"
+done
 
 # 2. Trajectories: `flex compare` optimises Constrained and Optimal and simulates all three
 #    on the planning model (tables 4.5/4.7); each is then run on the emulated plant.
@@ -84,6 +91,33 @@ if os.path.exists(idp):
           f"Measured first frequency {s['measured_frequencies_hz'][0]:.4f} Hz (thesis: 2.5 Hz), damping ratio {s['damping_ratio']:.4f} (thesis: < 1 %).",
           f"Model first frequency {s['model_frequencies_hz_before'][0]:.4f} → {s['model_frequencies_hz_after'][0]:.4f} Hz; "
           + ", ".join(f"{k} {v['before']} → {v['after']:.2f}" for k, v in s["parameters"].items()) + " (thesis: 672 N·m/rad).", ""]
+truth_path = "tests/reference/vibration/truth.json"
+ref = {f: os.path.join(out, "reference-identify", f, "summary.json") for f in ["hinge.stiffness", "ei"]}
+if os.path.exists(truth_path) and all(os.path.exists(p) for p in ref.values()):
+    truth = json.load(open(truth_path))
+    tf = truth["frequencies_hz"]
+    runs = {f: json.load(open(p)) for f, p in ref.items()}
+    measured = runs["hinge.stiffness"]["measured_frequencies_hz"]
+    truth_value = {"hinge.stiffness": truth["hinge_stiffness"], "ei": None}
+    L += ["## Identification on independent records: a right and a mis-specified model", "",
+          "Records of the independent truth testbed (`tests/reference/vibration/`: 4 beam elements, hinge "
+          f"{truth['hinge_stiffness']:g} N·m/rad, ζ = {truth['damping_ratio']:g}, true frequencies "
+          + ", ".join(f"{f:.4f}" for f in tf[:3]) + " Hz), identified with `models/testbed.toml` (1 element, hinge 672 N·m/rad). "
+          "Measured frequencies " + ", ".join(f"{f:.4f}" for f in measured) + f" Hz, damping ratio {runs['hinge.stiffness']['damping_ratio']:.4f}.", "",
+          "| fitted | before | after | bias | model f₁, f₂, f₃ (Hz) | f₂ against the measured f₂ |", "|---|---|---|---|---|---|"]
+    for f, s in runs.items():
+        (name, p), = s["parameters"].items()
+        after = p["after"]
+        # The truth's EI is the model's: the truth differs in its hinge, mesh and damping only.
+        truth_v = truth_value[f] if truth_value[f] is not None else p["before"]
+        fa = s["model_frequencies_hz_after"]
+        label = f"`{name}`" + ("" if f == "hinge.stiffness" else " (hinge held at 672)")
+        L.append(f"| {label} | {p['before']:.4g} | {after:.4g} | {100 * (after / truth_v - 1):+.3f} % | "
+                 + ", ".join(f"{x:.3f}" for x in fa[:3]) + f" | {100 * (fa[1] / measured[1] - 1):+.2f} % |")
+    L += ["", "Both fits match f₁ exactly, so f₁ alone cannot tell them apart. With the hinge wrong (10 % too stiff), "
+          "the fit makes up for it with a softer beam: EI comes out biased low, and the model then misplaces the "
+          "higher modes, a shift the measured second peak shows (the right model predicts it to about 0.1 %). A fitted parameter is only as good as the parameters held fixed; compare the predicted higher "
+          "frequencies with the measured ones before trusting it.", ""]
 L += ["## Table 4.4: maximum absolute tracking errors", "",
       "| Task | Trajectory | shoulder (deg) | elbow (deg) | shoulder (rad/s) | elbow (rad/s) |", "|---|---|---|---|---|---|"]
 missing = []
