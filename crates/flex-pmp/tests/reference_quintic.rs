@@ -9,21 +9,14 @@
 //! or objective weight here shows up as a difference (docs/method.md, "How the tests catch a
 //! wrong model").
 
+mod common;
+
+use common::{root, TASKS};
 use flex_cvode::Integrator;
 use flex_pmp::input::QuinticInput;
 use flex_pmp::problem::Problem;
 use flex_pmp::simulate::{costs, integrator_options, simulate};
-use flex_pmp::task::load_task;
-use std::path::{Path, PathBuf};
-
-const TASKS: [&str; 6] = [
-    "remspatial",
-    "remgravity-slow",
-    "remgravity-fast",
-    "laura-sara",
-    "testbed-task1",
-    "testbed-task2",
-];
+use std::path::Path;
 
 /// Costs: relative agreement required. With both integrations at rtol 1e-11 the measured
 /// differences are ≤ 1.2e-6 (testbed-task2's Final, 1.7e-9 in absolute terms, set by the final
@@ -36,16 +29,11 @@ const STRAIN_TOL: f64 = 1e-4;
 /// they differ by integration error alone (measured ≤ 1.3e-12).
 const JOINT_TOL: f64 = 1e-9;
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
 /// The task, integrated at the reference's tolerances: the comparison is of the model, so the
 /// integration error of both sides must be far below the tolerances above (at the tasks'
 /// default rtol 1e-8, testbed-task2's tiny Final differs by 3.7e-5 relative).
 fn problem(name: &str) -> Problem {
-    let path = root().join("tasks").join(format!("{name}.toml"));
-    let mut p = Problem::new(load_task(&path).unwrap_or_else(|e| panic!("{e}"))).unwrap();
+    let mut p = common::problem(name);
     p.task.integrator.rtol = 1e-11;
     p.task.integrator.atol = 1e-13;
     p

@@ -2,30 +2,15 @@
 //! thesis §3.2.4, the costs' basic properties, and the cost quadrature against the rule it
 //! replaced.
 
+mod common;
+
+use common::{problem, TASKS};
 use flex_cvode::{Integrator, Solution};
 use flex_pmp::input::{JointInput, LineInput, QuinticInput, SplineInput};
 use flex_pmp::optimize::{initial_guess, Mode};
 use flex_pmp::problem::{Costs, Problem};
 use flex_pmp::simulate::{analyse, costs, integrator_options, simulate};
 use flex_pmp::spline::{gauss_legendre, SplineBasis};
-use flex_pmp::task::load_task;
-use std::path::PathBuf;
-
-const TASKS: [&str; 6] = [
-    "remspatial",
-    "remgravity-slow",
-    "remgravity-fast",
-    "laura-sara",
-    "testbed-task1",
-    "testbed-task2",
-];
-
-fn problem(name: &str) -> Problem {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../tasks")
-        .join(format!("{name}.toml"));
-    Problem::new(load_task(&path).unwrap_or_else(|e| panic!("{e}"))).unwrap()
-}
 
 #[test]
 fn polynomial_of_every_task_passes_the_energy_check() {
