@@ -155,6 +155,9 @@ pub struct Evaluator<'a> {
     cached: Option<(Vec<f64>, Solution, Costs)>,
     /// The forward sensitivities' integrator and unit directions, made at the first Hessian.
     sens: Option<(Integrator, UnitDirections)>,
+    /// The point, sensitivities and derivatives of the last [`Evaluator::derivatives_at`], for
+    /// second-order corrections.
+    last_derivatives: Option<(Vec<f64>, Solution, Derivatives)>,
     /// Forward solves done so far.
     pub evaluations: usize,
     /// Forward + backward solves with a gradient.
@@ -195,6 +198,7 @@ impl<'a> Evaluator<'a> {
             panels,
             cached: None,
             sens: None,
+            last_derivatives: None,
             evaluations: 0,
             gradients: 0,
         })
@@ -303,15 +307,7 @@ impl<'a> Evaluator<'a> {
         }
         let (_, fwd, _) = self.cached.as_ref().expect("costs_at caches the solution");
         let (integ, dirs) = self.sens.as_mut().expect("made above");
-        let t0 = std::time::Instant::now();
         let sens = sensitivities(self.problem, &self.param, dirs, fwd, integ)?;
-        if std::env::var("FLEX_PROFILE").is_ok() {
-            eprintln!(
-                "sens solve {:.1} ms, {:?}",
-                t0.elapsed().as_secs_f64() * 1e3,
-                sens.stats()
-            );
-        }
         let bwd = if exact {
             self.gradients += 1;
             Some(costate(
@@ -323,7 +319,6 @@ impl<'a> Evaluator<'a> {
         } else {
             None
         };
-        let t1 = std::time::Instant::now();
         let d = derivatives(
             self.problem,
             &self.param,
@@ -333,14 +328,37 @@ impl<'a> Evaluator<'a> {
             bwd.as_ref(),
             &self.nodes,
         )?;
-        if std::env::var("FLEX_PROFILE").is_ok() {
-            eprintln!(
-                "quadrature {:.1} ms ({} nodes)",
-                t1.elapsed().as_secs_f64() * 1e3,
-                self.nodes.len()
-            );
-        }
+        self.last_derivatives = Some((x.to_vec(), sens, d.clone()));
         Ok((c, d))
+    }
+
+    /// The second-order correction of a step `s` from `x` (the point of the last
+    /// [`Evaluator::derivatives_at`]): with J = ½|r|² + Inputs, the part of r(x + s) that its
+    /// linearisation at x missed, e = r(x + s) − r(x) − J_r s, pulled back by a Gauss–Newton
+    /// step d = −(J_rᵀJ_r + ∇²Inputs)⁻¹ J_rᵀe. One quadrature along the trial's (cached)
+    /// trajectory with the sensitivities at x; no new solve but the trial's own.
+    pub fn correction_at(&mut self, x: &[f64], s: &[f64]) -> Option<Vec<f64>> {
+        let trial: Vec<f64> = x.iter().zip(s).map(|(a, b)| a + b).collect();
+        self.costs_at(&trial).ok()?;
+        let (lx, sens, d) = self.last_derivatives.as_ref()?;
+        if lx.as_slice() != x {
+            return None;
+        }
+        let (cx, fwd, _) = self.cached.as_ref()?;
+        if cx != &trial {
+            return None;
+        }
+        let k = d.gradient.len();
+        let g_trial =
+            crate::sensitivity::residual_gradient(self.problem, sens, fwd, k, &self.nodes);
+        let sv = nalgebra::DVector::from_column_slice(s);
+        let gs = &d.gauss_newton * &sv;
+        let e = nalgebra::DVector::from_iterator(
+            k,
+            (0..k).map(|i| g_trial[i] - d.residual_gradient[i] - gs[i]),
+        );
+        let chol = (&d.gauss_newton + &d.inputs).cholesky()?;
+        Some((-chol.solve(&e)).as_slice().to_vec())
     }
 
     /// The forward solution at the last evaluated point.
@@ -356,9 +374,20 @@ impl crate::trust_region::SecondOrderObjective for Evaluator<'_> {
     fn value(&mut self, x: &[f64]) -> Result<f64, String> {
         self.costs_at(x).map(|c| c.total).map_err(|e| e.to_string())
     }
+    fn value_and_gradient(&mut self, x: &[f64]) -> Result<(f64, Vec<f64>), String> {
+        let mut g = vec![0.0; x.len()];
+        let c = self.gradient_at(x, &mut g).map_err(|e| e.to_string())?;
+        Ok((c.total, g))
+    }
     fn derivatives(&mut self, x: &[f64]) -> Result<(f64, Vec<f64>, DMatrix<f64>), String> {
         let (c, d) = self.derivatives_at(x, true).map_err(|e| e.to_string())?;
         Ok((c.total, d.gradient, d.hessian))
+    }
+    fn correction(&mut self, x: &[f64], s: &[f64]) -> Option<Vec<f64>> {
+        if std::env::var("NO_SOC").is_ok() {
+            return None;
+        }
+        self.correction_at(x, s)
     }
 }
 

@@ -219,13 +219,104 @@ pub fn sensitivities<I: JointInput>(
     Ok(integrator.solve(&mut ode, 0.0, &y0, problem.task.duration)?)
 }
 
-/// J's gradient and Hessian at one point, from the forward sensitivities (module docs).
+/// J's gradient and Hessian at one point, from the forward sensitivities (module docs), and
+/// their parts: J = ½|r|² + Inputs with the residuals r of the Strain and Final terms.
 #[derive(Debug, Clone)]
 pub struct Derivatives {
     /// ∂J/∂U (length K).
     pub gradient: Vec<f64>,
     /// ∂²J/∂U² (K × K, symmetric): exact with the costate term, Gauss–Newton without it.
     pub hessian: DMatrix<f64>,
+    /// The residuals' part of the gradient, J_rᵀ r = ∫ S_eᵀ Q x_e dt + S(T)ᵀ P x_e.
+    pub residual_gradient: Vec<f64>,
+    /// The Gauss–Newton matrix of the residuals, J_rᵀ J_r = ∫ S_eᵀ Q S_e dt + S(T)ᵀ P S(T).
+    pub gauss_newton: DMatrix<f64>,
+    /// The Inputs term's Hessian, γT³ ∫ δu_kᵀ δu_l dt (constant for a knot grid).
+    pub inputs: DMatrix<f64>,
+}
+
+/// Per-node accumulation shared by [`derivatives`] and [`residual_gradient`]: S_k's elastic
+/// rows at t into `sv` and Q S_k into `qs`.
+struct NodeScratch {
+    x: Vec<f64>,
+    sv: Vec<f64>,
+    qs: DMatrix<f64>,
+}
+
+impl NodeScratch {
+    fn new(problem: &Problem, k: usize) -> Self {
+        let (n, s) = (problem.model.n_state(), problem.model.n_elastic());
+        NodeScratch {
+            x: vec![0.0; n],
+            sv: vec![0.0; n * k],
+            qs: DMatrix::zeros(s, k),
+        }
+    }
+
+    /// x(t) and S(t) from the solutions, Q S_k into `qs`; returns ∫-weight-free J_rᵀ r at t
+    /// added into `g` with weight `wt`.
+    fn residual_at(
+        &mut self,
+        problem: &Problem,
+        forward: &Solution,
+        sens: &Solution,
+        t: f64,
+        wt: f64,
+        g: &mut [f64],
+    ) {
+        let n = problem.model.n_state();
+        let el = problem.elastic_range();
+        let s = el.len();
+        let q = &problem.q_strain;
+        forward.eval(t, &mut self.x);
+        sens.eval(t, &mut self.sv);
+        for (k, gk) in g.iter_mut().enumerate() {
+            let sk = &self.sv[k * n..(k + 1) * n];
+            let mut v = 0.0;
+            for a in 0..s {
+                let mut qa = 0.0;
+                for b in 0..s {
+                    qa += q[(a, b)] * sk[el.start + b];
+                }
+                self.qs[(a, k)] = qa;
+                v += qa * self.x[el.start + a];
+            }
+            *gk += wt * v;
+        }
+    }
+}
+
+/// S(T)ᵀ P x_e(T) added into `g`, for the final state `xt` and sensitivities `st` (n·K).
+fn add_final_residual(problem: &Problem, st: &[f64], xt: &[f64], g: &mut [f64]) {
+    let n = problem.model.n_state();
+    let mut pxe = vec![0.0; n];
+    problem.final_cost_gradient(xt, &mut pxe);
+    for (k, gk) in g.iter_mut().enumerate() {
+        *gk += st[k * n..(k + 1) * n]
+            .iter()
+            .zip(&pxe)
+            .map(|(a, b)| a * b)
+            .sum::<f64>();
+    }
+}
+
+/// J_r(U)ᵀ r(U') — the residuals of the trajectory `trial` (at other knot values U') against
+/// the sensitivities `sens` at U: for a second-order correction, which needs how far r(U') is
+/// from its linearisation at U along the directions the Jacobian spans.
+pub fn residual_gradient(
+    problem: &Problem,
+    sens: &Solution,
+    trial: &Solution,
+    count: usize,
+    nodes: &[(f64, f64)],
+) -> Vec<f64> {
+    let mut g = vec![0.0; count];
+    let mut sc = NodeScratch::new(problem, count);
+    for &(t, wt) in nodes {
+        sc.residual_at(problem, trial, sens, t, wt, &mut g);
+    }
+    add_final_residual(problem, sens.final_state(), trial.final_state(), &mut g);
+    g
 }
 
 /// Assembles [`Derivatives`] by quadrature at `nodes` (t, weight; s) along the forward
@@ -246,79 +337,67 @@ pub fn derivatives<I: JointInput>(
     let (n, m, s) = (model.n_state(), model.n_rigid(), model.n_elastic());
     let kk = directions.count();
     let r = problem.r_weight;
-    let elastic = problem.elastic_range();
+    let el = problem.elastic_range();
     let mut ws = problem.workspace();
-    let mut grad = vec![0.0; kk];
-    let mut hess = DMatrix::<f64>::zeros(kk, kk);
-    let (mut x, mut p, mut u) = (vec![0.0; n], vec![0.0; n], vec![0.0; m]);
-    let mut sv = vec![0.0; n * kk];
+    let mut g_res = vec![0.0; kk];
+    let mut g_in = vec![0.0; kk];
+    let mut gn = DMatrix::<f64>::zeros(kk, kk);
+    let mut rin = DMatrix::<f64>::zeros(kk, kk);
+    let mut second = DMatrix::<f64>::zeros(kk, kk);
+    let (mut p, mut u) = (vec![0.0; n], vec![0.0; m]);
     let mut du = vec![0.0; m * kk];
-    // Q S_k's elastic rows (s × K) and the node's z_k = (S_k, δu_k) ((n + m) × K).
-    let mut qs = DMatrix::<f64>::zeros(s, kk);
+    let mut sc = NodeScratch::new(problem, kk);
+    // z_k = (S_k, δu_k) ((n + m) × K) and W = ∇²(pᵀf) at the node.
     let mut z = DMatrix::<f64>::zeros(n + m, kk);
     let mut w = DMatrix::<f64>::zeros(n + m, n + m);
-    let q = &problem.q_strain;
     for &(t, wt) in nodes {
-        forward.eval(t, &mut x);
-        sens.eval(t, &mut sv);
+        sc.residual_at(problem, forward, sens, t, wt, &mut g_res);
         input.accel(t, &mut u);
         directions.eval(t, &mut du);
-        let xe = &x[elastic.clone()];
         for k in 0..kk {
-            let sk = &sv[k * n..(k + 1) * n];
             let duk = &du[k * m..(k + 1) * m];
-            let mut g = 0.0;
-            for a in 0..s {
-                let mut v = 0.0;
-                for b in 0..s {
-                    v += q[(a, b)] * sk[elastic.start + b];
-                }
-                qs[(a, k)] = v;
-                g += v * xe[a];
-            }
-            g += r * duk.iter().zip(&u).map(|(a, b)| a * b).sum::<f64>();
-            grad[k] += wt * g;
-            for i in 0..n {
-                z[(i, k)] = sk[i];
-            }
-            for j in 0..m {
-                z[(n + j, k)] = duk[j];
-            }
+            g_in[k] += wt * r * duk.iter().zip(&u).map(|(a, b)| a * b).sum::<f64>();
         }
-        // Gauss–Newton part: Σ_ab S_ka Q_ab S_lb + r δu_k·δu_l.
         for l in 0..kk {
             for k in 0..=l {
                 let mut v = 0.0;
                 for a in 0..s {
-                    v += sv[k * n + elastic.start + a] * qs[(a, l)];
+                    v += sc.sv[k * n + el.start + a] * sc.qs[(a, l)];
                 }
+                gn[(k, l)] += wt * v;
+                let mut vi = 0.0;
                 for j in 0..m {
-                    v += r * du[k * m + j] * du[l * m + j];
+                    vi += du[k * m + j] * du[l * m + j];
                 }
-                hess[(k, l)] += wt * v;
+                rin[(k, l)] += wt * r * vi;
             }
         }
         if let Some(bwd) = backward {
             bwd.eval(t, &mut p);
-            model.hamiltonian_hessian(&mut ws, &x, &u, &p, &mut w)?;
+            model.hamiltonian_hessian(&mut ws, &sc.x, &u, &p, &mut w)?;
+            for k in 0..kk {
+                for i in 0..n {
+                    z[(i, k)] = sc.sv[k * n + i];
+                }
+                for j in 0..m {
+                    z[(n + j, k)] = du[k * m + j];
+                }
+            }
             let wz = &w * &z;
             for l in 0..kk {
                 for k in 0..=l {
                     let v: f64 = (0..n + m).map(|i| z[(i, k)] * wz[(i, l)]).sum();
-                    hess[(k, l)] += wt * v;
+                    second[(k, l)] += wt * v;
                 }
             }
         }
     }
     // The final-state terms.
     let st = sens.final_state();
-    let xt = forward.final_state();
-    let mut pxe = vec![0.0; n];
-    problem.final_cost_gradient(xt, &mut pxe);
+    add_final_residual(problem, st, forward.final_state(), &mut g_res);
     let mut ps = DMatrix::<f64>::zeros(n, kk);
     for k in 0..kk {
         let sk = &st[k * n..(k + 1) * n];
-        grad[k] += sk.iter().zip(&pxe).map(|(a, b)| a * b).sum::<f64>();
         for i in 0..n {
             ps[(i, k)] = (0..n).map(|j| problem.p[(i, j)] * sk[j]).sum();
         }
@@ -326,12 +405,23 @@ pub fn derivatives<I: JointInput>(
     for l in 0..kk {
         for k in 0..=l {
             let v: f64 = (0..n).map(|i| st[k * n + i] * ps[(i, l)]).sum();
-            hess[(k, l)] += v;
-            hess[(l, k)] = hess[(k, l)];
+            gn[(k, l)] += v;
         }
     }
+    for l in 0..kk {
+        for k in 0..l {
+            gn[(l, k)] = gn[(k, l)];
+            rin[(l, k)] = rin[(k, l)];
+            second[(l, k)] = second[(k, l)];
+        }
+    }
+    let hessian = &gn + &rin + &second;
+    let gradient = g_res.iter().zip(&g_in).map(|(a, b)| a + b).collect();
     Ok(Derivatives {
-        gradient: grad,
-        hessian: hess,
+        gradient,
+        hessian,
+        residual_gradient: g_res,
+        gauss_newton: gn,
+        inputs: rin,
     })
 }

@@ -22,14 +22,24 @@ pub trait SecondOrderObjective {
     fn dim(&self) -> usize;
     /// J(x).
     fn value(&mut self, x: &[f64]) -> Result<f64, String>;
+    /// J(x) and ∇J(x), for the quasi-Newton updates between exact Hessians.
+    fn value_and_gradient(&mut self, x: &[f64]) -> Result<(f64, Vec<f64>), String>;
     /// J(x), ∇J(x) and ∇²J(x).
     fn derivatives(&mut self, x: &[f64]) -> Result<(f64, Vec<f64>, DMatrix<f64>), String>;
+    /// A second-order correction d for the step s from x (the point of the last
+    /// [`Self::derivatives`]): a cheap step from x + s back towards where the quadratic model
+    /// expected to land, e.g. onto the curved valley of a least-squares term (Nocedal & Wright,
+    /// §18.3). `None` (the default): no correction.
+    fn correction(&mut self, x: &[f64], s: &[f64]) -> Option<Vec<f64>> {
+        let _ = (x, s);
+        None
+    }
 }
 
 /// Settings of [`minimize`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct Settings {
-    /// Iteration (Hessian) limit.
+    /// Iteration (accepted step) limit.
     pub max_iters: usize,
     /// Converged when the model's predicted decrease of a full Newton step, ½ gᵀH⁻¹g (H
     /// positive definite), is below `decrease_tol`·|J|: J cannot fall by more than that
@@ -43,9 +53,11 @@ pub struct Settings {
     /// Give up when the radius falls below this fraction of ‖x‖ (plus 1e-12): steps that short
     /// change J by less than the integration error.
     pub min_radius: f64,
-    /// The trust region's norm ‖s‖_M = √(sᵀMs) for a symmetric positive-definite M (K × K);
-    /// `None`: Euclidean. The radius is in this norm.
-    pub scaling: Option<DMatrix<f64>>,
+    /// The exact Hessian every `refresh` accepted steps (1: Newton's method); in between, the
+    /// last one updated by symmetric rank-one (SR1) updates from gradient differences, which
+    /// may stay indefinite (Nocedal & Wright, §6.2). Convergence is always declared on an
+    /// exact Hessian.
+    pub refresh: usize,
 }
 
 impl Default for Settings {
@@ -56,7 +68,7 @@ impl Default for Settings {
             gtol: 0.0,
             initial_radius: None,
             min_radius: 1e-10,
-            scaling: None,
+            refresh: 1,
         }
     }
 }
@@ -64,9 +76,10 @@ impl Default for Settings {
 /// Why [`minimize`] stopped.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum Stop {
-    /// The predicted decrease (or ‖∇J‖) met its tolerance at a positive-definite Hessian.
+    /// The predicted decrease (or ‖∇J‖) met its tolerance at a positive-definite exact
+    /// Hessian.
     Converged,
-    /// `max_iters` Hessians were used.
+    /// `max_iters` steps were taken.
     MaxIterations,
     /// The trust region shrank below `min_radius` without an acceptable step.
     RadiusCollapsed,
@@ -78,12 +91,15 @@ pub enum Stop {
 #[derive(Debug, Clone, Copy)]
 pub struct Report<'a> {
     pub iteration: usize,
+    /// Simulations so far (trial points and gradients).
     pub evaluations: usize,
+    /// Exact Hessians so far.
+    pub hessians: usize,
     pub value: f64,
     pub gradient_norm: f64,
     /// The trust radius for the next step.
     pub radius: f64,
-    /// The smallest eigenvalue of the Hessian at x.
+    /// The smallest eigenvalue of the current (exact or updated) Hessian.
     pub min_eigenvalue: f64,
     pub x: &'a [f64],
 }
@@ -94,12 +110,14 @@ pub struct Outcome {
     pub x: Vec<f64>,
     pub value: f64,
     pub gradient: Vec<f64>,
-    /// The Hessian at `x`.
+    /// The (last exact, possibly updated) Hessian at `x`.
     pub hessian: DMatrix<f64>,
-    /// Hessians computed (accepted steps + 1).
+    /// Accepted steps.
     pub iterations: usize,
-    /// Values computed for trial points (each a simulation), including rejected ones.
+    /// Values and gradients computed (each a simulation), including rejected trials.
     pub evaluations: usize,
+    /// Exact Hessians computed.
+    pub hessians: usize,
     pub stop: Stop,
 }
 
@@ -192,23 +210,74 @@ fn subproblem(
     (s, dec)
 }
 
-fn report<'a>(
-    x: &'a [f64],
-    value: f64,
-    g: &DVector<f64>,
-    radius: f64,
-    e: &nalgebra::SymmetricEigen<f64, nalgebra::Dyn>,
-    iteration: usize,
-    evaluations: usize,
-) -> Report<'a> {
-    Report {
-        iteration,
-        evaluations,
-        value,
-        gradient_norm: g.norm(),
-        radius,
-        min_eigenvalue: e.eigenvalues.min(),
-        x,
+/// The state of one run: the iterate, its derivatives and the model's eigendecomposition.
+struct Iterate {
+    x: Vec<f64>,
+    f: f64,
+    g: DVector<f64>,
+    h: DMatrix<f64>,
+    eigen: nalgebra::SymmetricEigen<f64, nalgebra::Dyn>,
+    /// Whether `h` is the exact Hessian at `x`.
+    exact: bool,
+}
+
+impl Iterate {
+    fn new(x: Vec<f64>, f: f64, g: Vec<f64>, h: DMatrix<f64>, exact: bool) -> Self {
+        let eigen = h.clone().symmetric_eigen();
+        Iterate {
+            x,
+            f,
+            g: DVector::from_vec(g),
+            h,
+            eigen,
+            exact,
+        }
+    }
+
+    /// Converged: an exact, positive-definite Hessian whose Newton step would lower J by less
+    /// than `decrease_tol`·|J| (or ‖g‖ ≤ gtol).
+    fn converged(&self, settings: &Settings) -> bool {
+        let e = &self.eigen;
+        if !self.exact || e.eigenvalues.min() <= 0.0 {
+            return false;
+        }
+        if settings.gtol > 0.0 && self.g.norm() <= settings.gtol {
+            return true;
+        }
+        let gt = e.eigenvectors.transpose() * &self.g;
+        let dec: f64 = (0..gt.len())
+            .map(|i| 0.5 * gt[i] * gt[i] / e.eigenvalues[i])
+            .sum();
+        dec <= settings.decrease_tol * self.f.abs()
+    }
+
+    fn outcome(
+        self,
+        iterations: usize,
+        evaluations: usize,
+        hessians: usize,
+        stop: Stop,
+    ) -> Outcome {
+        Outcome {
+            x: self.x,
+            value: self.f,
+            gradient: self.g.as_slice().to_vec(),
+            hessian: self.h,
+            iterations,
+            evaluations,
+            hessians,
+            stop,
+        }
+    }
+}
+
+/// The SR1 update of `h` for the step `s` and gradient change `y`, skipped when the
+/// denominator is negligible (|(y − Hs)ᵀs| < 1e-8 ‖s‖ ‖y − Hs‖, Nocedal & Wright eq. 6.26).
+fn sr1_update(h: &mut DMatrix<f64>, s: &DVector<f64>, y: &DVector<f64>) {
+    let r = y - &*h * s;
+    let den = r.dot(s);
+    if den.abs() >= 1e-8 * s.norm() * r.norm() && den != 0.0 {
+        h.ger(1.0 / den, &r, &r, 1.0);
     }
 }
 
@@ -227,173 +296,119 @@ pub fn minimize<O: SecondOrderObjective>(
             x0.len()
         ));
     }
-    let mut x = x0.to_vec();
-    let (mut f, g0, mut h) = obj.derivatives(&x)?;
-    let mut g = DVector::from_vec(g0);
-    let mut iterations = 1;
-    let mut evaluations = 1;
-    let mut eigen = h.clone().symmetric_eigen();
-    let lmin = |e: &nalgebra::SymmetricEigen<f64, nalgebra::Dyn>| e.eigenvalues.min();
-    // With a scaling M = L Lᵀ the subproblem is solved for y = Lᵀs, where it is Euclidean:
-    // H̃ = L⁻¹ H L⁻ᵀ, g̃ = L⁻¹ g.
-    let chol = match &settings.scaling {
-        Some(m) => Some(
-            m.clone()
-                .cholesky()
-                .ok_or_else(|| "trust-region scaling is not positive definite".to_string())?
-                .l(),
-        ),
-        None => None,
-    };
-    let scaled = |h: &DMatrix<f64>,
-                  g: &DVector<f64>|
-     -> (nalgebra::SymmetricEigen<f64, nalgebra::Dyn>, DVector<f64>) {
-        match &chol {
-            None => (h.clone().symmetric_eigen(), g.clone()),
-            Some(l) => {
-                let li = l
-                    .clone()
-                    .try_inverse()
-                    .expect("a Cholesky factor is invertible");
-                let ht = &li * h * li.transpose();
-                let ht = (&ht + ht.transpose()) * 0.5;
-                (ht.symmetric_eigen(), &li * g)
-            }
-        }
-    };
-    let unscale = |y: DVector<f64>| -> DVector<f64> {
-        match &chol {
-            None => y,
-            Some(l) => l
-                .transpose()
-                .solve_upper_triangular(&y)
-                .expect("invertible"),
-        }
-    };
-    let (mut seig, mut sg) = scaled(&h, &g);
+    let (f0, g0, h0) = obj.derivatives(x0)?;
+    let mut it = Iterate::new(x0.to_vec(), f0, g0, h0, true);
+    let (mut iterations, mut evaluations, mut hessians) = (0, 1, 1);
+    let mut since_exact = 0;
     let mut delta = match settings.initial_radius {
         Some(r) => r,
-        None => {
-            if lmin(&seig) > 0.0 {
-                let gt = seig.eigenvectors.transpose() * &sg;
-                (0..n)
-                    .map(|i| (gt[i] / seig.eigenvalues[i]).powi(2))
-                    .sum::<f64>()
-                    .sqrt()
-            } else {
-                1.0
-            }
+        None if it.eigen.eigenvalues.min() > 0.0 => {
+            let gt = it.eigen.eigenvectors.transpose() * &it.g;
+            (0..n)
+                .map(|i| (gt[i] / it.eigen.eigenvalues[i]).powi(2))
+                .sum::<f64>()
+                .sqrt()
         }
+        None => 1.0,
     };
-    let xnorm = |x: &[f64]| x.iter().map(|v| v * v).sum::<f64>().sqrt();
-    if !callback(&report(&x, f, &g, delta, &eigen, 0, evaluations)) {
-        return Ok(Outcome {
-            x,
-            value: f,
-            gradient: g.as_slice().to_vec(),
-            hessian: h,
-            iterations,
-            evaluations,
-            stop: Stop::Interrupted,
-        });
+    let rep = |it: &Iterate, delta, k, ev, hs| Report {
+        iteration: k,
+        evaluations: ev,
+        hessians: hs,
+        value: it.f,
+        gradient_norm: it.g.norm(),
+        radius: delta,
+        min_eigenvalue: it.eigen.eigenvalues.min(),
+        x: &[],
+    };
+    let mut report = |it: &Iterate, delta, k, ev, hs| {
+        let mut r = rep(it, delta, k, ev, hs);
+        r.x = &it.x;
+        callback(&r)
+    };
+    if !report(&it, delta, 0, evaluations, hessians) {
+        return Ok(it.outcome(iterations, evaluations, hessians, Stop::Interrupted));
     }
-    let converged =
-        |f: f64, g: &DVector<f64>, e: &nalgebra::SymmetricEigen<f64, nalgebra::Dyn>| -> bool {
-            if e.eigenvalues.min() <= 0.0 {
-                return false;
-            }
-            if settings.gtol > 0.0 && g.norm() <= settings.gtol {
-                return true;
-            }
-            let gt = e.eigenvectors.transpose() * g;
-            let dec: f64 = (0..gt.len())
-                .map(|i| 0.5 * gt[i] * gt[i] / e.eigenvalues[i])
-                .sum();
-            dec <= settings.decrease_tol * f.abs()
-        };
     loop {
-        if converged(f, &g, &eigen) {
-            return Ok(Outcome {
-                x,
-                value: f,
-                gradient: g.as_slice().to_vec(),
-                hessian: h,
-                iterations,
-                evaluations,
-                stop: Stop::Converged,
-            });
+        if it.converged(settings) {
+            return Ok(it.outcome(iterations, evaluations, hessians, Stop::Converged));
         }
         if iterations >= settings.max_iters {
-            return Ok(Outcome {
-                x,
-                value: f,
-                gradient: g.as_slice().to_vec(),
-                hessian: h,
-                iterations,
-                evaluations,
-                stop: Stop::MaxIterations,
-            });
+            return Ok(it.outcome(iterations, evaluations, hessians, Stop::MaxIterations));
         }
         // Trial steps until one is accepted.
-        loop {
-            if delta < settings.min_radius * xnorm(&x) + 1e-12 {
-                return Ok(Outcome {
-                    x,
-                    value: f,
-                    gradient: g.as_slice().to_vec(),
-                    hessian: h,
-                    iterations,
-                    evaluations,
-                    stop: Stop::RadiusCollapsed,
-                });
+        let xnorm = it.x.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let (trial, step) = loop {
+            if delta < settings.min_radius * xnorm + 1e-12 {
+                if !it.exact {
+                    // Before giving up, the exact Hessian at the same point.
+                    let (f, g, h) = obj.derivatives(&it.x)?;
+                    evaluations += 1;
+                    hessians += 1;
+                    it = Iterate::new(it.x.clone(), f, g, h, true);
+                    since_exact = 0;
+                    delta = 1.0_f64.max(xnorm * 1e-3);
+                    continue;
+                }
+                return Ok(it.outcome(iterations, evaluations, hessians, Stop::RadiusCollapsed));
             }
-            let (y, predicted) = subproblem(&seig, &sg, delta);
-            let sn = y.norm();
-            let s = unscale(y);
-            let trial: Vec<f64> = x.iter().zip(s.iter()).map(|(a, b)| a + b).collect();
+            let (s, predicted) = subproblem(&it.eigen, &it.g, delta);
+            let sn = s.norm();
+            let mut trial: Vec<f64> = it.x.iter().zip(s.iter()).map(|(a, b)| a + b).collect();
             evaluations += 1;
-            let ft = obj.value(&trial).unwrap_or(f64::INFINITY);
-            let rho = if predicted > 0.0 {
-                (f - ft) / predicted
-            } else {
-                -1.0
+            let mut ft = obj.value(&trial).unwrap_or(f64::INFINITY);
+            let ratio = |ft: f64| {
+                if predicted > 0.0 {
+                    (it.f - ft) / predicted
+                } else {
+                    -1.0
+                }
             };
+            let mut rho = ratio(ft);
+            // A step the model mispredicted may only have left a curved valley: try it with
+            // the objective's second-order correction.
+            if !(rho >= 0.75) && it.exact {
+                if let Some(d) = obj.correction(&it.x, s.as_slice()) {
+                    let corrected: Vec<f64> = trial.iter().zip(&d).map(|(a, b)| a + b).collect();
+                    evaluations += 1;
+                    let fc = obj.value(&corrected).unwrap_or(f64::INFINITY);
+                    if fc < ft {
+                        trial = corrected;
+                        ft = fc;
+                        rho = ratio(fc);
+                    }
+                }
+            }
             if !(rho >= 0.25) {
                 delta = 0.25 * sn.min(delta);
             } else if rho > 0.75 && sn > 0.99 * delta {
                 delta *= 2.0;
             }
             // η = 1e-4: any fair decrease is taken.
-            if rho > 1e-4 && ft < f {
-                x = trial;
-                break;
+            if rho > 1e-4 && ft < it.f {
+                let step: Vec<f64> = trial.iter().zip(&it.x).map(|(a, b)| a - b).collect();
+                break (trial, step);
             }
-        }
-        let (fv, gv, hv) = obj.derivatives(&x)?;
-        f = fv;
-        g = DVector::from_vec(gv);
-        h = hv;
+        };
         iterations += 1;
-        eigen = h.clone().symmetric_eigen();
-        (seig, sg) = scaled(&h, &g);
-        if !callback(&report(
-            &x,
-            f,
-            &g,
-            delta,
-            &eigen,
-            iterations - 1,
-            evaluations,
-        )) {
-            return Ok(Outcome {
-                x,
-                value: f,
-                gradient: g.as_slice().to_vec(),
-                hessian: h,
-                iterations,
-                evaluations,
-                stop: Stop::Interrupted,
-            });
+        since_exact += 1;
+        if since_exact >= settings.refresh {
+            let (f, g, h) = obj.derivatives(&trial)?;
+            evaluations += 1;
+            hessians += 1;
+            it = Iterate::new(trial, f, g, h, true);
+            since_exact = 0;
+        } else {
+            let (f, g) = obj.value_and_gradient(&trial)?;
+            evaluations += 1;
+            let g = DVector::from_vec(g);
+            let mut h = it.h.clone();
+            let sv = DVector::from_vec(step);
+            sr1_update(&mut h, &sv, &(&g - &it.g));
+            it = Iterate::new(trial, f, g.as_slice().to_vec(), h, false);
+        }
+        if !report(&it, delta, iterations, evaluations, hessians) {
+            return Ok(it.outcome(iterations, evaluations, hessians, Stop::Interrupted));
         }
     }
 }
@@ -414,6 +429,10 @@ mod tests {
             let x = DVector::from_column_slice(x);
             Ok(0.5 * x.dot(&(&self.a * &x)) - self.b.dot(&x))
         }
+        fn value_and_gradient(&mut self, x: &[f64]) -> Result<(f64, Vec<f64>), String> {
+            let (f, g, _) = self.derivatives(x)?;
+            Ok((f, g))
+        }
         fn derivatives(&mut self, x: &[f64]) -> Result<(f64, Vec<f64>, DMatrix<f64>), String> {
             let xv = DVector::from_column_slice(x);
             let g = &self.a * &xv - &self.b;
@@ -431,7 +450,7 @@ mod tests {
         let out = minimize(&mut q, &[0.0; 3], &Settings::default(), |_| true).unwrap();
         assert_eq!(out.stop, Stop::Converged);
         assert_eq!(
-            out.iterations, 2,
+            out.iterations, 1,
             "one step, then the test at the minimiser"
         );
         for i in 0..3 {
@@ -489,6 +508,10 @@ mod tests {
             }
             fn value(&mut self, x: &[f64]) -> Result<f64, String> {
                 Ok(100.0 * (x[1] - x[0] * x[0]).powi(2) + (1.0 - x[0]).powi(2))
+            }
+            fn value_and_gradient(&mut self, x: &[f64]) -> Result<(f64, Vec<f64>), String> {
+                let (f, g, _) = self.derivatives(x)?;
+                Ok((f, g))
             }
             fn derivatives(&mut self, x: &[f64]) -> Result<(f64, Vec<f64>, DMatrix<f64>), String> {
                 let (a, b) = (x[0], x[1]);
