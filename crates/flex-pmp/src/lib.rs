@@ -6,6 +6,7 @@
 
 pub mod bfgs;
 pub mod costate;
+pub mod formats;
 pub mod input;
 pub mod optimize;
 pub mod problem;

@@ -5,6 +5,8 @@
 use crate::input::JointInput;
 use crate::problem::{Costs, Problem};
 use crate::spline::gauss_legendre;
+/// The integrator's counters of a simulation (steps, right-hand sides, Jacobians).
+pub use flex_cvode::Stats;
 use flex_cvode::{CallbackError, CvodeError, Integrator, Method, OdeSystem, Options, Solution};
 use flex_multibody::{DynamicsError, Workspace};
 use nalgebra::DMatrix;
@@ -138,6 +140,20 @@ pub fn simulate<I: JointInput>(
 ) -> Result<Solution, SimError> {
     let mut ode = StateOde::new(problem, input);
     Ok(integrator.solve(&mut ode, 0.0, &problem.x0, problem.task.duration)?)
+}
+
+/// Simulates `input` over [0, T] with the task's integrator settings ([`integrator_options`])
+/// and analyses the result at `sample_times` ([`analyse`]): the analysis and the integrator's
+/// counters.
+pub fn simulate_and_analyse<I: JointInput>(
+    problem: &Problem,
+    input: &I,
+    sample_times: &[f64],
+) -> Result<(Analysis, Stats), SimError> {
+    let mut integrator = Integrator::new(problem.model.n_state(), integrator_options(problem))?;
+    let solution = simulate(problem, input, &mut integrator)?;
+    let analysis = analyse(problem, &solution, input, sample_times)?;
+    Ok((analysis, *solution.stats()))
 }
 
 /// Gauss–Legendre points per interval of the cost quadratures: exact for polynomials of degree
