@@ -18,6 +18,7 @@ pub mod fit;
 pub mod gauges;
 pub mod identify;
 pub mod model_toml;
+pub mod motion;
 pub mod params;
 pub mod plant;
 pub mod plant_file;

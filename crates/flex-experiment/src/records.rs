@@ -1,130 +1,36 @@
-//! CSV records of numbers with a header row: trajectories, experiment logs and vibration data.
+//! Gauge-data files, the free-vibration records of the strain gauges. (Every CSV file is a
+//! [`Table`]; trajectory files have their schema in `flex_pmp::formats::trajectory`.)
 //!
 //! A gauge-data file (the input of `flex identify`, the output of `run-experiment --test`) has
 //! a `t` column in seconds, uniformly spaced, and one column per strain gauge in N·m, e.g.
 //! `t,M1,M2`. Every value must be a finite number.
 
-use crate::error::{input, Result};
+use crate::error::Result;
+use flex_multibody::file::FileError;
+pub use flex_pmp::formats::Table;
 use std::path::Path;
 
-/// A table of named f64 columns.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Table {
-    /// Column names from the header row.
-    pub header: Vec<String>,
-    /// Columns, each as long as the table.
-    pub columns: Vec<Vec<f64>>,
-}
+/// Relative tolerance of a uniform sample interval: every interval must equal the mean to this
+/// (files print times to at least 7 significant digits).
+pub const UNIFORM_INTERVAL_TOLERANCE: f64 = 1e-6;
 
-impl Table {
-    /// Number of rows.
-    pub fn len(&self) -> usize {
-        self.columns.first().map_or(0, Vec::len)
-    }
-
-    /// Whether the table has no rows.
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
-    }
-
-    /// The column named `name`, if any.
-    pub fn column(&self, name: &str) -> Option<&[f64]> {
-        self.header
-            .iter()
-            .position(|h| h == name)
-            .map(|i| self.columns[i].as_slice())
-    }
-}
-
-/// Reads a CSV file of numbers with a header row; every cell must parse as a finite number.
-/// Errors name the file, and the row (1-based, counting the header as row 1) and column.
-pub fn read_table(path: &Path) -> Result<Table> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| input(format!("{}: cannot read: {e}", path.display())))?;
-    parse_table(&text, path)
-}
-
-/// Parses CSV text as [`read_table`] does; `path` is used in messages.
-pub fn parse_table(text: &str, path: &Path) -> Result<Table> {
-    let p = path.display();
-    let mut rdr = csv::ReaderBuilder::new()
-        .trim(csv::Trim::All)
-        .from_reader(text.as_bytes());
-    let header: Vec<String> = rdr
-        .headers()
-        .map_err(|e| input(format!("{p}: cannot read the header row: {e}")))?
-        .iter()
-        .map(str::to_owned)
-        .collect();
-    if header.is_empty() || header.iter().all(String::is_empty) {
-        return Err(input(format!("{p}: no header row")));
-    }
-    for (i, h) in header.iter().enumerate() {
-        if header[..i].contains(h) {
-            return Err(input(format!(
-                "{p}: column `{h}` appears twice in the header"
-            )));
-        }
-    }
-    let mut columns = vec![Vec::new(); header.len()];
-    for (r, rec) in rdr.records().enumerate() {
-        let row = r + 2;
-        let rec = rec.map_err(|e| input(format!("{p}: row {row}: {e}")))?;
-        for (c, cell) in rec.iter().enumerate() {
-            let v: f64 = cell.parse().map_err(|_| {
-                input(format!(
-                    "{p}: row {row}, column `{}`: `{cell}` is not a number",
-                    header[c]
-                ))
-            })?;
-            if !v.is_finite() {
-                return Err(input(format!(
-                    "{p}: row {row}, column `{}`: {cell} is not a finite number",
-                    header[c]
-                )));
-            }
-            columns[c].push(v);
-        }
-    }
-    Ok(Table { header, columns })
-}
-
-/// Checks that `t` (s) increases strictly; returns an error naming `path` and the row.
-pub fn check_increasing(t: &[f64], path: &Path) -> Result<()> {
-    for i in 1..t.len() {
-        if t[i] <= t[i - 1] {
-            return Err(input(format!(
-                "{}: the `t` column must increase strictly, but row {} has t = {} after {}",
-                path.display(),
-                i + 2,
-                t[i],
-                t[i - 1]
-            )));
-        }
-    }
-    Ok(())
-}
-
-/// The sample interval (s) of a uniformly spaced `t` column: every interval must equal the
-/// mean to 1e-6 relative (files print times to at least 7 significant digits).
-pub fn uniform_interval(t: &[f64], path: &Path) -> Result<f64> {
+/// The sample interval (s) of a uniformly spaced column `col` of `table` (at least 2 rows,
+/// strictly increasing, every interval within [`UNIFORM_INTERVAL_TOLERANCE`] of the mean).
+pub fn uniform_interval(table: &Table, col: usize) -> Result<f64, FileError> {
+    let t = &table.columns()[col];
     if t.len() < 2 {
-        return Err(input(format!(
-            "{}: need at least 2 samples, got {}",
-            path.display(),
-            t.len()
-        )));
+        return Err(table.file_error(format!("need at least 2 samples, got {}", t.len())));
     }
-    check_increasing(t, path)?;
+    table.check_increasing(col)?;
     let dt = (t[t.len() - 1] - t[0]) / (t.len() - 1) as f64;
     for i in 1..t.len() {
         let d = t[i] - t[i - 1];
-        if (d - dt).abs() > 1e-6 * dt {
-            return Err(input(format!(
-                "{}: the `t` column is not uniformly spaced: row {} is {d} s after the previous one, the mean interval is {dt} s",
-                path.display(),
-                i + 2
-            )));
+        if (d - dt).abs() > UNIFORM_INTERVAL_TOLERANCE * dt {
+            return Err(table.cell_error(
+                i,
+                col,
+                format!("not uniformly spaced: {d} s after the previous row, the mean interval is {dt} s"),
+            ));
         }
     }
     Ok(dt)
@@ -145,21 +51,28 @@ pub struct GaugeRecord {
 
 /// Reads a gauge-data file: a `t` column (uniform, s) and at least two gauge columns (N·m).
 pub fn read_gauge_record(path: &Path) -> Result<GaugeRecord> {
-    gauge_record(read_table(path)?, path)
+    gauge_record(Table::read(path)?)
 }
 
 /// The gauge record of a parsed table (see [`read_gauge_record`]).
-pub fn gauge_record(table: Table, path: &Path) -> Result<GaugeRecord> {
-    let ti = table.header.iter().position(|h| h == "t").ok_or_else(|| {
-        input(format!(
-            "{}: no `t` column (time in s) in the header",
-            path.display()
-        ))
-    })?;
+pub fn gauge_record(table: Table) -> Result<GaugeRecord> {
+    let ti = table
+        .index("t")
+        .ok_or_else(|| table.header_error("no `t` column (time in s) in the header"))?;
+    if table.header().len() < 3 {
+        return Err(table
+            .header_error(format!(
+                "need two gauge columns (bending moments in N·m) besides `t`, got {}",
+                table.header().len() - 1
+            ))
+            .into());
+    }
+    let dt = uniform_interval(&table, ti)?;
     let mut names = Vec::new();
     let mut moments = Vec::new();
     let mut t = Vec::new();
-    for (i, (h, c)) in table.header.into_iter().zip(table.columns).enumerate() {
+    let (header, columns) = table.into_parts();
+    for (i, (h, c)) in header.into_iter().zip(columns).enumerate() {
         if i == ti {
             t = c;
         } else {
@@ -167,14 +80,6 @@ pub fn gauge_record(table: Table, path: &Path) -> Result<GaugeRecord> {
             moments.push(c);
         }
     }
-    if names.len() < 2 {
-        return Err(input(format!(
-            "{}: need two gauge columns (bending moments in N·m) besides `t`, got {}",
-            path.display(),
-            names.len()
-        )));
-    }
-    let dt = uniform_interval(&t, path)?;
     Ok(GaugeRecord {
         t,
         dt,
@@ -183,55 +88,65 @@ pub fn gauge_record(table: Table, path: &Path) -> Result<GaugeRecord> {
     })
 }
 
-/// Writes a table as CSV text (times and values with 12 significant digits).
-pub fn to_csv(header: &[String], rows: impl Iterator<Item = Vec<f64>>) -> String {
-    let mut s = header.join(",");
-    s.push('\n');
-    for r in rows {
-        let cells: Vec<String> = r.iter().map(|v| format!("{v:.12e}")).collect();
-        s.push_str(&cells.join(","));
-        s.push('\n');
+impl GaugeRecord {
+    /// The record as a gauge-data table: `t`, then the gauges' columns.
+    pub fn to_table(&self) -> Table {
+        let mut header = vec!["t".to_owned()];
+        header.extend(self.names.iter().cloned());
+        let mut table = Table::new(header);
+        let mut row = Vec::with_capacity(1 + self.moments.len());
+        for (i, &t) in self.t.iter().enumerate() {
+            row.clear();
+            row.push(t);
+            row.extend(self.moments.iter().map(|c| c[i]));
+            table.push(&row);
+        }
+        table
     }
-    s
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
+    fn parse(text: &str) -> Table {
+        Table::parse(text, Path::new("x.csv")).unwrap()
+    }
+
     #[test]
-    fn rejects_bad_files() {
-        let p = Path::new("x.csv");
-        assert!(parse_table("t,M1\n0,abc\n", p)
-            .unwrap_err()
-            .to_string()
-            .contains("row 2"));
-        assert!(parse_table("t,M1\n0,NaN\n", p)
-            .unwrap_err()
-            .to_string()
-            .contains("finite"));
-        assert!(parse_table("t,t\n0,1\n", p).is_err());
-        let nonuniform = parse_table("t,M1,M2\n0,1,1\n0.01,1,1\n0.03,1,1\n", p).unwrap();
-        assert!(gauge_record(nonuniform, p)
-            .unwrap_err()
-            .to_string()
-            .contains("uniformly"));
-        let one_gauge = parse_table("t,M1\n0,1\n0.01,1\n", p).unwrap();
-        assert!(gauge_record(one_gauge, p).is_err());
-        let ok = parse_table("t, M1, M2\n0,1,2\n0.01,3,4\n0.02,5,6\n", p).unwrap();
-        let r = gauge_record(ok, p).unwrap();
+    fn rejects_bad_records() {
+        let e = gauge_record(parse("t,M1,M2\n0,1,1\n0.01,1,1\n0.03,1,1\n"));
+        let e = e.unwrap_err().to_string();
+        assert!(
+            e.starts_with("x.csv:3: column 1 `t`: not uniformly spaced"),
+            "{e}"
+        );
+        let e = gauge_record(parse("t,M1\n0,1\n0.01,1\n")).unwrap_err();
+        assert!(
+            e.is_input() && e.to_string().contains("two gauge columns"),
+            "{e}"
+        );
+        let e = gauge_record(parse("M1,M2\n0,1\n")).unwrap_err().to_string();
+        assert!(e.contains("no `t` column"), "{e}");
+        let r = gauge_record(parse("t, M1, M2\n0,1,2\n0.01,3,4\n0.02,5,6\n")).unwrap();
         assert_eq!(r.names, ["M1", "M2"]);
         assert!((r.dt - 0.01).abs() < 1e-15);
         assert_eq!(r.moments[1], [2.0, 4.0, 6.0]);
     }
 
+    /// A record written as a table reads back as the same record (to the 13 digits written).
     #[test]
-    fn csv_round_trip() {
-        let text = to_csv(
-            &["t".into(), "a".into()],
-            [vec![0.0, 1.5], vec![0.01, -2.25e-7]].into_iter(),
-        );
-        let t = parse_table(&text, Path::new("y.csv")).unwrap();
-        assert_eq!(t.column("a").unwrap(), [1.5, -2.25e-7]);
+    fn record_round_trip() {
+        let rec = GaugeRecord {
+            t: vec![0.0, 0.01, 0.02],
+            dt: 0.01,
+            names: vec!["M1".into(), "M2".into()],
+            moments: vec![vec![1.5, -2.25e-7, 0.0], vec![3.0, 4.0, 5.0]],
+        };
+        let text = rec.to_table().to_csv().unwrap();
+        assert!(text.starts_with("t,M1,M2\n"), "{text}");
+        let back = gauge_record(parse(&text)).unwrap();
+        assert_eq!((back.names, back.moments), (rec.names, rec.moments));
+        assert!((back.dt - rec.dt).abs() < 1e-15);
     }
 }

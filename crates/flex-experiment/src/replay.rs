@@ -6,9 +6,10 @@
 
 use crate::error::{input, Result};
 use crate::plant::{GaugeSite, Measurement, Plant};
-use crate::records::{check_increasing, read_table};
+use crate::records::Table;
 use crate::run::ExperimentLog;
 use crate::trajectory::bracket;
+use flex_multibody::file::FileError;
 use std::path::Path;
 
 /// Replays `t`, `q_<joint>`, `qd_<joint>` and `M<k>` columns of a log.
@@ -46,26 +47,26 @@ impl ReplayPlant {
 
     /// Replays a log CSV (as `run-experiment` writes) for `joints` with `gauges`.
     pub fn read(path: &Path, joints: &[&str], gauges: Vec<GaugeSite>, period: f64) -> Result<Self> {
-        let table = read_table(path)?;
+        let table = Table::read(path)?;
         let col = |name: String| {
             table
                 .column(&name)
                 .map(<[f64]>::to_vec)
-                .ok_or_else(|| input(format!("{}: no column `{name}` to replay", path.display())))
+                .ok_or_else(|| table.header_error(format!("no column `{name}` to replay")))
         };
         let t = col("t".into())?;
-        check_increasing(&t, path)?;
+        table.check_increasing(table.index("t").unwrap_or(0))?;
         let angles = joints
             .iter()
             .map(|j| col(format!("q_{j}")))
-            .collect::<Result<_>>()?;
+            .collect::<Result<_, FileError>>()?;
         let rates = joints
             .iter()
             .map(|j| col(format!("qd_{j}")))
-            .collect::<Result<_>>()?;
+            .collect::<Result<_, FileError>>()?;
         let moments = (1..=gauges.len())
             .map(|k| col(format!("M{k}")))
-            .collect::<Result<_>>()?;
+            .collect::<Result<_, FileError>>()?;
         Self::new(t, angles, rates, moments, gauges, period)
     }
 

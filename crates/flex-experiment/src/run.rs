@@ -6,6 +6,7 @@ use crate::controller::PdController;
 use crate::error::{input, Result};
 use crate::gauges::GaugeEstimator;
 use crate::plant::{GaugeSite, Plant};
+use crate::records::Table;
 use flex_pmp::problem::{Costs, Problem};
 
 /// One 100 Hz log row.
@@ -48,6 +49,15 @@ impl ExperimentLog {
         }
         h.extend((1..=self.gauges.len()).map(|i| format!("M{i}")));
         h
+    }
+
+    /// The log as a table (`log.csv`): [`ExperimentLog::header`], one row per log row.
+    pub fn to_table(&self) -> Table {
+        let mut table = Table::new(self.header());
+        for row in self.row_values() {
+            table.push(row);
+        }
+        table
     }
 
     /// The rows in [`ExperimentLog::header`] order.

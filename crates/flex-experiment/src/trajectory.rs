@@ -1,9 +1,10 @@
-//! Desired joint trajectories read from a trajectory CSV (the format `flex simulate`,
-//! `flex optimize` and `flex compare` write): columns `t` (s), `q_<joint>` (rad),
-//! `qd_<joint>` (rad/s) and optionally `u_<joint>` (rad/s²); other columns are ignored.
+//! Desired joint trajectories read from a trajectory file (`flex_pmp::formats::trajectory`,
+//! the file `flex simulate`, `flex optimize` and `flex compare` write): columns `t` (s),
+//! `q_<joint>` (rad), `qd_<joint>` (rad/s) and optionally `u_<joint>` (rad/s²); other columns
+//! are ignored.
 
-use crate::error::{input, Result};
-use crate::records::{check_increasing, read_table, Table};
+use crate::error::Result;
+use flex_pmp::formats::trajectory::{read_joint_history, JointHistory};
 use std::path::Path;
 
 /// A desired trajectory sampled at increasing times, linearly interpolated between samples and
@@ -36,50 +37,13 @@ pub(crate) fn bracket(ts: &[f64], t: f64) -> (usize, f64) {
 impl DesiredTrajectory {
     /// Reads the trajectory of `joints` (names in chain order) from `path`.
     pub fn read(path: &Path, joints: &[&str]) -> Result<Self> {
-        Self::from_table(read_table(path)?, path, joints)
+        Ok(Self::from_history(read_joint_history(path, joints)?))
     }
 
-    /// The trajectory in a parsed table.
-    pub fn from_table(table: Table, path: &Path, joints: &[&str]) -> Result<Self> {
-        let p = path.display();
-        let col = |name: String| -> Result<Vec<f64>> {
-            table.column(&name).map(<[f64]>::to_vec).ok_or_else(|| {
-                input(format!(
-                    "{p}: no column `{name}`; a trajectory needs t, q_<joint> (rad) and qd_<joint> (rad/s) for the joints {}",
-                    joints.join(", ")
-                ))
-            })
-        };
-        let t = col("t".into())?;
-        if t.len() < 2 {
-            return Err(input(format!(
-                "{p}: a trajectory needs at least 2 rows, got {}",
-                t.len()
-            )));
-        }
-        check_increasing(&t, path)?;
-        let q = joints
-            .iter()
-            .map(|j| col(format!("q_{j}")))
-            .collect::<Result<Vec<_>>>()?;
-        let qd = joints
-            .iter()
-            .map(|j| col(format!("qd_{j}")))
-            .collect::<Result<Vec<_>>>()?;
-        let u = if joints
-            .iter()
-            .all(|j| table.column(&format!("u_{j}")).is_some())
-        {
-            Some(
-                joints
-                    .iter()
-                    .map(|j| col(format!("u_{j}")))
-                    .collect::<Result<Vec<_>>>()?,
-            )
-        } else {
-            None
-        };
-        Ok(DesiredTrajectory { t, q, qd, u })
+    /// The trajectory of a trajectory file's joint columns.
+    pub fn from_history(history: JointHistory) -> Self {
+        let JointHistory { t, q, qd, u, .. } = history;
+        DesiredTrajectory { t, q, qd, u }
     }
 
     /// Number of joints.
@@ -143,13 +107,14 @@ impl DesiredTrajectory {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::records::parse_table;
+    use flex_pmp::formats::trajectory::joint_history;
+    use flex_pmp::formats::Table;
 
     #[test]
-    fn reads_and_interpolates() {
+    fn interpolates_and_holds_the_ends() {
         let text = "t,q_a,qd_a,u_a,extra\n0,0,0,1,9\n1,0.5,1,1,9\n2,2,2,1,9\n";
-        let p = Path::new("traj.csv");
-        let tr = DesiredTrajectory::from_table(parse_table(text, p).unwrap(), p, &["a"]).unwrap();
+        let table = Table::parse(text, Path::new("traj.csv")).unwrap();
+        let tr = DesiredTrajectory::from_history(joint_history(&table, &["a"]).unwrap());
         let (mut q, mut qd) = ([0.0], [0.0]);
         tr.eval(1.5, &mut q, &mut qd);
         assert_eq!((q[0], qd[0]), (1.25, 1.5));
@@ -157,11 +122,5 @@ mod tests {
         assert_eq!((q[0], qd[0]), (2.0, 2.0));
         tr.eval(-1.0, &mut q, &mut qd);
         assert_eq!((q[0], qd[0]), (0.0, 0.0));
-        let missing = DesiredTrajectory::from_table(parse_table(text, p).unwrap(), p, &["b"]);
-        assert!(missing.unwrap_err().to_string().contains("q_b"));
-        let backwards = "t,q_a,qd_a\n0,0,0\n0,1,1\n";
-        assert!(
-            DesiredTrajectory::from_table(parse_table(backwards, p).unwrap(), p, &["a"]).is_err()
-        );
     }
 }

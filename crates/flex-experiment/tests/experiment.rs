@@ -148,11 +148,7 @@ fn replay_reproduces_log() {
     }
     // The same log through its CSV form (what `run-experiment` writes as log.csv).
     let csv = std::env::temp_dir().join(format!("flex-replay-{}.csv", std::process::id()));
-    std::fs::write(
-        &csv,
-        flex_experiment::records::to_csv(&log.header(), log.row_values()),
-    )
-    .unwrap();
+    std::fs::write(&csv, log.to_table().to_csv().unwrap()).unwrap();
     let mut from_file =
         ReplayPlant::read(&csv, &["shoulder", "elbow"], log.gauges.clone(), 0.01).unwrap();
     let _ = std::fs::remove_file(&csv);
