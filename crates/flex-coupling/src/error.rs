@@ -36,6 +36,9 @@ pub enum CouplingError {
     /// A point (rad) outside the map's ranges.
     #[error("the {what} ({:.6}, {:.6}) rad lies outside the map", point[0], point[1])]
     OutsideMap { what: &'static str, point: [f64; 2] },
+    /// A mapped joint (0-based) is locked, so no path can be planned over it.
+    #[error("joint index {0} is locked, so there is no path to plan over it")]
+    LockedJoint(usize),
     /// An invalid planner or trajectory option.
     #[error("{0}")]
     Invalid(String),

@@ -31,6 +31,6 @@ pub use eigen::{sym2_eigen, Eigen2};
 pub use error::CouplingError;
 pub use map::{CouplingMap, MapSpec};
 pub use matrix::{coupling_matrix, restricted_coupling_matrix, CouplingEvaluator, Scratch};
-pub use plan::{path_cost, plan, Connectivity, Metric, PlanOptions, PlannedPath};
+pub use plan::{check_ends, path_cost, plan, Connectivity, Metric, PlanOptions, PlannedPath};
 pub use start::least_coupling_start;
 pub use trajectory::{PathTrajectory, Speed};

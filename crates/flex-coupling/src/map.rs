@@ -72,6 +72,16 @@ impl MapSpec {
         Ok(())
     }
 
+    /// The point (q_i, q_j) of the map's plane of the angles `q` of all joints (rad).
+    pub fn plane_point(&self, q: &[f64]) -> [f64; 2] {
+        self.joints.map(|j| q[j])
+    }
+
+    /// Whether (q_i, q_j) (rad) lies in the ranges.
+    pub fn contains(&self, q: [f64; 2]) -> bool {
+        (0..2).all(|k| q[k] >= self.ranges[k].0 && q[k] <= self.ranges[k].1)
+    }
+
     /// Grid spacing along joint i and joint j, rad.
     pub fn spacing(&self) -> [f64; 2] {
         [0, 1].map(|k| (self.ranges[k].1 - self.ranges[k].0) / (self.grid[k] - 1) as f64)
@@ -215,7 +225,7 @@ impl CouplingMap {
 
     /// Whether (q_i, q_j) (rad) lies in the map's ranges.
     pub fn contains(&self, q: [f64; 2]) -> bool {
-        (0..2).all(|k| q[k] >= self.spec.ranges[k].0 && q[k] <= self.spec.ranges[k].1)
+        self.spec.contains(q)
     }
 
     /// Bilinear interpolation weights of (q_i, q_j): the cell's lower-left grid point and the

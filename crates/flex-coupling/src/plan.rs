@@ -28,7 +28,7 @@
 //! curvature between corners — where it can stop, as the thesis's optimal REMSPATIAL path does.
 
 use crate::error::CouplingError;
-use crate::map::CouplingMap;
+use crate::map::{CouplingMap, MapSpec};
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
@@ -403,6 +403,37 @@ impl Lattice {
     }
 }
 
+/// Checks, before the (costly) map of `spec` is computed, that a path can be planned on it
+/// from the joint angles `start` to `goal` (rad, every joint; `locked[j]`: joint j may not
+/// move): neither mapped joint is locked and both ends lie in the map's ranges. Returns the
+/// ends in the map's plane, the `start` and `goal` of [`plan`].
+pub fn check_ends(
+    spec: &MapSpec,
+    locked: &[bool],
+    start: &[f64],
+    goal: &[f64],
+) -> Result<([f64; 2], [f64; 2]), CouplingError> {
+    for q in [start, goal] {
+        if q.len() != spec.base.len() {
+            return Err(CouplingError::Dimension {
+                what: "start or goal joint angles",
+                got: q.len(),
+                expected: spec.base.len(),
+            });
+        }
+    }
+    if let Some(&j) = spec.joints.iter().find(|&&j| locked.get(j) == Some(&true)) {
+        return Err(CouplingError::LockedJoint(j));
+    }
+    let ends = (spec.plane_point(start), spec.plane_point(goal));
+    for (what, p) in [("start", ends.0), ("goal", ends.1)] {
+        if !spec.contains(p) {
+            return Err(CouplingError::OutsideMap { what, point: p });
+        }
+    }
+    Ok(ends)
+}
+
 /// The path of least ∫ w ds from `start` to `goal` (joint angles (q_i, q_j), rad, both inside
 /// the map). See the module documentation for the metric, the search and the smoothing.
 pub fn plan(
@@ -598,6 +629,32 @@ mod tests {
         let sc = smooth(&r, 3);
         assert_eq!(sc[0], pts[0]);
         assert_eq!(*sc.last().unwrap(), pts[2]);
+    }
+
+    /// A planning request is refused over a locked joint, with an end outside the ranges or
+    /// with angles for the wrong number of joints; otherwise its ends are the mapped joints'.
+    #[test]
+    fn check_ends_refuses_locked_joints_and_ends_outside() {
+        let spec = MapSpec {
+            joints: [2, 0],
+            ranges: [(-1.0, 1.0), (0.0, 2.0)],
+            grid: [3, 3],
+            base: vec![0.0; 3],
+        };
+        let (start, goal) = ([0.5, 9.0, -0.5], [1.5, 9.0, 1.0]);
+        let ends = check_ends(&spec, &[false, true, false], &start, &goal).unwrap();
+        assert_eq!(ends, ([-0.5, 0.5], [1.0, 1.5]));
+        let e = check_ends(&spec, &[true, false, false], &start, &goal);
+        assert_eq!(e, Err(CouplingError::LockedJoint(0)));
+        let e = check_ends(&spec, &[false; 3], &start, &[2.5, 0.0, 0.0]);
+        assert_eq!(
+            e,
+            Err(CouplingError::OutsideMap {
+                what: "goal",
+                point: [0.0, 2.5]
+            })
+        );
+        assert!(check_ends(&spec, &[false; 3], &start[..2], &goal).is_err());
     }
 
     /// An L-shaped polyline has one corner, at its apex (index 10 of the resampled 0.1-spaced
