@@ -217,6 +217,24 @@ impl CouplingMap {
     pub fn max_lambda(&self) -> f64 {
         self.max_lambda
     }
+    /// The grid point (q_i, q_j) (rad) of the largest λ_max (the first, in storage order, of
+    /// equal ones).
+    pub fn max_lambda_point(&self) -> [f64; 2] {
+        let (imax, _) =
+            self.lambda_max
+                .iter()
+                .enumerate()
+                .fold((0, f64::NEG_INFINITY), |best, (i, &v)| {
+                    if v > best.1 {
+                        (i, v)
+                    } else {
+                        best
+                    }
+                });
+        let ni = self.spec.grid[0];
+        self.coord(imax % ni, imax / ni)
+    }
+
     /// Whether the least-coupling direction at flat index `idx` is defined: its eigenvalues
     /// differ by more than [`DEGENERATE_GAP`] times the map's largest λ_max.
     pub fn direction_defined(&self, idx: usize) -> bool {
@@ -281,5 +299,37 @@ impl CouplingMap {
                 + (1.0 - fa) * fb * l[self.index(a, b + 1)]
                 + fa * fb * l[self.index(a + 1, b + 1)],
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A synthetic 3 × 2 map whose largest λ_max sits at grid point (2, 0), then is tied at
+    /// (1, 1): the point is the first of equal maxima in storage order.
+    #[test]
+    fn max_lambda_point_is_the_first_largest() {
+        let spec = MapSpec {
+            joints: [0, 1],
+            ranges: [(0.0, 2.0), (-1.0, 1.0)],
+            grid: [3, 2],
+            base: vec![0.0, 0.0],
+        };
+        let diag = |v: f64| [v, 0.0, 0.0];
+        let mut m = vec![
+            diag(1.0),
+            diag(2.0),
+            diag(5.0),
+            diag(1.0),
+            diag(3.0),
+            diag(0.0),
+        ];
+        let map = CouplingMap::from_matrices(spec.clone(), m.clone()).unwrap();
+        assert_eq!(map.max_lambda_point(), [2.0, -1.0]);
+        m[4] = diag(5.0);
+        let map = CouplingMap::from_matrices(spec, m).unwrap();
+        assert_eq!(map.max_lambda_point(), [2.0, -1.0]);
+        assert_eq!(map.max_lambda(), 5.0);
     }
 }

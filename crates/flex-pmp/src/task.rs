@@ -148,6 +148,38 @@ pub fn load_task(path: &Path) -> Result<Task, FileError> {
     parse_task(&text, path)
 }
 
+/// Reads the file at `path` as a task file if it has a top-level `model` key (the model file a
+/// task names), else as a model file: the model, and the task when it is one. Model files have
+/// no such key, so this decides which loader's messages the user sees.
+pub fn load_model_or_task(path: &Path) -> Result<(ChainDesc, Option<Task>), FileError> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| FileError::whole_file(path, format!("cannot read: {e}")))?;
+    if has_top_level_model_key(&text) {
+        let task = parse_task(&text, path)?;
+        Ok((task.model.clone(), Some(task)))
+    } else {
+        Ok((flex_multibody::file::parse_model(&text, path)?, None))
+    }
+}
+
+/// Whether TOML text has a top-level `model` key: a key assignment before the first table
+/// header.
+fn has_top_level_model_key(text: &str) -> bool {
+    for line in text.lines() {
+        let line = line.trim_start();
+        if line.starts_with('[') {
+            return false;
+        }
+        if let Some((key, _)) = line.split_once('=') {
+            let key = key.trim().trim_matches(|c| c == '"' || c == '\'');
+            if key == "model" {
+                return true;
+            }
+        }
+    }
+    false
+}
+
 /// Parses and validates task-file text; `path` locates the model file (relative paths are
 /// relative to its directory) and names the task.
 pub fn parse_task(text: &str, path: &Path) -> Result<Task, FileError> {
@@ -369,4 +401,23 @@ pub fn parse_task(text: &str, path: &Path) -> Result<Task, FileError> {
 /// A limit, stored in radians, back in degrees without the round-off of the two conversions.
 fn tidy_degrees(rad: f64) -> f64 {
     (rad.to_degrees() * 1e9).round() / 1e9
+}
+
+#[cfg(test)]
+mod tests {
+    use super::has_top_level_model_key;
+
+    /// A task's `model = ...` before any table marks a task; a model file's keys (and a `model`
+    /// key inside a table) do not.
+    #[test]
+    fn detects_task_files_by_their_model_key() {
+        assert!(has_top_level_model_key(
+            "# c\nmodel = \"../models/a.toml\"\nduration = 1\n"
+        ));
+        assert!(has_top_level_model_key("\"model\"=\"x\""));
+        assert!(!has_top_level_model_key(
+            "name = \"a\"\ngravity = false\n[[joint]]\nmodel = 1\n"
+        ));
+        assert!(!has_top_level_model_key("modelling = 1\n"));
+    }
 }

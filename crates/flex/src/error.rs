@@ -35,4 +35,15 @@ impl From<flex_multibody::file::FileError> for CliError {
     }
 }
 
+/// An experiment's bad input exits 2, a failed computation 1.
+impl From<flex_experiment::ExperimentError> for CliError {
+    fn from(e: flex_experiment::ExperimentError) -> Self {
+        if e.is_input() {
+            CliError::Input(e.to_string())
+        } else {
+            CliError::Failed(e.to_string())
+        }
+    }
+}
+
 pub type CliResult<T = ()> = Result<T, CliError>;

@@ -7,7 +7,6 @@ mod commands;
 mod error;
 mod output;
 mod plot;
-mod trajectory_csv;
 mod trajectory_out;
 
 use clap::{Parser, Subcommand};

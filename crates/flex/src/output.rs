@@ -2,6 +2,9 @@
 //! an interrupted run never leaves a half-written result behind.
 
 use crate::error::{CliError, CliResult};
+use flex_pmp::formats::knots::knots_csv;
+use flex_pmp::formats::Table;
+use flex_pmp::task::Task;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -15,13 +18,16 @@ pub fn ensure_dir(dir: &Path) -> CliResult {
     })
 }
 
-/// Writes `bytes` to `path` atomically: to `path.tmp.<pid>` first, synced, then renamed.
+/// The temporary name beside `path` that a file is written to before it is renamed into place.
+pub fn temp_path(path: &Path) -> PathBuf {
+    let mut name = path.file_name().unwrap_or_default().to_os_string();
+    name.push(format!(".tmp.{}", std::process::id()));
+    path.with_file_name(name)
+}
+
+/// Writes `bytes` to `path` atomically: to [`temp_path`] first, synced, then renamed.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> CliResult {
-    let tmp: PathBuf = {
-        let mut name = path.file_name().unwrap_or_default().to_os_string();
-        name.push(format!(".tmp.{}", std::process::id()));
-        path.with_file_name(name)
-    };
+    let tmp = temp_path(path);
     let fail =
         |e: std::io::Error| CliError::Failed(format!("{}: cannot write: {e}", path.display()));
     let result = (|| {
@@ -61,45 +67,26 @@ fn has_non_finite(v: &serde_json::Value) -> bool {
     }
 }
 
-/// A table of f64 columns written as CSV (header row, then one row per record).
-pub struct Table {
-    header: Vec<String>,
-    rows: Vec<Vec<f64>>,
+/// A table written as a result file.
+pub trait WriteTable {
+    /// Writes the table atomically as CSV (13 significant digits); fails, writing nothing, if
+    /// a value is not finite.
+    fn write(&self, path: &Path) -> CliResult;
 }
 
-impl Table {
-    /// An empty table with these column names.
-    pub fn new(header: Vec<String>) -> Self {
-        Table {
-            header,
-            rows: Vec::new(),
-        }
-    }
-
-    /// Appends a row (one value per column).
-    pub fn push(&mut self, row: Vec<f64>) {
-        debug_assert_eq!(row.len(), self.header.len());
-        self.rows.push(row);
-    }
-
-    /// Writes the table atomically; fails (writing nothing) if any value is not finite.
-    pub fn write(&self, path: &Path) -> CliResult {
-        if self.rows.iter().flatten().any(|v| !v.is_finite()) {
-            return Err(CliError::Failed(format!(
-                "{}: refusing to write a non-finite value",
-                path.display()
-            )));
-        }
-        let mut w = csv::Writer::from_writer(Vec::new());
-        let fail = |e: csv::Error| CliError::Failed(format!("{}: {e}", path.display()));
-        w.write_record(&self.header).map_err(fail)?;
-        for r in &self.rows {
-            w.write_record(r.iter().map(|v| format!("{v:.12e}")))
-                .map_err(fail)?;
-        }
-        let bytes = w
-            .into_inner()
+impl WriteTable for Table {
+    fn write(&self, path: &Path) -> CliResult {
+        let text = self
+            .to_csv()
             .map_err(|e| CliError::Failed(format!("{}: {e}", path.display())))?;
-        write_atomic(path, &bytes)
+        write_atomic(path, text.as_bytes())
     }
+}
+
+/// Writes the knot file of `task` with knot-major `values` atomically
+/// ([`flex_pmp::formats::knots`]).
+pub fn write_knots(path: &Path, task: &Task, values: &[f64]) -> CliResult {
+    let text = knots_csv(task, values)
+        .map_err(|e| CliError::Failed(format!("{}: {e}", path.display())))?;
+    write_atomic(path, text.as_bytes())
 }

@@ -81,6 +81,14 @@ fn run_experiment_polynomial() {
         .sum();
     assert!(c["strain"].as_f64().unwrap() > 0.0);
     assert!((c["total"].as_f64().unwrap() - parts).abs() <= 1e-12 * parts);
+    let mut keys: Vec<&str> = c.as_object().unwrap().keys().map(String::as_str).collect();
+    keys.sort_unstable();
+    assert_eq!(keys, ["final", "inputs", "strain", "total"]);
+    // The names the other commands' summaries use for the same quantities.
+    assert!(sum["wall_s"].as_f64().unwrap() > 0.0, "{sum}");
+    assert!(sum["max_strain_energy"].as_f64().unwrap() > 0.0, "{sum}");
+    let at = sum["max_strain_energy_at_s"].as_f64().unwrap();
+    assert!((0.0..=4.0).contains(&at), "{sum}");
     for fig in ["rates.svg", "strain_energy.svg"] {
         assert!(
             std::fs::read_to_string(out.join(fig))

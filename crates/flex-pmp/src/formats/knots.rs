@@ -40,7 +40,6 @@ pub fn read_knots(path: &Path, task: &Task) -> Result<Vec<f64>, FileError> {
 /// Parses knot-file text (see [`read_knots`]); `path` only names the file in messages.
 pub fn parse_knots(text: &str, path: &Path, task: &Task) -> Result<Vec<f64>, FileError> {
     let joints = moving_joint_names(task);
-    let m = joints.len();
     let n = task.knots;
     let expected_header = format!("t,{}", joints.join(","));
     if text.trim().is_empty() {
@@ -49,51 +48,52 @@ pub fn parse_knots(text: &str, path: &Path, task: &Task) -> Result<Vec<f64>, Fil
             format!("empty knot file: expected the header `{expected_header}` and {n} rows"),
         ));
     }
-    let table = Table::parse(text, path)?;
-    let names = table.header();
-    if names.first().map(String::as_str) != Some("t") {
-        return Err(table.header_error(format!(
-            "the first column must be `t` (knot time, s); expected the header `{expected_header}`, got `{}`",
-            names.join(",")
-        )));
-    }
-    // column_of[c]: the file column holding moving joint c.
-    let mut column_of: Vec<usize> = Vec::with_capacity(m);
-    for (col, name) in names.iter().enumerate().skip(1) {
-        if !joints.contains(&name.as_str()) {
-            let locked = task
-                .model
-                .joints
-                .iter()
-                .zip(&task.locked)
-                .any(|(j, &l)| l && j.name == *name);
-            let why = if locked {
-                "is locked in this task, so it has no input".to_owned()
-            } else {
-                format!("is not a joint of the model {}", task.model_path.display())
-            };
-            return Err(FileError {
-                key: table.column_key(col),
-                ..table.header_error(format!(
-                    "joint \"{name}\" {why}; the columns must be `{expected_header}` (any order)"
-                ))
-            });
+    let header_ok = |table: &Table| -> Result<(), FileError> {
+        let names = table.header();
+        if names.first().map(String::as_str) != Some("t") {
+            return Err(table.header_error(format!(
+                "the first column must be `t` (knot time, s); expected the header `{expected_header}`, got `{}`",
+                names.join(",")
+            )));
         }
-    }
-    let mut missing = Vec::new();
-    for j in &joints {
-        match table.index(j) {
-            Some(col) => column_of.push(col),
-            None => missing.push(format!("\"{j}\"")),
+        for (col, name) in names.iter().enumerate().skip(1) {
+            if !joints.contains(&name.as_str()) {
+                let locked = task
+                    .model
+                    .joints
+                    .iter()
+                    .zip(&task.locked)
+                    .any(|(j, &l)| l && j.name == *name);
+                let why = if locked {
+                    "is locked in this task, so it has no input".to_owned()
+                } else {
+                    format!("is not a joint of the model {}", task.model_path.display())
+                };
+                return Err(FileError {
+                    key: table.column_key(col),
+                    ..table.header_error(format!(
+                        "joint \"{name}\" {why}; the columns must be `{expected_header}` (any order)"
+                    ))
+                });
+            }
         }
-    }
-    if !missing.is_empty() {
-        return Err(table.header_error(format!(
-            "no column for moving joint{} {}; expected the header `{expected_header}` (any order)",
-            if missing.len() > 1 { "s" } else { "" },
-            missing.join(", ")
-        )));
-    }
+        let missing: Vec<String> = joints
+            .iter()
+            .filter(|j| table.index(j).is_none())
+            .map(|j| format!("\"{j}\""))
+            .collect();
+        if !missing.is_empty() {
+            return Err(table.header_error(format!(
+                "no column for moving joint{} {}; expected the header `{expected_header}` (any order)",
+                if missing.len() > 1 { "s" } else { "" },
+                missing.join(", ")
+            )));
+        }
+        Ok(())
+    };
+    let table = Table::parse_with(text, path, header_ok)?;
+    // column_of[c]: the file column holding moving joint c (every one has a column now).
+    let column_of: Vec<usize> = joints.iter().filter_map(|j| table.index(j)).collect();
 
     let times = &table.columns()[0];
     for r in 1..times.len() {
@@ -238,7 +238,8 @@ mod tests {
             m.starts_with("k.csv:1: no column for moving joint \"elbow\""),
             "{m}"
         );
-        let m = message(parse("t,shoulder,elbow,wrist\n"));
+        // The header is checked before the rows: a column too many is named as such.
+        let m = message(parse("t,shoulder,elbow,wrist\n1,0,0\n"));
         assert!(
             m.starts_with("k.csv:1: column 4 `wrist`: joint \"wrist\" is not a joint"),
             "{m}"

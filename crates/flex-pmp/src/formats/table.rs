@@ -166,6 +166,17 @@ impl Table {
 
     /// Parses CSV text as [`Table::read`] does; `path` names the file in errors.
     pub fn parse(text: &str, path: &Path) -> Result<Table, FileError> {
+        Table::parse_with(text, path, |_| Ok(()))
+    }
+
+    /// Parses CSV text as [`Table::parse`] does, calling `check_header` with the table as soon
+    /// as its header is read (no rows yet): a file's schema can refuse its columns before a
+    /// bad row elsewhere is reported.
+    pub fn parse_with(
+        text: &str,
+        path: &Path,
+        check_header: impl FnOnce(&Table) -> Result<(), FileError>,
+    ) -> Result<Table, FileError> {
         let mut reader = csv::ReaderBuilder::new()
             .has_headers(false)
             .trim(csv::Trim::All)
@@ -229,6 +240,7 @@ impl Table {
                 ));
             }
         }
+        check_header(&table)?;
         let columns = table.header.len();
         for record in records {
             let record = record.map_err(csv_error)?;

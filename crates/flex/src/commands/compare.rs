@@ -5,10 +5,10 @@ use crate::commands::optimize::{
     draw_figures, initial_start, joint_knot_values, load_problem, run_optimizer, simulate_result,
 };
 use crate::error::{CliError, CliResult};
-use crate::output::{ensure_dir, write_atomic, write_json};
-use crate::plot::{line_chart, Series};
-use crate::trajectory_csv::write_knots;
-use crate::trajectory_out::{compute, draw_to_temp, failed, trajectory_table, Computed};
+use crate::output::{ensure_dir, write_atomic, write_json, write_knots, WriteTable};
+use crate::plot::trajectory::strain_energy_overlay;
+use crate::plot::Drawn;
+use crate::trajectory_out::{compute, failed, trajectory_table, Computed};
 use flex_pmp::input::QuinticInput;
 use flex_pmp::optimize::{Mode, Settings};
 use flex_pmp::problem::{Costs, Problem};
@@ -48,22 +48,14 @@ fn write_one(
     knots: Option<(&Problem, &flex_pmp::optimize::OptimizeResult)>,
 ) -> CliResult {
     ensure_dir(dir)?;
-    let figures = draw_figures(dir, problem, sim)?;
-    let mut r = trajectory_table(problem, &sim.analysis)?.write(&dir.join("trajectory.csv"));
-    if let (Ok(()), Some((p, res))) = (&r, knots) {
+    let figures = Drawn::from(draw_figures(dir, problem, sim)?);
+    trajectory_table(problem, &sim.analysis)?.write(&dir.join("trajectory.csv"))?;
+    if let Some((p, res)) = knots {
         let mut task = p.task.clone();
         task.knots = res.knots;
-        r = write_knots(&dir.join("knots.csv"), &task, &joint_knot_values(p, res));
+        write_knots(&dir.join("knots.csv"), &task, &joint_knot_values(p, res))?;
     }
-    for (tmp, path) in &figures {
-        if r.is_ok() {
-            r = std::fs::rename(tmp, path)
-                .map_err(|e| CliError::Failed(format!("{}: {e}", path.display())));
-        } else {
-            let _ = std::fs::remove_file(tmp);
-        }
-    }
-    r
+    figures.place()
 }
 
 /// Runs `flex compare`.
@@ -118,7 +110,7 @@ pub fn run(args: Args) -> CliResult {
         });
     }
     let mut md = format!(
-        "# {}: Polynomial, Constrained and Optimal\n\nCosts as thesis tables 4.5/4.7 (dimensionless; see shared/benchmarks.md).\n\n| Trajectory | Final | Strain | Inputs | Total | max strain energy (J) | iterations | wall (s) |\n|---|---|---|---|---|---|---|---|\n",
+        "# {}: Polynomial, Constrained and Optimal\n\nCosts as thesis tables 4.5/4.7 (dimensionless; the terms of J, docs/method.md §3).\n\n| Trajectory | Final | Strain | Inputs | Total | max strain energy (J) | iterations | wall (s) |\n|---|---|---|---|---|---|---|---|\n",
         problem.task.name
     );
     for r in &rows {
@@ -144,40 +136,21 @@ pub fn run(args: Args) -> CliResult {
         "task": problem.task.name,
         "trajectories": rows.iter().map(|r| serde_json::json!({
             "name": r.name,
-            "cost": {"final": r.costs.final_, "strain": r.costs.strain, "inputs": r.costs.inputs, "total": r.costs.total},
+            "cost": r.costs,
             "max_strain_energy": r.max_strain_energy,
             "iterations": r.iterations,
             "wall_s": r.wall_s,
         })).collect::<Vec<_>>(),
     });
-    let strain_svg = args.out.join("strain_energy.svg");
-    let series: Vec<Series> = rows
-        .iter()
-        .map(|r| {
-            Series::new(
-                r.name,
-                r.sim
-                    .analysis
-                    .samples
-                    .iter()
-                    .map(|s| (s.t, s.strain_energy))
-                    .collect(),
-            )
-        })
-        .collect();
-    let tmp = draw_to_temp(&strain_svg, |p| {
-        line_chart(
-            p,
-            &format!("{}: strain energy", problem.task.name),
-            "t (s)",
-            "strain energy (J)",
-            &series,
-        )
-    })?;
+    let runs: Vec<(&str, &_)> = rows.iter().map(|r| (r.name, &r.sim.analysis)).collect();
+    let figure = strain_energy_overlay(
+        &args.out.join("strain_energy.svg"),
+        &problem.task.name,
+        &runs,
+    )?;
     write_json(&args.out.join("compare.json"), &json)?;
     write_atomic(&args.out.join("compare.md"), md.as_bytes())?;
-    std::fs::rename(&tmp, &strain_svg)
-        .map_err(|e| CliError::Failed(format!("{}: {e}", strain_svg.display())))?;
+    figure.place()?;
     eprint!("{md}");
     Ok(())
 }

@@ -2,10 +2,9 @@
 //! frequencies and damping from free-vibration records, and the fit of a model's free
 //! parameters to the measured first frequency (thesis §4.2.3).
 
-use crate::commands::run_experiment::cli_error;
 use crate::error::{CliError, CliResult};
 use crate::output::{ensure_dir, write_atomic, write_json};
-use crate::plot::{line_chart, Series};
+use crate::plot::experiment::slope_spectra;
 use flex_experiment::gauges::GaugeEstimator;
 use flex_experiment::identify::{analyse_record, identify, FreeParam};
 use flex_experiment::model_toml::to_model_toml;
@@ -57,8 +56,8 @@ pub fn run(args: Args) -> CliResult {
     }
     let mut free = Vec::new();
     for n in &names {
-        let p = Param::parse(&desc, n).map_err(cli_error)?;
-        free.push(FreeParam::with_default_bounds(&desc, p).map_err(cli_error)?);
+        let p = Param::parse(&desc, n)?;
+        free.push(FreeParam::with_default_bounds(&desc, p)?);
     }
     for b in args.bounds.iter().filter(|b| !b.trim().is_empty()) {
         let bad = || CliError::Input(format!("--bounds: `{b}` is not name=lo:hi"));
@@ -68,7 +67,7 @@ pub fn run(args: Args) -> CliResult {
             lo.trim().parse().map_err(|_| bad())?,
             hi.trim().parse().map_err(|_| bad())?,
         );
-        let p = Param::parse(&desc, name).map_err(cli_error)?;
+        let p = Param::parse(&desc, name)?;
         let f = free.iter_mut().find(|f| f.param == p).ok_or_else(|| {
             CliError::Input(format!(
                 "--bounds: {name} is not among the --free parameters"
@@ -105,15 +104,14 @@ pub fn run(args: Args) -> CliResult {
         beam,
         args.gauges[0] * beam.length,
         args.gauges[1] * beam.length,
-    )
-    .map_err(cli_error)?;
+    )?;
     let mut analyses = Vec::new();
     for path in &args.data {
-        let rec = read_gauge_record(path).map_err(cli_error)?;
-        let a = analyse_record(&rec, &est).map_err(|e| cli_error(prefix(path, e)))?;
+        let rec = read_gauge_record(path)?;
+        let a = analyse_record(&rec, &est).map_err(|e| prefix(path, e))?;
         analyses.push(a);
     }
-    let id = identify(&desc, &analyses, &free, &q_r).map_err(cli_error)?;
+    let id = identify(&desc, &analyses, &free, &q_r)?;
 
     ensure_dir(&args.out)?;
     let comment = format!(
@@ -167,34 +165,18 @@ pub fn run(args: Args) -> CliResult {
     });
     write_json(&args.out.join("summary.json"), &summary)?;
     // Fig. 4.3: PSD of the tip slope, one curve per record, on a log scale.
-    let series: Vec<Series> = args
+    let spectra: Vec<(String, &_)> = args
         .data
         .iter()
-        .zip(&analyses)
-        .map(|(p, a)| {
-            let label = p.file_stem().map_or_else(
+        .map(|p| {
+            p.file_stem().map_or_else(
                 || p.display().to_string(),
                 |s| s.to_string_lossy().into_owned(),
-            );
-            let pts = a
-                .slope_psd
-                .freq
-                .iter()
-                .zip(&a.slope_psd.psd)
-                .skip(1)
-                .filter(|(_, &v)| v > 0.0)
-                .map(|(&f, &v)| (f, v.log10()))
-                .collect();
-            Series::new(label, pts)
+            )
         })
+        .zip(&analyses)
         .collect();
-    line_chart(
-        &args.out.join("psd.svg"),
-        "Power spectral density of the tip slope",
-        "frequency (Hz)",
-        "log10 PSD (rad²/Hz)",
-        &series,
-    )?;
+    slope_spectra(&args.out.join("psd.svg"), &spectra)?;
     println!(
         "measured first frequency {:.4} Hz, damping ratio {:.4}; model {:.4} → {:.4} Hz; {}",
         id.measured_frequencies_hz

@@ -3,10 +3,9 @@
 //! figures of thesis §3.4.
 
 use crate::error::{CliError, CliResult};
-use crate::output::{ensure_dir, write_json};
-use crate::plot::{line_chart, Series};
-use crate::trajectory_csv::write_knots;
-use crate::trajectory_out::{compute, draw_to_temp, failed, trajectory_table, Computed};
+use crate::output::{ensure_dir, write_json, write_knots, WriteTable};
+use crate::plot::{draw_to_temp, line_chart, Series};
+use crate::trajectory_out::{compute, failed, trajectory_table, Computed};
 use flex_pmp::bfgs;
 use flex_pmp::input::{LineInput, SplineInput};
 use flex_pmp::optimize::{
@@ -488,7 +487,7 @@ pub fn draw_figures(
     let model = &problem.model;
     let (m, nc) = (model.n_rigid(), model.n_coords());
     let names: Vec<String> = model.joint_names().map(str::to_owned).collect();
-    let elastic = crate::trajectory_out::elastic_names(model.desc());
+    let elastic = flex_pmp::formats::trajectory::elastic_names(model.desc());
     let name = &problem.task.name;
     let per_joint = |f: &dyn Fn(&flex_pmp::simulate::Sample, usize) -> f64| -> Vec<Series> {
         problem

@@ -6,19 +6,15 @@
 //! free-vibration test with the motors off (§4.2.3), written as `DIR/<test>.csv` (t, M1, M2).
 
 use crate::error::{CliError, CliResult};
-use crate::output::{ensure_dir, write_atomic, write_json, Table};
-use crate::plot::{line_chart, Series};
-use flex_experiment::controller::{
-    FeedForward, PdController, PdGains, SetPoints, THESIS_SET_POINTS,
-};
-use flex_experiment::emulated::{EmulatedConfig, EmulatedPlant, JointMode};
+use crate::output::{ensure_dir, write_json, WriteTable};
+use crate::plot::experiment::{joint_rates, strain_energy};
+use flex_experiment::controller::THESIS_SET_POINTS;
+use flex_experiment::emulated::EmulatedConfig;
+use flex_experiment::motion::{MotionExperiment, MotionOptions};
 use flex_experiment::plant_file::{ideal_plant, load_plant};
-use flex_experiment::records::{read_table, to_csv};
-use flex_experiment::run::{analyse, run_trajectory};
 use flex_experiment::trajectory::DesiredTrajectory;
 use flex_experiment::vibration::{vibration_test, Excitation};
-use flex_experiment::ExperimentError;
-use flex_pmp::problem::Problem;
+use flex_pmp::formats::trajectory::read_joint_history;
 use flex_pmp::task::load_task;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -57,15 +53,6 @@ pub struct Args {
     pub duration: f64,
 }
 
-/// Maps a library error to the binary's: bad input exits 2, a failed computation 1.
-pub fn cli_error(e: ExperimentError) -> CliError {
-    if e.is_input() {
-        CliError::Input(e.to_string())
-    } else {
-        CliError::Failed(e.to_string())
-    }
-}
-
 fn plant_config(
     args: &Args,
     fallback: Option<&flex_multibody::desc::ChainDesc>,
@@ -96,25 +83,17 @@ pub fn run(args: Args) -> CliResult {
 }
 
 fn run_test(args: &Args, test: &str) -> CliResult {
-    let excitation: Excitation = test.parse().map_err(cli_error)?;
+    let excitation: Excitation = test.parse()?;
     let task = args.task.as_ref().map(|t| load_task(t)).transpose()?;
     let (config, _) = plant_config(args, task.as_ref().map(|t| &t.model))?;
     let q_r = match &task {
         Some(t) if t.start.len() == config.truth.joints.len() => t.start.clone(),
         _ => vec![0.0; config.truth.joints.len()],
     };
-    let rec =
-        vibration_test(&config, &q_r, excitation, args.duration, args.rate).map_err(cli_error)?;
+    let rec = vibration_test(&config, &q_r, excitation, args.duration, args.rate)?;
     ensure_dir(&args.out)?;
-    let mut header = vec!["t".to_owned()];
-    header.extend(rec.names.iter().cloned());
-    let rows = (0..rec.t.len()).map(|i| {
-        let mut r = vec![rec.t[i]];
-        r.extend(rec.moments.iter().map(|c| c[i]));
-        r
-    });
     let path = args.out.join(format!("{test}.csv"));
-    write_atomic(&path, to_csv(&header, rows).as_bytes())?;
+    rec.to_table().write(&path)?;
     println!(
         "{}: {} samples at {} Hz",
         path.display(),
@@ -129,141 +108,64 @@ fn run_motion(args: &Args, traj_path: &Path) -> CliResult {
         .task
         .as_ref()
         .ok_or_else(|| CliError::Input("--trajectory needs a TASK file".into()))?;
-    if !(args.settle.is_finite() && args.settle >= 0.0) {
-        return Err(CliError::Input(format!(
-            "--settle must be ≥ 0 s, got {}",
-            args.settle
-        )));
-    }
+    let options = MotionOptions {
+        set_points: args.set_points,
+        feedforward: args.feedforward,
+        settle: args.settle,
+        log_rate: args.rate,
+    };
+    options.check()?;
     let task = load_task(task_path)?;
     let (config, plant_name) = plant_config(args, Some(&task.model))?;
-    let names: Vec<String> = task.model.joints.iter().map(|j| j.name.clone()).collect();
-    let truth_names: Vec<String> = config.truth.joints.iter().map(|j| j.name.clone()).collect();
-    if names != truth_names {
-        return Err(CliError::Input(format!(
-            "the plant's joints ({}) are not the task's ({})",
-            truth_names.join(", "),
-            names.join(", ")
-        )));
-    }
-    let gains: PdGains = match (&task.controller, &config.gains) {
-        (Some(g), _) => PdGains {
-            kp: g.kp.clone(),
-            kd: g.kd.clone(),
-        },
-        (None, Some(g)) => g.clone(),
-        (None, None) => {
-            return Err(CliError::Input(format!(
-            "no PD gains: add a [controller] table (kp, kd by joint) to {} or to the plant file",
-            task_path.display()
-        )))
-        }
-    };
+    let experiment = MotionExperiment::new(task, config)?;
+    let names = experiment.joint_names();
     let name_refs: Vec<&str> = names.iter().map(String::as_str).collect();
-    let traj = DesiredTrajectory::read(traj_path, &name_refs).map_err(cli_error)?;
+    let history = read_joint_history(traj_path, &name_refs)?;
     // The model strain energy of the trajectory file, when it has one (flex simulate writes it).
-    let model_strain = read_table(traj_path).ok().and_then(|t| {
-        Some(
-            t.column("t")?
-                .iter()
-                .copied()
-                .zip(t.column("strain_energy")?.iter().copied())
-                .collect::<Vec<_>>(),
-        )
-    });
-    let problem = Problem::new(task)
-        .map_err(|e| CliError::Failed(format!("{}: {e}", task_path.display())))?;
-    let points = SetPoints::sample(&traj, args.set_points).map_err(cli_error)?;
-    let ff = if args.feedforward {
-        Some(FeedForward::new(&problem.model, &traj, &points).map_err(cli_error)?)
-    } else {
-        None
-    };
-    let mut controller = PdController::new(gains, points, ff).map_err(cli_error)?;
-    let mut plant = EmulatedPlant::new(config.clone(), &problem.task.start, JointMode::Driven)
-        .map_err(cli_error)?;
+    let model_strain: Option<Vec<(f64, f64)>> = history
+        .strain_energy
+        .as_ref()
+        .map(|e| history.t.iter().copied().zip(e.iter().copied()).collect());
+    let desired = DesiredTrajectory::from_history(history);
     let started = Instant::now();
-    let duration = problem.task.duration + args.settle;
-    let log = run_trajectory(
-        &mut plant,
-        &mut controller,
-        names.clone(),
-        duration,
-        1.0 / args.rate,
-    )
-    .map_err(cli_error)?;
+    let run = experiment.run(&desired, &options)?;
     let wall = started.elapsed().as_secs_f64();
-    let analysis = analyse(&problem, &log).map_err(cli_error)?;
+    let analysis = &run.analysis;
+    let task = &experiment.problem().task;
 
     ensure_dir(&args.out)?;
-    let mut table = Table::new(log.header());
-    for r in log.row_values() {
-        table.push(r);
-    }
-    table.write(&args.out.join("log.csv"))?;
-    let (max_v, max_t) =
-        analysis.strain_energy.iter().fold(
-            (0.0_f64, 0.0),
-            |acc, &(t, v)| if v > acc.0 { (v, t) } else { acc },
-        );
+    run.log.to_table().write(&args.out.join("log.csv"))?;
+    let (max_v, max_t) = analysis.peak_strain_energy();
     let summary = serde_json::json!({
-        "task": problem.task.name,
+        "task": task.name,
         "trajectory": traj_path.display().to_string(),
         "plant": plant_name,
         "joints": names,
-        "control_rate_hz": 1.0 / config.period,
+        "control_rate_hz": 1.0 / experiment.config().period,
         "log_rate_hz": args.rate,
         "set_points": args.set_points,
         "feedforward": args.feedforward,
-        "duration_s": duration,
-        "rk4_substeps_per_period": plant.substeps(),
-        "wall_time_s": wall,
-        "tracking_error": {
-            "angle_deg": analysis.tracking.angle_deg,
-            "rate_rad_s": analysis.tracking.rate_rad_s,
-        },
-        "strain_energy": { "max_j": max_v, "at_s": max_t },
+        "duration_s": run.duration,
+        "rk4_substeps_per_period": run.substeps,
+        "wall_s": wall,
+        "tracking_error": analysis.tracking,
+        "max_strain_energy": max_v,
+        "max_strain_energy_at_s": max_t,
         "cost": analysis.costs,
     });
     write_json(&args.out.join("summary.json"), &summary)?;
-
-    // Fig. 4.10–4.12: model (commanded) and experimental (encoder differences) joint rates.
-    let mut series = Vec::new();
-    for (j, name) in names.iter().enumerate() {
-        series.push(Series::new(
-            format!("{name} model"),
-            traj.t
-                .iter()
-                .copied()
-                .zip(traj.qd[j].iter().copied())
-                .collect(),
-        ));
-        series.push(Series::new(
-            format!("{name} experiment"),
-            analysis.rates_fd[j].clone(),
-        ));
-    }
-    line_chart(
+    joint_rates(
         &args.out.join("rates.svg"),
-        &format!("{}: model and experimental joint rates", problem.task.name),
-        "t (s)",
-        "joint rate (rad/s)",
-        &series,
+        &task.name,
+        &names,
+        &desired,
+        analysis,
     )?;
-    // Fig. 4.14 (with fig. 4.13's model curve when the trajectory file carries it).
-    let mut energy = vec![Series::new(
-        "experiment (gauges, eq. 4.5)",
-        analysis.strain_energy.clone(),
-    )];
-    if let Some(ms) = model_strain {
-        energy.push(Series::new("model", ms));
-    }
-    line_chart(
+    strain_energy(
         &args.out.join("strain_energy.svg"),
-        &format!("{}: strain energy", problem.task.name),
-        "t (s)",
-        "strain energy (J)",
-        &energy,
+        &task.name,
+        analysis,
+        model_strain,
     )?;
     println!(
         "{}: max angle errors {:?} deg, strain cost {:.3e}, total {:.3e} ({wall:.2} s)",

@@ -3,10 +3,10 @@
 //! writes the trajectory, its costs and two figures.
 
 use crate::error::{CliError, CliResult};
-use crate::output::{ensure_dir, write_json};
-use crate::plot::{line_chart, Series};
-use crate::trajectory_csv::read_knots;
-use crate::trajectory_out::{compute, draw_to_temp, failed, trajectory_table, Computed};
+use crate::output::{ensure_dir, write_json, WriteTable};
+use crate::plot::trajectory::simulation_figures;
+use crate::trajectory_out::{compute, failed, trajectory_table, Computed};
+use flex_pmp::formats::knots::read_knots;
 use flex_pmp::input::{QuinticInput, SplineInput};
 use flex_pmp::problem::Problem;
 use flex_pmp::spline::SplineBasis;
@@ -92,12 +92,7 @@ fn summary(problem: &Problem, trajectory: &str, result: &Computed) -> serde_json
     serde_json::json!({
         "task": problem.task.name,
         "trajectory": trajectory,
-        "cost": {
-            "final": a.costs.final_,
-            "strain": a.costs.strain,
-            "inputs": a.costs.inputs,
-            "total": a.costs.total,
-        },
+        "cost": a.costs,
         "max_strain_energy": a.max_strain_energy,
         "energy_check_max_rel_error": a.energy_check_max_rel_error,
         "integrator": {
@@ -129,60 +124,8 @@ fn write_results(args: &Args, problem: &Problem, result: &Computed) -> CliResult
 
     let dir = &args.out;
     ensure_dir(dir)?;
-    let strain_points: Vec<(f64, f64)> = a.samples.iter().map(|s| (s.t, s.strain_energy)).collect();
-    let strain_svg = dir.join("strain_energy.svg");
-    let strain_tmp = draw_to_temp(&strain_svg, |p| {
-        line_chart(
-            p,
-            &format!("{}: strain energy ({})", problem.task.name, args.trajectory),
-            "t (s)",
-            "strain energy (J)",
-            &[Series::new("", strain_points)],
-        )
-    })?;
-    let joint_series: Vec<Series> = problem
-        .model
-        .joint_names()
-        .enumerate()
-        .map(|(i, name)| {
-            Series::new(
-                name,
-                a.samples
-                    .iter()
-                    .map(|s| (s.t, s.x[i].to_degrees()))
-                    .collect(),
-            )
-        })
-        .collect();
-    let joints_svg = dir.join("joints.svg");
-    let joints_tmp = match draw_to_temp(&joints_svg, |p| {
-        line_chart(
-            p,
-            &format!("{}: joint angles ({})", problem.task.name, args.trajectory),
-            "t (s)",
-            "joint angle (°)",
-            &joint_series,
-        )
-    }) {
-        Ok(p) => p,
-        Err(e) => {
-            let _ = std::fs::remove_file(&strain_tmp);
-            return Err(e);
-        }
-    };
-    let written = table
-        .write(&dir.join("trajectory.csv"))
-        .and_then(|()| write_json(&dir.join("summary.json"), &json));
-    let placed = written.and_then(|()| {
-        for (tmp, path) in [(&strain_tmp, &strain_svg), (&joints_tmp, &joints_svg)] {
-            std::fs::rename(tmp, path)
-                .map_err(|e| CliError::Failed(format!("{}: cannot write: {e}", path.display())))?;
-        }
-        Ok(())
-    });
-    if placed.is_err() {
-        let _ = std::fs::remove_file(&strain_tmp);
-        let _ = std::fs::remove_file(&joints_tmp);
-    }
-    placed
+    let figures = simulation_figures(dir, problem, a, &args.trajectory)?;
+    table.write(&dir.join("trajectory.csv"))?;
+    write_json(&dir.join("summary.json"), &json)?;
+    figures.place()
 }

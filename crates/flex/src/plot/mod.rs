@@ -1,9 +1,16 @@
-//! Line figures as SVG (plotters' SVG backend needs no system fonts, so figures render the same
-//! on a bare machine).
+//! Every figure the binary draws, as SVG (plotters' SVG backend needs no system fonts, so
+//! figures render the same on a bare machine): line charts here, and the figures of each
+//! command in [`trajectory`] (simulations), [`experiment`] (runs on the plant and
+//! identification) and [`coupling_map`] (the shaded map with its paths).
+
+pub mod coupling_map;
+pub mod experiment;
+pub mod trajectory;
 
 use crate::error::{CliError, CliResult};
+use crate::output::temp_path;
 use plotters::prelude::*;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// One curve of a figure: a legend label and its (x, y) points.
 pub struct Series {
@@ -105,4 +112,61 @@ pub fn line_chart(
     }
     root.present().map_err(|e| fail(e.to_string()))?;
     Ok(())
+}
+
+/// Draws a figure to a temporary name beside `path` ([`temp_path`]); the caller renames it into
+/// place once every file has been produced ([`Drawn`]), so a failure leaves no figure behind.
+pub fn draw_to_temp(path: &Path, draw: impl FnOnce(&Path) -> CliResult) -> CliResult<PathBuf> {
+    let tmp = temp_path(path);
+    if let Err(e) = draw(&tmp) {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(e);
+    }
+    Ok(tmp)
+}
+
+/// Figures drawn to temporary names, waiting to be renamed into place by [`Drawn::place`]
+/// once the other result files are written. Those not placed are removed when it is dropped.
+#[derive(Default)]
+pub struct Drawn {
+    /// (temporary, final) paths.
+    files: Vec<(PathBuf, PathBuf)>,
+}
+
+impl Drawn {
+    /// Draws a figure for `path` to its temporary name ([`draw_to_temp`]).
+    pub fn draw(&mut self, path: PathBuf, draw: impl FnOnce(&Path) -> CliResult) -> CliResult {
+        let tmp = draw_to_temp(&path, draw)?;
+        self.files.push((tmp, path));
+        Ok(())
+    }
+
+    /// Renames every figure into place.
+    pub fn place(mut self) -> CliResult {
+        while let Some((tmp, path)) = self.files.pop() {
+            if let Err(e) = std::fs::rename(&tmp, &path) {
+                let _ = std::fs::remove_file(&tmp);
+                return Err(CliError::Failed(format!(
+                    "{}: cannot write: {e}",
+                    path.display()
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Figures already drawn to temporary names: (temporary, final) paths.
+impl From<Vec<(PathBuf, PathBuf)>> for Drawn {
+    fn from(files: Vec<(PathBuf, PathBuf)>) -> Self {
+        Drawn { files }
+    }
+}
+
+impl Drop for Drawn {
+    fn drop(&mut self) {
+        for (tmp, _) in &self.files {
+            let _ = std::fs::remove_file(tmp);
+        }
+    }
 }
