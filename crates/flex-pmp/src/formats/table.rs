@@ -11,7 +11,7 @@ use flex_multibody::file::FileError;
 use std::path::{Path, PathBuf};
 
 /// A table of named f64 columns, as read from a CSV file or built to be written as one.
-#[derive(Debug, Clone, PartialEq, Default)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Table {
     /// The file the table was read from (empty for a table built in memory): errors name it.
     path: PathBuf,
