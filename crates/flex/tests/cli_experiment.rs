@@ -89,6 +89,20 @@ fn run_experiment_polynomial() {
         (strain - model_strain).abs() <= 0.03 * model_strain,
         "measured strain {strain} vs model {model_strain}"
     );
+    // The summary's cost is `Costs` itself, and the names are those of the other commands'
+    // summaries for the same quantities.
+    let mut keys: Vec<&str> = sum["cost"]
+        .as_object()
+        .unwrap()
+        .keys()
+        .map(String::as_str)
+        .collect();
+    keys.sort_unstable();
+    assert_eq!(keys, ["final", "inputs", "strain", "total"]);
+    assert!(sum["wall_s"].as_f64().unwrap() > 0.0, "{sum}");
+    assert!(sum["max_strain_energy"].as_f64().unwrap() > 0.0, "{sum}");
+    let at = sum["max_strain_energy_at_s"].as_f64().unwrap();
+    assert!((0.0..=4.0).contains(&at), "{sum}");
     for fig in ["rates.svg", "strain_energy.svg"] {
         assert!(
             std::fs::read_to_string(out.join(fig))
