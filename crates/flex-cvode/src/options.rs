@@ -178,7 +178,7 @@ impl Options {
             return bad("max_steps must be at least 1".to_string());
         }
         if let LinearSolver::BlockDiagonal { block } = self.linear_solver {
-            if block == 0 || dim % block != 0 {
+            if block == 0 || !dim.is_multiple_of(block) {
                 return bad(format!(
                     "block-diagonal linear solver: block {block} does not divide the dimension {dim}"
                 ));

@@ -357,9 +357,11 @@ pub fn minimize<O: SecondOrderObjective>(
             let mut trial: Vec<f64> = it.x.iter().zip(s.iter()).map(|(a, b)| a + b).collect();
             evaluations += 1;
             let mut ft = obj.value(&trial).unwrap_or(f64::INFINITY);
+            // Never NaN: a failed or non-finite trial counts as no decrease at all.
             let ratio = |ft: f64| {
-                if predicted > 0.0 {
-                    (it.f - ft) / predicted
+                let r = (it.f - ft) / predicted;
+                if predicted > 0.0 && r.is_finite() {
+                    r
                 } else {
                     -1.0
                 }
@@ -367,7 +369,7 @@ pub fn minimize<O: SecondOrderObjective>(
             let mut rho = ratio(ft);
             // A step the model mispredicted may only have left a curved valley: try it with
             // the objective's second-order correction.
-            if !(rho >= 0.75) && it.exact {
+            if rho < 0.75 && it.exact {
                 if let Some(d) = obj.correction(&it.x, s.as_slice()) {
                     let corrected: Vec<f64> = trial.iter().zip(&d).map(|(a, b)| a + b).collect();
                     evaluations += 1;
@@ -379,7 +381,7 @@ pub fn minimize<O: SecondOrderObjective>(
                     }
                 }
             }
-            if !(rho >= 0.25) {
+            if rho < 0.25 {
                 delta = 0.25 * sn.min(delta);
             } else if rho > 0.75 && sn > 0.99 * delta {
                 delta *= 2.0;
