@@ -6,25 +6,38 @@
 mod common;
 
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::cell::Cell;
 
 use common::Harmonic;
 use flex_cvode::{Integrator, Method, Options};
 
 struct Counting;
 
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+thread_local! {
+    /// Allocations made by this thread: the test harness's own threads (output capture, the
+    /// next test's start) allocate concurrently, so a process-wide count is flaky.
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+fn count_one() {
+    // `try_with`: a thread being torn down has no counter left, and must still allocate.
+    let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
+}
+
+fn allocations() -> usize {
+    ALLOCATIONS.with(Cell::get)
+}
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        count_one();
         System.alloc(layout)
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
         System.dealloc(ptr, layout)
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        count_one();
         System.realloc(ptr, layout, new_size)
     }
 }
@@ -32,18 +45,15 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-/// The counter is global, so the tests take turns (the harness runs them on parallel threads).
-static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 #[test]
 fn solve_allocates_only_for_the_solution() {
-    let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     for method in [Method::Bdf, Method::Adams] {
         let mut sys = Harmonic { omega: 2.0 };
         let mut integ = Integrator::new(2, Options::new(method, 1e-10, 1e-12)).unwrap();
-        let before = ALLOCATIONS.load(Ordering::Relaxed);
+        let before = allocations();
         let sol = integ.solve(&mut sys, 0.0, &[1.0, 0.0], 20.0).unwrap();
-        let count = ALLOCATIONS.load(Ordering::Relaxed) - before;
+        let count = allocations() - before;
         let steps = sol.stats().steps;
         // Three Vecs (times, the points' y ẏ ÿ, flags) grow by doubling: ~3·log2(steps)
         // reallocations.
@@ -61,14 +71,13 @@ fn solve_allocates_only_for_the_solution() {
 /// stored array (times, the points' y ẏ ÿ, flags) and never regrown.
 #[test]
 fn a_repeated_solve_allocates_its_solution_once() {
-    let _turn = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     for method in [Method::Bdf, Method::Adams, Method::AdamsNewton] {
         let mut sys = Harmonic { omega: 2.0 };
         let mut integ = Integrator::new(2, Options::new(method, 1e-10, 1e-12)).unwrap();
         let first = integ.solve(&mut sys, 0.0, &[1.0, 0.0], 20.0).unwrap();
-        let before = ALLOCATIONS.load(Ordering::Relaxed);
+        let before = allocations();
         let again = integ.solve(&mut sys, 0.0, &[1.0, 0.0], 20.0).unwrap();
-        let count = ALLOCATIONS.load(Ordering::Relaxed) - before;
+        let count = allocations() - before;
         assert_eq!(
             again.len(),
             first.len(),
