@@ -5,16 +5,8 @@ use crate::adjoint;
 use crate::dynamics::{self, check_len, mass_and_bias, DynamicsError};
 use crate::kinematics::{self, frames, Data};
 use crate::model::Model;
-use nalgebra::{Const, U1};
 use nalgebra::{DMatrix, DVector, RealField, Vector3};
-use num_dual::{Dual64, DualSVec64};
-
-/// Directions per pass of the multi-direction dual numbers ([`DualLanes`]): the columns of a
-/// Jacobian or a Hessian are formed this many at a time, sharing the real part's work.
-const LANES: usize = 8;
-
-/// A dual number carrying [`LANES`] directional derivatives.
-type DualLanes = DualSVec64<LANES>;
+use num_dual::Dual64;
 
 /// Scratch space for evaluating one [`Model`]: one `f64` workspace and one dual-number workspace
 /// for exact forward-mode Jacobians. Create it once per thread with [`Model::workspace`]; no
@@ -35,15 +27,20 @@ pub struct Workspace {
     w_virt_ad: Vec<Dual64>,
     pd: Vec<Dual64>,
     out_ad: Vec<Dual64>,
-    /// The multi-direction dual workspace and its inputs and outputs, for the Jacobian and
-    /// Hessian columns formed [`LANES`] at a time.
-    av: Data<DualLanes>,
-    xv: Vec<DualLanes>,
-    uv: Vec<DualLanes>,
-    pv: Vec<DualLanes>,
-    qdd_v: Vec<DualLanes>,
-    w_virt_v: Vec<DualLanes>,
-    out_v: Vec<DualLanes>,
+    /// Scratch of [`Model::hamiltonian_hessian`].
+    hess: HessianScratch,
+}
+
+/// Unit directions and the columns they give, for [`Model::hamiltonian_hessian`].
+#[derive(Debug, Clone, Default)]
+struct HessianScratch {
+    dx: Vec<f64>,
+    du: Vec<f64>,
+    dp: Vec<f64>,
+    out: Vec<f64>,
+    col: Vec<f64>,
+    out_u: Vec<f64>,
+    col_u: Vec<f64>,
 }
 
 /// The energies of a configuration and motion, J.
@@ -85,13 +82,15 @@ impl Model {
             w_virt_ad: vec![Dual64::from(0.0); self.n_coords()],
             pd: vec![Dual64::from(0.0); self.n_state()],
             out_ad: vec![Dual64::from(0.0); self.n_state()],
-            av: Data::new(self),
-            xv: vec![DualLanes::from_re(0.0); self.n_state()],
-            uv: vec![DualLanes::from_re(0.0); self.n_rigid()],
-            pv: vec![DualLanes::from_re(0.0); self.n_state()],
-            qdd_v: vec![DualLanes::from_re(0.0); self.n_coords()],
-            w_virt_v: vec![DualLanes::from_re(0.0); self.n_coords()],
-            out_v: vec![DualLanes::from_re(0.0); self.n_state()],
+            hess: HessianScratch {
+                dx: vec![0.0; self.n_state()],
+                du: vec![0.0; self.n_rigid()],
+                dp: vec![0.0; self.n_state()],
+                out: vec![0.0; self.n_state()],
+                col: vec![0.0; self.n_state()],
+                out_u: vec![0.0; self.n_rigid()],
+                col_u: vec![0.0; self.n_rigid()],
+            },
         }
     }
 
@@ -451,24 +450,34 @@ impl Model {
         check_len("∂f/∂x columns", fx.ncols(), n)?;
         check_len("∂f/∂u rows", fu.nrows(), n)?;
         check_len("∂f/∂u columns", fu.ncols(), m)?;
-        // Columns LANES at a time: variable c0 + l (x first, then u) carries direction l.
-        for c0 in (0..n + m).step_by(LANES) {
-            set_lanes(&mut ws.xv, &mut ws.uv, x, u, c0);
-            dynamics::elastic_state_derivative(self, &mut ws.av, &ws.xv, &ws.uv)?;
+        for i in 0..n {
+            ws.xd[i] = Dual64::from(x[i]);
+        }
+        for j in 0..m {
+            ws.ud[j] = Dual64::from(u[j]);
+        }
+        for col in 0..n + m {
+            if col < n {
+                ws.xd[col].eps = 1.0;
+            } else {
+                ws.ud[col - n].eps = 1.0;
+            }
+            dynamics::elastic_state_derivative(self, &mut ws.ad, &ws.xd, &ws.ud)?;
             for r in 0..n {
-                let v = ws.av.xdot[r];
-                if c0 == 0 {
+                let v = ws.ad.xdot[r];
+                if col < n {
+                    fx[(r, col)] = v.eps;
+                } else {
+                    fu[(r, col - n)] = v.eps;
+                }
+                if col == 0 {
                     xdot[r] = v.re;
                 }
-                let eps = v.eps.unwrap_generic(Const::<LANES>, U1);
-                for l in 0..LANES.min(n + m - c0) {
-                    let col = c0 + l;
-                    if col < n {
-                        fx[(r, col)] = eps[l];
-                    } else {
-                        fu[(r, col - n)] = eps[l];
-                    }
-                }
+            }
+            if col < n {
+                ws.xd[col].eps = 0.0;
+            } else {
+                ws.ud[col - n].eps = 0.0;
             }
         }
         if !all_finite(xdot)
@@ -498,51 +507,55 @@ impl Model {
         let (n, m) = (self.n_state(), self.n_rigid());
         check_len("W rows", w.nrows(), n + m)?;
         check_len("W columns", w.ncols(), n + m)?;
-        self.check_state(x, u)?;
-        check_len("costate", p.len(), n)?;
-        if !all_finite(p) {
-            return Err(DynamicsError::NonFinite("costate"));
-        }
-        for i in 0..n {
-            ws.pv[i] = DualLanes::from_re(p[i]);
-        }
-        // Columns LANES at a time: variable c0 + l (x first, then u) carries direction l.
-        for c0 in (0..n + m).step_by(LANES) {
-            set_lanes(&mut ws.xv, &mut ws.uv, x, u, c0);
-            let width = LANES.min(n + m - c0);
-            state_costate_product(
-                self,
-                &mut ws.av,
-                &ws.xv,
-                &ws.uv,
-                &ws.pv,
-                &mut ws.qdd_v,
-                &mut ws.w_virt_v,
-                &mut ws.out_v,
-            )?;
-            for i in 0..n {
-                let eps = ws.out_v[i].eps.unwrap_generic(Const::<LANES>, U1);
-                for l in 0..width {
-                    w[(i, c0 + l)] = eps[l];
+        // The scratch vectors leave the workspace for the calls that borrow it.
+        let mut sc = std::mem::take(&mut ws.hess);
+        let result = (|| {
+            sc.dx.fill(0.0);
+            sc.du.fill(0.0);
+            sc.dp.fill(0.0);
+            for j in 0..n + m {
+                if j < n {
+                    sc.dx[j] = 1.0;
+                } else {
+                    sc.du[j - n] = 1.0;
+                }
+                self.state_jacobian_transpose_product_tangent(
+                    ws,
+                    x,
+                    u,
+                    p,
+                    &sc.dx,
+                    &sc.du,
+                    &sc.dp,
+                    &mut sc.out,
+                    &mut sc.col,
+                )?;
+                for i in 0..n {
+                    w[(i, j)] = sc.col[i];
+                }
+                if j < n {
+                    self.input_jacobian_transpose_product_tangent(
+                        ws,
+                        x,
+                        p,
+                        &sc.dx,
+                        &sc.dp,
+                        &mut sc.out_u,
+                        &mut sc.col_u,
+                    )?;
+                    sc.dx[j] = 0.0;
+                } else {
+                    sc.col_u.fill(0.0);
+                    sc.du[j - n] = 0.0;
+                }
+                for i in 0..m {
+                    w[(n + i, j)] = sc.col_u[i];
                 }
             }
-            // (∂f/∂u)ᵀp depends on x only (f is affine in u): its tangents along the u
-            // directions vanish.
-            let (xv, pv) = (&ws.xv, &ws.pv);
-            if c0 < n {
-                input_costate_product(self, &mut ws.av, xv, pv, &mut ws.out_v[..m])?;
-            }
-            for i in 0..m {
-                let eps = ws.out_v[i].eps.unwrap_generic(Const::<LANES>, U1);
-                for l in 0..width {
-                    w[(n + i, c0 + l)] = if c0 < n && c0 + l < n { eps[l] } else { 0.0 };
-                }
-            }
-        }
-        if !w.iter().all(|v| v.is_finite()) {
-            return Err(DynamicsError::NonFinite("Hamiltonian Hessian"));
-        }
-        Ok(())
+            Ok(())
+        })();
+        ws.hess = sc;
+        result
     }
 
     /// Torque-driven forward dynamics: q̈ (length m + s) from joint torques τ (N·m, length m),
@@ -817,19 +830,4 @@ fn input_costate_product<S: RealField + Copy>(
         out[j] = p[nc + j] - out[j];
     }
     Ok(())
-}
-
-/// Sets x and u as multi-direction duals whose variables c0..c0 + LANES (x first, then u) carry
-/// the unit directions 0..LANES; the others carry none.
-fn set_lanes(xv: &mut [DualLanes], uv: &mut [DualLanes], x: &[f64], u: &[f64], c0: usize) {
-    let n = x.len();
-    let lane = |i: usize| (c0..c0 + LANES).contains(&i).then(|| i - c0);
-    for i in 0..n {
-        let v = DualLanes::from_re(x[i]);
-        xv[i] = lane(i).map_or(v, |l| v.derivative(l));
-    }
-    for (j, &uj) in u.iter().enumerate() {
-        let v = DualLanes::from_re(uj);
-        uv[j] = lane(n + j).map_or(v, |l| v.derivative(l));
-    }
 }

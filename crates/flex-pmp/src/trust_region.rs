@@ -58,6 +58,9 @@ pub struct Settings {
     /// may stay indefinite (Nocedal & Wright, §6.2). Convergence is always declared on an
     /// exact Hessian.
     pub refresh: usize,
+    /// Second-order corrections tried on a step the model mispredicted (ρ < 0.75), each from
+    /// the corrected point, while they lower J ([`SecondOrderObjective::correction`]).
+    pub corrections: usize,
 }
 
 impl Default for Settings {
@@ -69,6 +72,7 @@ impl Default for Settings {
             initial_radius: None,
             min_radius: 1e-10,
             refresh: 1,
+            corrections: 3,
         }
     }
 }
@@ -369,17 +373,23 @@ pub fn minimize<O: SecondOrderObjective>(
             let mut rho = ratio(ft);
             // A step the model mispredicted may only have left a curved valley: try it with
             // the objective's second-order correction.
-            if rho < 0.75 && it.exact {
-                if let Some(d) = obj.correction(&it.x, s.as_slice()) {
-                    let corrected: Vec<f64> = trial.iter().zip(&d).map(|(a, b)| a + b).collect();
-                    evaluations += 1;
-                    let fc = obj.value(&corrected).unwrap_or(f64::INFINITY);
-                    if fc < ft {
-                        trial = corrected;
-                        ft = fc;
-                        rho = ratio(fc);
-                    }
+            // Corrections repeat (each from the step so far) while they lower J.
+            let mut tries = 0;
+            while rho < 0.75 && it.exact && tries < settings.corrections {
+                tries += 1;
+                let so_far: Vec<f64> = trial.iter().zip(&it.x).map(|(a, b)| a - b).collect();
+                let Some(d) = obj.correction(&it.x, &so_far) else {
+                    break;
+                };
+                let corrected: Vec<f64> = trial.iter().zip(&d).map(|(a, b)| a + b).collect();
+                evaluations += 1;
+                let fc = obj.value(&corrected).unwrap_or(f64::INFINITY);
+                if fc >= ft {
+                    break;
                 }
+                trial = corrected;
+                ft = fc;
+                rho = ratio(fc);
             }
             if rho < 0.25 {
                 delta = 0.25 * sn.min(delta);
