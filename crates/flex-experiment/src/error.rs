@@ -1,6 +1,7 @@
 //! Errors of experiments and identification.
 
 use flex_multibody::file::FileError;
+use flex_multibody::params::ParamError;
 use flex_multibody::DynamicsError;
 
 /// Why an experiment, a data file or an identification failed.
@@ -18,6 +19,13 @@ pub enum ExperimentError {
     /// A numerical procedure did not succeed (a fit that diverged, no bracket for a root).
     #[error("{0}")]
     Numerical(String),
+}
+
+impl From<ParamError> for ExperimentError {
+    /// A parameter name or value is the user's input.
+    fn from(e: ParamError) -> Self {
+        ExperimentError::Input(e.0)
+    }
 }
 
 impl ExperimentError {

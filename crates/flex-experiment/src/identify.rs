@@ -12,7 +12,7 @@
 use crate::error::{input, ExperimentError, Result};
 use crate::fit::{fit_damped_sinusoid, DampedSinusoid};
 use crate::gauges::GaugeEstimator;
-use crate::params::{Param, ParamKind};
+use flex_multibody::params::{Param, ParamKind};
 use crate::records::GaugeRecord;
 use crate::spectrum::{default_segment, peaks, welch, Spectrum, NATURAL_FREQUENCY_PEAKS};
 use flex_multibody::desc::ChainDesc;

@@ -9,7 +9,7 @@
 //! ```
 //! use flex_experiment::gauges::GaugeEstimator;
 //! use flex_experiment::identify::{analyse_record, identify, FreeParam};
-//! use flex_experiment::params::Param;
+//! use flex_multibody::params::Param;
 //! use flex_experiment::records::read_gauge_record;
 //! use flex_multibody::{file::load_model, Model};
 //! use std::path::Path;
@@ -42,7 +42,6 @@ pub mod fit;
 pub mod gauges;
 pub mod identify;
 pub mod model_toml;
-pub mod params;
 pub mod plant;
 pub mod plant_file;
 pub mod records;

@@ -2,7 +2,7 @@
 //! gauges and torque limits. The format is documented in `docs/experiment.md`.
 
 use crate::emulated::{EmulatedConfig, SensorConfig};
-use crate::params::Param;
+use flex_multibody::params::Param;
 use crate::plant::GaugeSite;
 use flex_multibody::desc::{ChainDesc, LinkDesc};
 use flex_multibody::file::source::{KeyPath, Source};

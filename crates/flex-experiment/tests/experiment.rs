@@ -7,7 +7,7 @@ use flex_experiment::controller::{
 use flex_experiment::emulated::{EmulatedPlant, JointMode};
 use flex_experiment::gauges::GaugeEstimator;
 use flex_experiment::identify::{analyse_record, identify, FreeParam};
-use flex_experiment::params::Param;
+use flex_multibody::params::Param;
 use flex_experiment::plant::Plant;
 use flex_experiment::plant_file::{ideal_plant, load_plant};
 use flex_experiment::replay::ReplayPlant;

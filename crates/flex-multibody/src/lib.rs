@@ -41,6 +41,7 @@ pub mod file;
 mod kinematics;
 mod model;
 mod modes;
+pub mod params;
 mod workspace;
 
 pub use dynamics::DynamicsError;

@@ -35,4 +35,10 @@ impl From<flex_multibody::file::FileError> for CliError {
     }
 }
 
+impl From<flex_multibody::params::ParamError> for CliError {
+    fn from(e: flex_multibody::params::ParamError) -> Self {
+        CliError::Input(e.to_string())
+    }
+}
+
 pub type CliResult<T = ()> = Result<T, CliError>;

@@ -9,7 +9,7 @@ use crate::plot::{line_chart, Series};
 use flex_experiment::gauges::GaugeEstimator;
 use flex_experiment::identify::{analyse_record, identify, FreeParam};
 use flex_experiment::model_toml::to_model_toml;
-use flex_experiment::params::Param;
+use flex_multibody::params::Param;
 use flex_experiment::records::read_gauge_record;
 use flex_multibody::file::load_model;
 use flex_multibody::Model;
@@ -57,7 +57,7 @@ pub fn run(args: Args) -> CliResult {
     }
     let mut free = Vec::new();
     for n in &names {
-        let p = Param::parse(&desc, n).map_err(cli_error)?;
+        let p = Param::parse(&desc, n)?;
         free.push(FreeParam::with_default_bounds(&desc, p).map_err(cli_error)?);
     }
     for b in args.bounds.iter().filter(|b| !b.trim().is_empty()) {
@@ -68,7 +68,7 @@ pub fn run(args: Args) -> CliResult {
             lo.trim().parse().map_err(|_| bad())?,
             hi.trim().parse().map_err(|_| bad())?,
         );
-        let p = Param::parse(&desc, name).map_err(cli_error)?;
+        let p = Param::parse(&desc, name)?;
         let f = free.iter_mut().find(|f| f.param == p).ok_or_else(|| {
             CliError::Input(format!(
                 "--bounds: {name} is not among the --free parameters"

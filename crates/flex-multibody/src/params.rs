@@ -1,5 +1,6 @@
-//! Named scalar parameters of a model description, for perturbing a "truth" model and for
-//! identification: `hinge.stiffness`, `elbow.hinge.inertia`, `elbow.ei`, ...
+//! Named scalar parameters of a model description, for perturbing a "truth" model, for
+//! identification and for robustness sweeps: `hinge.stiffness`, `elbow.hinge.inertia`,
+//! `elbow.ei`, ...
 //!
 //! A name is `[<joint>.]<parameter>`; the joint may be left out when exactly one link has the
 //! parameter. Parameters and units:
@@ -14,8 +15,19 @@
 //! | `elements` | flexible | count (≥ 1; set only, not identified) |
 //! | `mass` | rigid | kg (> 0) |
 
-use crate::error::{input, Result};
-use flex_multibody::desc::{ChainDesc, LinkDesc};
+use crate::desc::{ChainDesc, LinkDesc};
+
+/// A parameter name that does not resolve, or a value a parameter cannot take; the message
+/// names the parameter.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct ParamError(pub String);
+
+type Result<T> = std::result::Result<T, ParamError>;
+
+fn input(msg: impl Into<String>) -> ParamError {
+    ParamError(msg.into())
+}
 
 /// Which scalar of a link a parameter is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -218,7 +230,7 @@ impl Param {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use flex_multibody::file::load_model;
+    use crate::file::load_model;
     use std::path::Path;
 
     fn testbed() -> ChainDesc {
