@@ -12,10 +12,10 @@
 use crate::error::{input, ExperimentError, Result};
 use crate::fit::{fit_damped_sinusoid, DampedSinusoid};
 use crate::gauges::GaugeEstimator;
-use flex_multibody::params::{Param, ParamKind};
 use crate::records::GaugeRecord;
 use crate::spectrum::{default_segment, peaks, welch, Spectrum, NATURAL_FREQUENCY_PEAKS};
 use flex_multibody::desc::ChainDesc;
+use flex_multibody::params::{Param, ParamKind};
 use flex_multibody::{GravityStiffness, Model};
 
 /// A free parameter and its bounds (in its unit).

@@ -2,11 +2,11 @@
 //! gauges and torque limits. The format is documented in `docs/experiment.md`.
 
 use crate::emulated::{EmulatedConfig, SensorConfig};
-use flex_multibody::params::Param;
 use crate::plant::GaugeSite;
 use flex_multibody::desc::{ChainDesc, LinkDesc};
 use flex_multibody::file::source::{KeyPath, Source};
 use flex_multibody::file::{load_referenced_model, FileError};
+use flex_multibody::params::Param;
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::Path;

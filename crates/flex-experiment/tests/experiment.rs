@@ -7,7 +7,6 @@ use flex_experiment::controller::{
 use flex_experiment::emulated::{EmulatedPlant, JointMode};
 use flex_experiment::gauges::GaugeEstimator;
 use flex_experiment::identify::{analyse_record, identify, FreeParam};
-use flex_multibody::params::Param;
 use flex_experiment::plant::Plant;
 use flex_experiment::plant_file::{ideal_plant, load_plant};
 use flex_experiment::replay::ReplayPlant;
@@ -15,6 +14,7 @@ use flex_experiment::run::{analyse, run_trajectory, tracking_errors};
 use flex_experiment::trajectory::DesiredTrajectory;
 use flex_experiment::vibration::{vibration_test, Excitation};
 use flex_multibody::desc::ChainDesc;
+use flex_multibody::params::Param;
 use flex_multibody::{GravityStiffness, Model};
 use flex_pmp::problem::Problem;
 use flex_pmp::task::load_task;

@@ -7,9 +7,9 @@
 
 use flex_experiment::gauges::GaugeEstimator;
 use flex_experiment::identify::{analyse_record, identify, FreeParam, RecordAnalysis};
-use flex_multibody::params::Param;
 use flex_experiment::records::read_gauge_record;
 use flex_multibody::desc::ChainDesc;
+use flex_multibody::params::Param;
 use flex_multibody::Model;
 use std::path::{Path, PathBuf};
 

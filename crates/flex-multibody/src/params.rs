@@ -67,6 +67,19 @@ impl ParamKind {
             .map_or("?", |(n, _)| n)
     }
 
+    /// The parameter's SI unit.
+    pub fn unit(self) -> &'static str {
+        match self {
+            ParamKind::HingeStiffness => "N·m/rad",
+            ParamKind::HingeInertia => "kg·m²",
+            ParamKind::HingeRadius => "m",
+            ParamKind::Ei => "N·m²",
+            ParamKind::MassPerLength => "kg/m",
+            ParamKind::Elements => "",
+            ParamKind::Mass => "kg",
+        }
+    }
+
     /// Smallest admissible value (exclusive for all but the radius, which may be 0).
     fn admissible(self, v: f64) -> bool {
         match self {
@@ -227,6 +240,89 @@ impl Param {
     }
 }
 
+/// A one-parameter sweep of a model: the parameter at its nominal value times 1 + r for each
+/// relative change r, written `<parameter>=±X%` (`elbow.hinge.stiffness=±20%`; `+-` or `+/-`
+/// for `±`). The changes are −X, −X/2, 0, +X/2, +X per cent: both ends, the nominal model, and
+/// a point between each end and the nominal, enough to see whether a cost grows monotonically
+/// or has a minimum off the nominal.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sweep {
+    /// The swept parameter.
+    pub param: Param,
+    /// Its full name, `<joint>.<parameter>`.
+    pub name: String,
+    /// Its value in the nominal model (in its unit).
+    pub nominal: f64,
+    /// The relative changes r (fractions, ascending, one of them 0).
+    pub relative: Vec<f64>,
+}
+
+impl Sweep {
+    /// Parses `<parameter>=±X%` against `desc`; X must lie in (0, 100) and the parameter must
+    /// be a continuous one (not `elements`).
+    pub fn parse(desc: &ChainDesc, spec: &str) -> Result<Sweep> {
+        let bad = |why: &str| {
+            input(format!(
+                "`{spec}`: {why}; write <parameter>=±X%, e.g. elbow.hinge.stiffness=±20%"
+            ))
+        };
+        let (key, range) = spec.split_once('=').ok_or_else(|| bad("no `=`"))?;
+        let param = Param::parse(desc, key)?;
+        if param.kind == ParamKind::Elements {
+            return Err(bad(
+                "`elements` is a count and cannot be changed by a percentage",
+            ));
+        }
+        let range = range.trim();
+        let magnitude = ["±", "+/-", "+-"]
+            .iter()
+            .find_map(|p| range.strip_prefix(p))
+            .ok_or_else(|| bad("the change must start with ± (or +-)"))?;
+        let percent = magnitude
+            .trim()
+            .strip_suffix('%')
+            .ok_or_else(|| bad("the change must end with %"))?;
+        let x: f64 = percent
+            .trim()
+            .parse()
+            .map_err(|_| bad(&format!("`{percent}` is not a number")))?;
+        if !(x.is_finite() && x > 0.0 && x < 100.0) {
+            return Err(bad(&format!(
+                "the change must lie in (0, 100) %, got {x} %"
+            )));
+        }
+        let r = x / 100.0;
+        Ok(Sweep {
+            param,
+            name: param.full_name(desc),
+            nominal: param.get(desc),
+            relative: vec![-r, -0.5 * r, 0.0, 0.5 * r, r],
+        })
+    }
+
+    /// The parameter's values (in its unit), one per relative change.
+    pub fn values(&self) -> Vec<f64> {
+        self.relative
+            .iter()
+            .map(|r| self.nominal * (1.0 + r))
+            .collect()
+    }
+
+    /// `desc` with the parameter at each of [`Sweep::values`] (the nominal one unchanged).
+    pub fn models(&self, desc: &ChainDesc) -> Result<Vec<ChainDesc>> {
+        self.relative
+            .iter()
+            .map(|&r| {
+                let mut d = desc.clone();
+                if r != 0.0 {
+                    self.param.set(&mut d, self.nominal * (1.0 + r))?;
+                }
+                Ok(d)
+            })
+            .collect()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -270,5 +366,40 @@ mod tests {
         }
         // Rigid mass exists only on the shoulder link.
         assert_eq!(Param::parse(&d, "mass").unwrap().joint, 0);
+    }
+
+    #[test]
+    fn sweeps_a_parameter() {
+        let d = testbed();
+        for spec in [
+            "elbow.hinge.stiffness=±20%",
+            "hinge.stiffness = +-20 %",
+            "hinge.stiffness=+/-20%",
+        ] {
+            let s = Sweep::parse(&d, spec).unwrap_or_else(|e| panic!("{spec}: {e}"));
+            assert_eq!(s.name, "elbow.hinge.stiffness");
+            assert_eq!(s.nominal, 672.0);
+            assert_eq!(s.relative, [-0.2, -0.1, 0.0, 0.1, 0.2]);
+            let models = s.models(&d).unwrap();
+            let got: Vec<f64> = models.iter().map(|m| s.param.get(m)).collect();
+            let want = s.values();
+            assert!(got.iter().zip(&want).all(|(g, w)| (g - w).abs() < 1e-12));
+            assert!((want[0] - 537.6).abs() < 1e-9 && (want[4] - 806.4).abs() < 1e-9);
+            assert_eq!(models[2], d);
+        }
+        for bad in [
+            "elbow.hinge.stiffness",
+            "elbow.hinge.stiffnes=±20%",
+            "elbow.hinge.stiffness=20%",
+            "elbow.hinge.stiffness=±20",
+            "elbow.hinge.stiffness=±x%",
+            "elbow.hinge.stiffness=±0%",
+            "elbow.hinge.stiffness=±100%",
+            "elbow.hinge.stiffness=±nan%",
+            "elbow.elements=±10%",
+        ] {
+            let e = Sweep::parse(&d, bad).expect_err(bad);
+            assert!(e.0.contains("elbow.") || e.0.contains(bad), "{bad}: {e}");
+        }
     }
 }

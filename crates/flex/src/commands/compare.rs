@@ -1,5 +1,6 @@
-//! `flex compare TASK --out DIR`: Polynomial, Constrained and Optimal for one task (thesis
-//! §4.3.2, tables 4.5 and 4.7, fig. 4.13).
+//! `flex compare TASK --out DIR [--perturb KEY=±X%]...`: Polynomial, the input-shaped
+//! quintics ZV, ZVD and EI, Constrained and Optimal for one task (thesis §4.3.2, tables 4.5 and
+//! 4.7, fig. 4.13), and every one of them on models with a parameter changed.
 
 use crate::commands::optimize::{
     draw_figures, initial_start, joint_knot_values, load_problem, run_optimizer, simulate_result,
@@ -9,9 +10,13 @@ use crate::output::{ensure_dir, write_atomic, write_json};
 use crate::plot::{line_chart, Series};
 use crate::trajectory_csv::write_knots;
 use crate::trajectory_out::{compute, draw_to_temp, failed, trajectory_table, Computed};
-use flex_pmp::input::QuinticInput;
+use flex_multibody::params::Sweep;
+use flex_pmp::input::{JointInput, KnotInput, QuinticInput};
 use flex_pmp::optimize::{Mode, Settings};
 use flex_pmp::problem::{Costs, Problem};
+use flex_pmp::robustness::{evaluate, variants, RobustnessTable};
+use flex_pmp::shaping::{ShaperKind, ShapingDesign, ShapingError, EI_TOLERANCE, SECOND_MODE_SHARE};
+use flex_pmp::spline::SplineBasis;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -21,7 +26,7 @@ pub struct Args {
     /// Task file (TOML).
     pub task: PathBuf,
     /// Output directory: compare.md, compare.json, strain_energy.svg and one sub-directory per
-    /// trajectory (polynomial/, constrained/, optimal/) with its trajectory.csv.
+    /// trajectory (polynomial/, zv/, zvd/, ei/, constrained/, optimal/) with its trajectory.csv.
     #[arg(long)]
     pub out: PathBuf,
     /// Interior knots of the optimised trajectories (default: the task's).
@@ -30,6 +35,11 @@ pub struct Args {
     /// Iteration limit of each knot level.
     #[arg(long, default_value_t = 300)]
     pub max_iters: usize,
+    /// Also evaluate every trajectory on models with a parameter changed by −X, −X/2, 0, +X/2
+    /// and +X per cent, e.g. `elbow.hinge.stiffness=±20%` (`+-` for `±`; parameters as
+    /// `flex identify --free` names them). Repeat for several parameters, one table each.
+    #[arg(long, value_name = "KEY=±X%")]
+    pub perturb: Vec<String>,
 }
 
 struct Row {
@@ -39,6 +49,8 @@ struct Row {
     iterations: usize,
     wall_s: f64,
     sim: Computed,
+    /// The trajectory, for the robustness tables.
+    input: Box<dyn JointInput>,
 }
 
 fn write_one(
@@ -72,6 +84,14 @@ pub fn run(args: Args) -> CliResult {
     if args.max_iters == 0 {
         return Err(CliError::Input("--max-iters: must be at least 1".into()));
     }
+    let sweeps = args
+        .perturb
+        .iter()
+        .map(|spec| {
+            Sweep::parse(&problem.task.model, spec)
+                .map_err(|e| CliError::Input(format!("--perturb: {e}")))
+        })
+        .collect::<CliResult<Vec<_>>>()?;
     ensure_dir(&args.out)?;
     let mut rows = Vec::new();
     let t0 = Instant::now();
@@ -85,7 +105,34 @@ pub fn run(args: Args) -> CliResult {
         iterations: 0,
         wall_s: t0.elapsed().as_secs_f64(),
         sim,
+        input: Box::new(input),
     });
+    // The shaped quintics; a shaper longer than the task is left out and said so.
+    let design = ShapingDesign::for_problem(&problem).map_err(|e| failed(&problem.task.path, e))?;
+    let mut not_applicable = Vec::new();
+    for kind in ShaperKind::ALL {
+        let t0 = Instant::now();
+        let input = match design.input(&problem, kind) {
+            Ok(input) => input,
+            Err(e @ ShapingError::DoesNotFit { .. }) => {
+                not_applicable.push((kind.label(), e.to_string()));
+                continue;
+            }
+            Err(e) => return Err(failed(&problem.task.path, e)),
+        };
+        let sim = compute(&problem, &input, 1001)?;
+        write_one(&args.out.join(kind.keyword()), &problem, &sim, None)?;
+        rows.push(Row {
+            name: kind.label(),
+            costs: sim.analysis.costs,
+            max_strain_energy: sim.analysis.max_strain_energy,
+            iterations: 0,
+            wall_s: t0.elapsed().as_secs_f64(),
+            sim,
+            input: Box::new(input),
+        });
+    }
+    // The optimiser's rows (an optimum over perturbed models would be one more of them).
     for (name, mode, sub) in [
         ("Constrained", Mode::Line, "constrained"),
         ("Optimal", Mode::Free, "optimal"),
@@ -108,6 +155,9 @@ pub fn run(args: Args) -> CliResult {
         )?;
         let sim = simulate_result(&problem, &r)?;
         write_one(&dir, &problem, &sim, Some((&problem, &r)))?;
+        let input = SplineBasis::new(problem.task.duration, r.knots)
+            .and_then(|basis| KnotInput::new(&problem, r.mode, basis, &r.values))
+            .map_err(|e| failed(&problem.task.path, e))?;
         rows.push(Row {
             name,
             costs: r.cost,
@@ -115,10 +165,22 @@ pub fn run(args: Args) -> CliResult {
             iterations: r.iterations,
             wall_s: t0.elapsed().as_secs_f64(),
             sim,
+            input: Box::new(input),
         });
     }
+    let mut tables = Vec::new();
+    for sweep in &sweeps {
+        let models = variants(&problem, sweep).map_err(|e| failed(&problem.task.path, e))?;
+        let mut table = RobustnessTable::new(sweep);
+        for r in &rows {
+            let c = evaluate(&models, sweep, r.input.as_ref())
+                .map_err(|e| failed(&problem.task.path, format!("{}: {e}", r.name)))?;
+            table.push(r.name, c);
+        }
+        tables.push(table);
+    }
     let mut md = format!(
-        "# {}: Polynomial, Constrained and Optimal\n\nCosts as thesis tables 4.5/4.7 (dimensionless; see shared/benchmarks.md).\n\n| Trajectory | Final | Strain | Inputs | Total | max strain energy (J) | iterations | wall (s) |\n|---|---|---|---|---|---|---|---|\n",
+        "# {}: Polynomial, input shaping, Constrained and Optimal\n\nCosts as thesis tables 4.5/4.7 (dimensionless; the terms of J, docs/method.md §3).\n\n| Trajectory | Final | Strain | Inputs | Total | max strain energy (J) | iterations | wall (s) |\n|---|---|---|---|---|---|---|---|\n",
         problem.task.name
     );
     for r in &rows {
@@ -134,12 +196,21 @@ pub fn run(args: Args) -> CliResult {
             r.wall_s
         ));
     }
-    let poly = rows[0].costs.strain;
+    let strain_of = |name: &str| {
+        rows.iter()
+            .find(|r| r.name == name)
+            .map_or(f64::NAN, |r| r.costs.strain)
+    };
+    let poly = strain_of("Polynomial");
     md.push_str(&format!(
         "\nPolynomial / Optimal strain: {:.0}×; Polynomial / Constrained strain: {:.2}×.\n",
-        poly / rows[2].costs.strain,
-        poly / rows[1].costs.strain
+        poly / strain_of("Optimal"),
+        poly / strain_of("Constrained")
     ));
+    md.push_str(&shaping_note(&design, &not_applicable));
+    for t in &tables {
+        md.push_str(&t.markdown());
+    }
     let json = serde_json::json!({
         "task": problem.task.name,
         "trajectories": rows.iter().map(|r| serde_json::json!({
@@ -149,6 +220,12 @@ pub fn run(args: Args) -> CliResult {
             "iterations": r.iterations,
             "wall_s": r.wall_s,
         })).collect::<Vec<_>>(),
+        "shaping": {
+            "design": design,
+            "ei_tolerance": EI_TOLERANCE,
+            "not_applicable": not_applicable.iter().map(|(n, why)| serde_json::json!({"name": n, "reason": why})).collect::<Vec<_>>(),
+        },
+        "robustness": tables,
     });
     let strain_svg = args.out.join("strain_energy.svg");
     let series: Vec<Series> = rows
@@ -180,4 +257,29 @@ pub fn run(args: Args) -> CliResult {
         .map_err(|e| CliError::Failed(format!("{}: {e}", strain_svg.display())))?;
     eprint!("{md}");
     Ok(())
+}
+
+/// compare.md's lines on the shapers: the modes they cancel and the ones left out.
+fn shaping_note(design: &ShapingDesign, not_applicable: &[(&str, String)]) -> String {
+    let modes: Vec<String> = design
+        .modes
+        .iter()
+        .map(|m| format!("{:.4} Hz (ζ = {})", m.frequency_hz, m.damping_ratio))
+        .collect();
+    let shares: Vec<String> = design
+        .strain_shares
+        .iter()
+        .map(|s| format!("{s:.2e}"))
+        .collect();
+    let mut note = format!(
+        "\nZV, ZVD, EI (tolerance {:.0} %): the quintic shortened by the shaper's length and convolved with the shaper for the start's locked-joint mode(s) {}, so that it ends at the goal at rest at the task's duration. The lowest modes' shares of the quintic's modal strain: {} (a second mode is shaped above {:.0} %).\n",
+        100.0 * EI_TOLERANCE,
+        modes.join(" and "),
+        shares.join(", "),
+        100.0 * SECOND_MODE_SHARE
+    );
+    for (name, why) in not_applicable {
+        note.push_str(&format!("\n{name}: not applicable, {why}.\n"));
+    }
+    note
 }

@@ -9,9 +9,9 @@ use crate::plot::{line_chart, Series};
 use flex_experiment::gauges::GaugeEstimator;
 use flex_experiment::identify::{analyse_record, identify, FreeParam};
 use flex_experiment::model_toml::to_model_toml;
-use flex_multibody::params::Param;
 use flex_experiment::records::read_gauge_record;
 use flex_multibody::file::load_model;
+use flex_multibody::params::Param;
 use flex_multibody::Model;
 use std::path::PathBuf;
 

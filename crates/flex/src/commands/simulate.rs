@@ -1,6 +1,7 @@
-//! `flex simulate TASK --trajectory polynomial|FILE.csv --out DIR [--samples N]`: integrates a
-//! task's dynamics along the quintic of thesis eq. (4.1) or along a knot file's splines, and
-//! writes the trajectory, its costs and two figures.
+//! `flex simulate TASK --trajectory polynomial|zv|zvd|ei|FILE.csv --out DIR [--samples N]`:
+//! integrates a task's dynamics along the quintic of thesis eq. (4.1), the quintic shaped by a
+//! ZV, ZVD or EI shaper, or a knot file's splines, and writes the trajectory, its costs and two
+//! figures.
 
 use crate::error::{CliError, CliResult};
 use crate::output::{ensure_dir, write_json};
@@ -9,6 +10,7 @@ use crate::trajectory_csv::read_knots;
 use crate::trajectory_out::{compute, draw_to_temp, failed, trajectory_table, Computed};
 use flex_pmp::input::{QuinticInput, SplineInput};
 use flex_pmp::problem::Problem;
+use flex_pmp::shaping::{ShaperKind, ShapingDesign, ShapingError};
 use flex_pmp::spline::SplineBasis;
 use flex_pmp::task::load_task;
 use std::path::{Path, PathBuf};
@@ -22,7 +24,9 @@ const POLYNOMIAL: &str = "polynomial";
 pub struct Args {
     /// Task file (TOML).
     pub task: PathBuf,
-    /// `polynomial` (the quintic of thesis eq. 4.1 on every moving joint) or a knot CSV file
+    /// `polynomial` (the quintic of thesis eq. 4.1 on every moving joint), `zv`, `zvd` or `ei`
+    /// (that quintic, shortened, convolved with the input shaper designed for the model's
+    /// modes at the start, so that it still takes the task's duration), or a knot CSV file
     /// (`t,<joint>,...` at the task's N interior knots, rad/s²).
     #[arg(long)]
     pub trajectory: String,
@@ -44,20 +48,47 @@ pub fn run(args: Args) -> CliResult {
         )));
     }
     let task = load_task(&args.task)?;
+    let shaper = ShaperKind::from_keyword(&args.trajectory);
+    let keyword = args.trajectory == POLYNOMIAL || shaper.is_some();
+    if !keyword && !Path::new(&args.trajectory).exists() {
+        return Err(CliError::Input(format!(
+            "--trajectory: `{}` is none of {POLYNOMIAL}, {}, and no such knot file exists",
+            args.trajectory,
+            ShaperKind::ALL.map(ShaperKind::keyword).join(", ")
+        )));
+    }
     // Read the knot file before any computation, so a bad file costs nothing and writes nothing.
-    let knots = if args.trajectory == POLYNOMIAL {
+    let knots = if keyword {
         None
     } else {
         Some(read_knots(Path::new(&args.trajectory), &task)?)
     };
     let problem = Problem::new(task).map_err(|e| failed(&args.task, e))?;
     let started = Instant::now();
-    let result = match &knots {
-        None => {
+    let mut shaping = None;
+    let result = match (&knots, shaper) {
+        (None, None) => {
             let input = QuinticInput::new(&problem).map_err(|e| failed(&args.task, e))?;
             compute(&problem, &input, args.samples)?
         }
-        Some(values) => {
+        (None, Some(kind)) => {
+            let shaping_error = |e: ShapingError| match e {
+                ShapingError::DoesNotFit { .. } => {
+                    CliError::Input(format!("--trajectory {}: {e}", kind.keyword()))
+                }
+                e => failed(&args.task, e),
+            };
+            let design = ShapingDesign::for_problem(&problem).map_err(shaping_error)?;
+            let input = design.input(&problem, kind).map_err(shaping_error)?;
+            let result = compute(&problem, &input, args.samples)?;
+            shaping = Some(serde_json::json!({
+                "design": design,
+                "impulses": input.shaper().impulses(),
+                "base_duration_s": input.base_duration(),
+            }));
+            result
+        }
+        (Some(values), _) => {
             let basis = SplineBasis::new(problem.task.duration, problem.task.knots)
                 .map_err(|e| failed(&args.task, e))?;
             let input = SplineInput::new(&problem, basis, values)
@@ -66,7 +97,7 @@ pub fn run(args: Args) -> CliResult {
         }
     };
     let wall = started.elapsed().as_secs_f64();
-    write_results(&args, &problem, &result)?;
+    write_results(&args, &problem, &result, shaping)?;
     let c = &result.analysis.costs;
     eprintln!(
         "{} along {}: cost final {:.6e}, strain {:.6e}, inputs {:.6e}, total {:.6e}",
@@ -108,7 +139,13 @@ fn summary(problem: &Problem, trajectory: &str, result: &Computed) -> serde_json
     })
 }
 
-fn write_results(args: &Args, problem: &Problem, result: &Computed) -> CliResult {
+/// Writes the files; `shaping` (the shaper's design and impulses) goes into summary.json.
+fn write_results(
+    args: &Args,
+    problem: &Problem,
+    result: &Computed,
+    shaping: Option<serde_json::Value>,
+) -> CliResult {
     let a = &result.analysis;
     let numbers = [
         a.costs.final_,
@@ -125,7 +162,10 @@ fn write_results(args: &Args, problem: &Problem, result: &Computed) -> CliResult
         ));
     }
     let table = trajectory_table(problem, a)?;
-    let json = summary(problem, &args.trajectory, result);
+    let mut json = summary(problem, &args.trajectory, result);
+    if let Some(s) = shaping {
+        json["shaping"] = s;
+    }
 
     let dir = &args.out;
     ensure_dir(dir)?;
