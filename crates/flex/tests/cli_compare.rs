@@ -1,7 +1,8 @@
 //! `flex compare` as a user runs it, kept quick: testbed-task1 with 15 knots and a few
 //! iterations per optimisation. The files it writes, the order of its rows, and its costs
 //! against the independent reference (the Polynomial) and against `flex simulate` of the
-//! trajectories it wrote (the Constrained and the Optimal).
+//! trajectories it wrote (the shaped quintics, the Constrained and the Optimal); the
+//! robustness table of `--perturb`, and its bad values.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -9,7 +10,7 @@ use std::path::{Path, PathBuf};
 mod common;
 use common::{flex, root, stderr, temp_dir};
 
-const ROWS: [&str; 3] = ["Polynomial", "Constrained", "Optimal"];
+const ROWS: [&str; 6] = ["Polynomial", "ZV", "ZVD", "EI", "Constrained", "Optimal"];
 
 fn json(path: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
@@ -27,6 +28,11 @@ fn costs(v: &serde_json::Value) -> BTreeMap<String, f64> {
 /// named by its absolute path): `flex simulate` reads the knot files `compare` writes against
 /// the task's knot count.
 fn quick_task(dir: &Path) -> PathBuf {
+    quick_task_in(dir, 4.0)
+}
+
+/// [`quick_task`] with the duration `duration` s.
+fn quick_task_in(dir: &Path, duration: f64) -> PathBuf {
     let text = std::fs::read_to_string(root().join("tasks/testbed-task1.toml")).unwrap();
     let model = root().join("models/testbed.toml").canonicalize().unwrap();
     let text = text
@@ -34,7 +40,8 @@ fn quick_task(dir: &Path) -> PathBuf {
             "model = \"../models/testbed.toml\"",
             &format!("model = {:?}", model.to_str().unwrap()),
         )
-        .replace("knots = 400", "knots = 15");
+        .replace("knots = 400", "knots = 15")
+        .replace("duration = 4.0", &format!("duration = {duration:?}"));
     assert!(
         text.contains("knots = 15") && !text.contains("../models"),
         "{text}"
@@ -45,7 +52,7 @@ fn quick_task(dir: &Path) -> PathBuf {
 }
 
 #[test]
-fn compare_writes_three_rows_whose_costs_are_reproducible() {
+fn compare_writes_six_rows_whose_costs_are_reproducible() {
     let dir = temp_dir("compare");
     let task = quick_task(&dir);
     let out = dir.join("out");
@@ -56,6 +63,8 @@ fn compare_writes_three_rows_whose_costs_are_reproducible() {
         out.to_str().unwrap(),
         "--max-iters",
         "5",
+        "--perturb",
+        "elbow.hinge.stiffness=±20%",
     ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     for f in [
@@ -63,6 +72,9 @@ fn compare_writes_three_rows_whose_costs_are_reproducible() {
         "compare.json",
         "strain_energy.svg",
         "polynomial/trajectory.csv",
+        "zv/trajectory.csv",
+        "zvd/trajectory.csv",
+        "ei/trajectory.csv",
         "constrained/trajectory.csv",
         "constrained/knots.csv",
         "optimal/trajectory.csv",
@@ -71,7 +83,8 @@ fn compare_writes_three_rows_whose_costs_are_reproducible() {
         assert!(out.join(f).is_file(), "{f} missing");
     }
 
-    // Rows in the thesis's order (tables 4.5/4.7), in both files.
+    // Rows in the thesis's order (tables 4.5/4.7), the shaped baselines after the Polynomial,
+    // in both files.
     let summary = json(&out.join("compare.json"));
     let rows = summary["trajectories"].as_array().unwrap();
     let names: Vec<&str> = rows.iter().map(|r| r["name"].as_str().unwrap()).collect();
@@ -102,8 +115,26 @@ fn compare_writes_three_rows_whose_costs_are_reproducible() {
         );
     }
 
+    // The shaped rows are `flex simulate --trajectory zv|zvd|ei`'s runs: the same computation.
+    for (row, kind) in rows[1..4].iter().zip(["zv", "zvd", "ei"]) {
+        let sim = dir.join(format!("sim-{kind}"));
+        let o = flex(&[
+            "simulate",
+            task.to_str().unwrap(),
+            "--trajectory",
+            kind,
+            "--out",
+            sim.to_str().unwrap(),
+        ]);
+        assert_eq!(o.status.code(), Some(0), "{kind}: {}", stderr(&o));
+        assert_eq!(
+            costs(&json(&sim.join("summary.json"))["cost"]),
+            costs(&row["cost"])
+        );
+    }
+
     // Simulating the written knot files reproduces each optimised row's costs.
-    for (row, sub) in rows[1..].iter().zip(["constrained", "optimal"]) {
+    for (row, sub) in rows[4..].iter().zip(["constrained", "optimal"]) {
         let sim = dir.join(format!("sim-{sub}"));
         let knots = out.join(sub).join("knots.csv");
         let o = flex(&[
@@ -135,5 +166,130 @@ fn compare_writes_three_rows_whose_costs_are_reproducible() {
         }
         assert!(row["iterations"].as_u64().unwrap() >= 1, "{sub}: {row}");
     }
+
+    // The robustness table: every row on the five models, the nominal one repeating the
+    // row's costs (the same simulation; the quadrature of the main table also splits at its
+    // 1001 sample times, which moves the sums by round-off only).
+    let table = &summary["robustness"][0];
+    assert_eq!(table["parameter"], "elbow.hinge.stiffness");
+    assert_eq!(table["nominal"].as_f64(), Some(672.0));
+    let relative: Vec<f64> = table["relative"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert_eq!(relative, [-0.2, -0.1, 0.0, 0.1, 0.2]);
+    let trajectories = table["trajectories"].as_array().unwrap();
+    let names: Vec<&str> = trajectories
+        .iter()
+        .map(|r| r["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ROWS);
+    for (t, row) in trajectories.iter().zip(rows) {
+        let c = t["costs"].as_array().unwrap();
+        assert_eq!(c.len(), 5);
+        let (nominal, reported) = (costs(&c[2]), costs(&row["cost"]));
+        for key in ["final", "strain", "inputs", "total"] {
+            let diff = (nominal[key] - reported[key]).abs() / reported["total"];
+            assert!(
+                diff < 1e-9,
+                "{}: {key} {} vs {}",
+                t["name"],
+                nominal[key],
+                reported[key]
+            );
+        }
+        let worst = c
+            .iter()
+            .map(|x| x["strain"].as_f64().unwrap())
+            .fold(0.0, f64::max);
+        assert_eq!(t["worst_strain"].as_f64(), Some(worst));
+        // The variants are different models: a softer hinge bends the beam more.
+        assert!(c[0]["strain"].as_f64() > c[2]["strain"].as_f64(), "{t}");
+    }
+    assert!(
+        md.contains("## Robustness: elbow.hinge.stiffness (nominal 672 N·m/rad)"),
+        "{md}"
+    );
+    assert!(md.contains("| -20 % (537.6) | -10 % (604.8) | 0 (672) | +10 % (739.2) | +20 % (806.4) | worst strain |"), "{md}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A malformed or unknown `--perturb` exits 2 naming the option before any optimisation, and
+/// writes nothing.
+#[test]
+fn bad_perturb_exits_2() {
+    let dir = temp_dir("compare-perturb");
+    let task = quick_task(&dir);
+    let out = dir.join("out");
+    for (spec, says) in [
+        ("elbow.hinge.stiffnes=±20%", "unknown parameter"),
+        ("wrist.hinge.stiffness=±20%", "no joint"),
+        ("elbow.hinge.stiffness=20%", "±"),
+        ("elbow.hinge.stiffness=±20", "%"),
+        ("elbow.hinge.stiffness=±120%", "(0, 100)"),
+        ("elbow.hinge.stiffness", "="),
+        ("elbow.elements=±10%", "count"),
+    ] {
+        let o = flex(&[
+            "compare",
+            task.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--perturb",
+            spec,
+        ]);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{spec}: {err}");
+        assert!(
+            err.contains("--perturb") && err.contains(says),
+            "{spec}: {err}"
+        );
+        assert!(!out.exists(), "{spec}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// In 0.3 s the ZVD and EI shapers (0.45 s) do not fit: compare leaves their rows out and
+/// says why in both files; ZV (0.22 s) stays.
+#[test]
+fn shapers_longer_than_the_task_are_left_out() {
+    let dir = temp_dir("compare-short");
+    let task = quick_task_in(&dir, 0.3);
+    let out = dir.join("out");
+    let o = flex(&[
+        "compare",
+        task.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--max-iters",
+        "2",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let summary = json(&out.join("compare.json"));
+    let names: Vec<&str> = summary["trajectories"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["Polynomial", "ZV", "Constrained", "Optimal"]);
+    let left_out: Vec<&str> = summary["shaping"]["not_applicable"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(left_out, ["ZVD", "EI"]);
+    let md = std::fs::read_to_string(out.join("compare.md")).unwrap();
+    // So fast a move bends the second mode enough for it to be shaped too: the shaper is the
+    // convolution of both modes' (ZVD: one period of each, 0.4466 + 0.0436 s).
+    assert_eq!(summary["shaping"]["design"]["modes"].as_array().unwrap().len(), 2);
+    assert!(
+        md.contains("ZVD: not applicable, the ZVD shaper lasts 0.4902 s"),
+        "{md}"
+    );
+    assert!(!out.join("zvd").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }

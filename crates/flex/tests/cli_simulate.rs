@@ -547,3 +547,94 @@ fn unknown_integration_method_exits_2() {
     assert!(!dir.join("o").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `--trajectory zv|zvd|ei`: the shaped quintic ends at the goal at rest at T, its costs are
+/// the library's, and summary.json records the shaper (impulses summing to 1, the last at
+/// T minus the base quintic's duration, designed for the first mode at the start).
+#[test]
+fn shaped_trajectories_end_at_the_goal_at_rest() {
+    let dir = temp_dir("shaped");
+    for (kind, impulses) in [("zv", 2), ("zvd", 3), ("ei", 3)] {
+        let out = dir.join(kind);
+        let o = simulate(kind, &out, &["--samples", "401"]);
+        assert_eq!(o.status.code(), Some(0), "{kind}: {}", stderr(&o));
+        let s = summary(&out);
+        assert_eq!(s["trajectory"], kind);
+        let shaping = &s["shaping"];
+        let imp = shaping["impulses"].as_array().unwrap();
+        assert_eq!(imp.len(), impulses, "{kind}: {shaping}");
+        let sum: f64 = imp.iter().map(|i| i["amplitude"].as_f64().unwrap()).sum();
+        assert!((sum - 1.0).abs() < 1e-14, "{kind}: {sum}");
+        let last = imp.last().unwrap()["time"].as_f64().unwrap();
+        let base = shaping["base_duration_s"].as_f64().unwrap();
+        assert!((last + base - T).abs() < 1e-12, "{kind}: {last} + {base}");
+        let f1 = shaping["design"]["modes"][0]["frequency_hz"]
+            .as_f64()
+            .unwrap();
+        assert!((f1 - 2.2390977).abs() < 1e-6, "{f1}");
+        // ZV's second impulse at half the first mode's period.
+        if kind == "zv" {
+            assert!((last - 0.5 / f1).abs() < 1e-12, "{last}");
+        }
+        let csv = Csv::read(&out.join("trajectory.csv"));
+        let (q, qd) = (csv.col("q_shoulder"), csv.col("qd_shoulder"));
+        assert_eq!(csv.rows.len(), 401);
+        // The integrated joint angle and rate, to the integration error at rtol 1e-8 (CVODE
+        // steps across the input's jerk steps; measured 3e-9 to 1.3e-8 rad).
+        assert!(
+            (q[400] - goal()).abs() <= 1e-7 && q[0] == 0.0,
+            "{kind}: {}",
+            q[400]
+        );
+        assert!(qd[400].abs() <= 1e-7, "{kind}: {}", qd[400]);
+        // The shaper cancels the vibration the quintic leaves (Final 9.3e-6 for the quintic).
+        let c = costs(&out);
+        assert!(c["final"] < 1e-7, "{kind}: {c:?}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// An unknown `--trajectory` word, and a shaper longer than the task, exit 2 with a message
+/// and write nothing.
+#[test]
+fn unknown_trajectory_and_too_long_shaper_exit_2() {
+    let dir = temp_dir("shaped-bad");
+    let o = simulate("zvdd", &dir.join("a"), &[]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(
+        err.contains("--trajectory") && err.contains("zvdd") && err.contains("zvd"),
+        "{err}"
+    );
+    assert!(!dir.join("a").exists());
+    // testbed-task1 in 0.3 s: ZV (0.22 s) fits, ZVD and EI (0.45 s) do not.
+    let text = std::fs::read_to_string(root().join(TASK)).unwrap();
+    let model = root().join("models/testbed.toml").canonicalize().unwrap();
+    let text = text.replace("duration = 4.0", "duration = 0.3").replace(
+        "\"../models/testbed.toml\"",
+        &format!("{:?}", model.to_str().unwrap()),
+    );
+    let task = dir.join("short.toml");
+    std::fs::write(&task, text).unwrap();
+    for (kind, code) in [("zv", 0), ("zvd", 2), ("ei", 2)] {
+        let out = dir.join(kind);
+        let o = flex(&[
+            "simulate",
+            task.to_str().unwrap(),
+            "--trajectory",
+            kind,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert_eq!(o.status.code(), Some(code), "{kind}: {}", stderr(&o));
+        if code == 2 {
+            let err = stderr(&o);
+            assert!(
+                err.contains(&format!("--trajectory {kind}")) && err.contains("0.3 s"),
+                "{err}"
+            );
+            assert!(!out.exists());
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -50,7 +50,10 @@ pub fn run(args: Args) -> CliResult {
     let task = load_task(&args.task)?;
     let shaper = ShaperKind::from_keyword(&args.trajectory);
     let keyword = args.trajectory == POLYNOMIAL || shaper.is_some();
-    if !keyword && !Path::new(&args.trajectory).exists() {
+    // A bare word that is no file (`zvx`) is a mistyped keyword rather than a missing file.
+    let path = Path::new(&args.trajectory);
+    let bare_word = path.extension().is_none() && path.components().count() == 1;
+    if !keyword && bare_word && !path.exists() {
         return Err(CliError::Input(format!(
             "--trajectory: `{}` is none of {POLYNOMIAL}, {}, and no such knot file exists",
             args.trajectory,
