@@ -14,6 +14,9 @@
 //! | `mass_per_length` | flexible | kg/m (> 0) |
 //! | `elements` | flexible | count (≥ 1; set only, not identified) |
 //! | `mass` | rigid | kg (> 0) |
+//!
+//! A [`Sweep`] (`<parameter>=±X%`) changes one of them by a few per cent either way, for
+//! evaluating trajectories on models that differ from the one they were planned on.
 
 use crate::desc::{ChainDesc, LinkDesc};
 

@@ -202,3 +202,23 @@ impl RobustnessTable {
         md
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn short_numbers_keep_six_digits() {
+        for (v, s) in [
+            (537.6, "537.6"),
+            (672.0, "672"),
+            (604.8000000000001, "604.8"),
+            (74.79163, "74.7916"),
+            (0.0025, "0.0025"),
+            (-20.0, "-20"),
+            (123456.7, "123457"),
+        ] {
+            assert_eq!(short(v), s, "{v}");
+        }
+    }
+}

@@ -350,7 +350,7 @@ impl ShapedInput {
         let base = t - shaper.duration();
         // The base quintic must last a positive time that the sum of the copies' ends keeps
         // distinct from T: 1e-9 of T is far below any useful base move.
-        if !(base > 1e-9 * t) {
+        if base.is_nan() || base <= 1e-9 * t {
             return Err(ShapingError::DoesNotFit {
                 shaper: label,
                 shaper_s: shaper.duration(),

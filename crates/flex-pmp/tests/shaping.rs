@@ -146,7 +146,7 @@ fn design_shapes_the_modes_that_hold_the_strain() {
 }
 
 /// On the benchmark moves (4–5 s, 9–11 periods of the first mode) the shapers remove the
-/// residual vibration the quintic leaves — Final falls 10⁴–10⁵× for ZV and ZVD — but their
+/// residual vibration the quintic leaves — Final falls by 10⁴ or more for ZV and ZVD — but their
 /// Strain is 11–35 % *above* the quintic's: the strain integral of such a slow move is the
 /// beam's quasi-static bending, which follows the joint acceleration, and the shortened base
 /// quintic accelerates harder. Their Strain grows with ∫u² (their Inputs), within 5 %.

@@ -285,7 +285,13 @@ fn shapers_longer_than_the_task_are_left_out() {
     let md = std::fs::read_to_string(out.join("compare.md")).unwrap();
     // So fast a move bends the second mode enough for it to be shaped too: the shaper is the
     // convolution of both modes' (ZVD: one period of each, 0.4466 + 0.0436 s).
-    assert_eq!(summary["shaping"]["design"]["modes"].as_array().unwrap().len(), 2);
+    assert_eq!(
+        summary["shaping"]["design"]["modes"]
+            .as_array()
+            .unwrap()
+            .len(),
+        2
+    );
     assert!(
         md.contains("ZVD: not applicable, the ZVD shaper lasts 0.4902 s"),
         "{md}"

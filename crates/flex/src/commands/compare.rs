@@ -272,7 +272,7 @@ fn shaping_note(design: &ShapingDesign, not_applicable: &[(&str, String)]) -> St
         .map(|s| format!("{s:.2e}"))
         .collect();
     let mut note = format!(
-        "\nZV, ZVD, EI (tolerance {:.0} %): the quintic shortened by the shaper's length and convolved with the shaper for the start's locked-joint mode(s) {}, so that it ends at the goal at rest at the task's duration. The lowest modes' shares of the quintic's modal strain: {} (a second mode is shaped above {:.0} %).\n",
+        "\nZV, ZVD, EI (tolerance {:.0} %): the quintic shortened by the shaper's length and convolved with the shaper for the start's locked-joint mode(s) {}, so that it ends at the goal at rest at the task's duration. The lowest modes' shares of the quintic's modal strain: {} (the second mode is shaped too when its share exceeds {:.0} %).\n",
         100.0 * EI_TOLERANCE,
         modes.join(" and "),
         shares.join(", "),
