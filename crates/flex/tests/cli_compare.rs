@@ -6,6 +6,7 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::process::Output;
 
 mod common;
 use common::{flex, root, stderr, temp_dir};
@@ -51,21 +52,47 @@ fn quick_task_in(dir: &Path, duration: f64) -> PathBuf {
     path
 }
 
+/// `flex compare TASK --out OUT` with `extra` options.
+fn compare(task: &Path, out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec![
+        "compare",
+        task.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    flex(&args)
+}
+
+/// `flex simulate TASK --trajectory TRAJECTORY --out OUT`, which must succeed; its costs.
+fn simulate(task: &Path, trajectory: &str, out: &Path) -> BTreeMap<String, f64> {
+    let o = flex(&[
+        "simulate",
+        task.to_str().unwrap(),
+        "--trajectory",
+        trajectory,
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{trajectory}: {}", stderr(&o));
+    costs(&json(&out.join("summary.json"))["cost"])
+}
+
 #[test]
 fn compare_writes_six_rows_whose_costs_are_reproducible() {
     let dir = temp_dir("compare");
     let task = quick_task(&dir);
     let out = dir.join("out");
-    let o = flex(&[
-        "compare",
-        task.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--max-iters",
-        "5",
-        "--perturb",
-        "elbow.hinge.stiffness=±20%",
-    ]);
+    let o = compare(
+        &task,
+        &out,
+        &[
+            "--max-iters",
+            "5",
+            "--perturb",
+            "elbow.hinge.stiffness=±20%",
+        ],
+    );
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     for f in [
         "compare.md",
@@ -118,35 +145,14 @@ fn compare_writes_six_rows_whose_costs_are_reproducible() {
     // The shaped rows are `flex simulate --trajectory zv|zvd|ei`'s runs: the same computation.
     for (row, kind) in rows[1..4].iter().zip(["zv", "zvd", "ei"]) {
         let sim = dir.join(format!("sim-{kind}"));
-        let o = flex(&[
-            "simulate",
-            task.to_str().unwrap(),
-            "--trajectory",
-            kind,
-            "--out",
-            sim.to_str().unwrap(),
-        ]);
-        assert_eq!(o.status.code(), Some(0), "{kind}: {}", stderr(&o));
-        assert_eq!(
-            costs(&json(&sim.join("summary.json"))["cost"]),
-            costs(&row["cost"])
-        );
+        assert_eq!(simulate(&task, kind, &sim), costs(&row["cost"]));
     }
 
     // Simulating the written knot files reproduces each optimised row's costs.
     for (row, sub) in rows[4..].iter().zip(["constrained", "optimal"]) {
         let sim = dir.join(format!("sim-{sub}"));
         let knots = out.join(sub).join("knots.csv");
-        let o = flex(&[
-            "simulate",
-            task.to_str().unwrap(),
-            "--trajectory",
-            knots.to_str().unwrap(),
-            "--out",
-            sim.to_str().unwrap(),
-        ]);
-        assert_eq!(o.status.code(), Some(0), "{sub}: {}", stderr(&o));
-        let simulated = costs(&json(&sim.join("summary.json"))["cost"]);
+        let simulated = simulate(&task, knots.to_str().unwrap(), &sim);
         let reported = costs(&row["cost"]);
         // The same spline integrated again. The Optimal's knot file holds the optimiser's own
         // joint knots, so the run repeats it to round-off (measured 1e-15). The Constrained
@@ -232,14 +238,7 @@ fn bad_perturb_exits_2() {
         ("elbow.hinge.stiffness", "="),
         ("elbow.elements=±10%", "count"),
     ] {
-        let o = flex(&[
-            "compare",
-            task.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--perturb",
-            spec,
-        ]);
+        let o = compare(&task, &out, &["--perturb", spec]);
         let err = stderr(&o);
         assert_eq!(o.status.code(), Some(2), "{spec}: {err}");
         assert!(
@@ -258,14 +257,7 @@ fn shapers_longer_than_the_task_are_left_out() {
     let dir = temp_dir("compare-short");
     let task = quick_task_in(&dir, 0.3);
     let out = dir.join("out");
-    let o = flex(&[
-        "compare",
-        task.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--max-iters",
-        "2",
-    ]);
+    let o = compare(&task, &out, &["--max-iters", "2"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let summary = json(&out.join("compare.json"));
     let names: Vec<&str> = summary["trajectories"]

@@ -78,6 +78,28 @@ fn write_one(
     r
 }
 
+/// A row that is simulated, not optimised: `input`'s costs, its files in `out/sub`.
+fn baseline_row(
+    out: &Path,
+    problem: &Problem,
+    name: &'static str,
+    sub: &str,
+    input: impl JointInput + 'static,
+) -> CliResult<Row> {
+    let t0 = Instant::now();
+    let sim = compute(problem, &input, 1001)?;
+    write_one(&out.join(sub), problem, &sim, None)?;
+    Ok(Row {
+        name,
+        costs: sim.analysis.costs,
+        max_strain_energy: sim.analysis.max_strain_energy,
+        iterations: 0,
+        wall_s: t0.elapsed().as_secs_f64(),
+        sim,
+        input: Box::new(input),
+    })
+}
+
 /// Runs `flex compare`.
 pub fn run(args: Args) -> CliResult {
     let problem = load_problem(&args.task, args.knots, false)?;
@@ -93,44 +115,31 @@ pub fn run(args: Args) -> CliResult {
         })
         .collect::<CliResult<Vec<_>>>()?;
     ensure_dir(&args.out)?;
-    let mut rows = Vec::new();
-    let t0 = Instant::now();
     let input = QuinticInput::new(&problem).map_err(|e| failed(&problem.task.path, e))?;
-    let sim = compute(&problem, &input, 1001)?;
-    write_one(&args.out.join("polynomial"), &problem, &sim, None)?;
-    rows.push(Row {
-        name: "Polynomial",
-        costs: sim.analysis.costs,
-        max_strain_energy: sim.analysis.max_strain_energy,
-        iterations: 0,
-        wall_s: t0.elapsed().as_secs_f64(),
-        sim,
-        input: Box::new(input),
-    });
+    let mut rows = vec![baseline_row(
+        &args.out,
+        &problem,
+        "Polynomial",
+        "polynomial",
+        input,
+    )?];
     // The shaped quintics; a shaper longer than the task is left out and said so.
     let design = ShapingDesign::for_problem(&problem).map_err(|e| failed(&problem.task.path, e))?;
     let mut not_applicable = Vec::new();
     for kind in ShaperKind::ALL {
-        let t0 = Instant::now();
-        let input = match design.input(&problem, kind) {
-            Ok(input) => input,
+        match design.input(&problem, kind) {
+            Ok(input) => rows.push(baseline_row(
+                &args.out,
+                &problem,
+                kind.label(),
+                kind.keyword(),
+                input,
+            )?),
             Err(e @ ShapingError::DoesNotFit { .. }) => {
-                not_applicable.push((kind.label(), e.to_string()));
-                continue;
+                not_applicable.push((kind.label(), e.to_string()))
             }
             Err(e) => return Err(failed(&problem.task.path, e)),
-        };
-        let sim = compute(&problem, &input, 1001)?;
-        write_one(&args.out.join(kind.keyword()), &problem, &sim, None)?;
-        rows.push(Row {
-            name: kind.label(),
-            costs: sim.analysis.costs,
-            max_strain_energy: sim.analysis.max_strain_energy,
-            iterations: 0,
-            wall_s: t0.elapsed().as_secs_f64(),
-            sim,
-            input: Box::new(input),
-        });
+        }
     }
     // The optimiser's rows (an optimum over perturbed models would be one more of them).
     for (name, mode, sub) in [
