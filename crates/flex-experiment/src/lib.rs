@@ -42,6 +42,7 @@ pub mod fit;
 pub mod gauges;
 pub mod identify;
 pub mod model_toml;
+pub mod motion;
 pub mod plant;
 pub mod plant_file;
 pub mod records;
