@@ -45,7 +45,6 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-
 #[test]
 fn solve_allocates_only_for_the_solution() {
     for method in [Method::Bdf, Method::Adams] {

@@ -35,6 +35,13 @@ impl From<flex_multibody::file::FileError> for CliError {
     }
 }
 
+/// A bad parameter name or value is the user's input: exit 2.
+impl From<flex_multibody::params::ParamError> for CliError {
+    fn from(e: flex_multibody::params::ParamError) -> Self {
+        CliError::Input(e.to_string())
+    }
+}
+
 /// An experiment's bad input exits 2, a failed computation 1.
 impl From<flex_experiment::ExperimentError> for CliError {
     fn from(e: flex_experiment::ExperimentError) -> Self {
