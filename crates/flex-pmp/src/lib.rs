@@ -27,6 +27,7 @@
 
 pub mod bfgs;
 pub mod costate;
+pub mod evaluator;
 pub mod formats;
 pub mod input;
 pub mod optimize;
@@ -37,5 +38,6 @@ pub mod sensitivity;
 pub mod shaping;
 pub mod simulate;
 pub mod spline;
+pub mod starts;
 pub mod task;
 pub mod trust_region;

@@ -1,33 +1,15 @@
 //! The PMP trajectory optimiser (thesis ch. 3): J(U) over the knot values of the input splines,
 //! its gradient from the costate and the Hamiltonian, BFGS with restart, and knot refinement.
 
-use crate::bfgs::{self, KnownCurvature, Objective, Stop};
-use crate::costate::{costate, Hamiltonian};
-use crate::input::KnotInput;
+use crate::bfgs::{self, Stop};
+pub use crate::evaluator::{costate_options, Evaluator, GradientKind, OptimizeError};
 pub use crate::input::Mode;
 use crate::problem::{Costs, Problem};
 use crate::quintic::quintic_knot_accelerations;
-use crate::sensitivity::{
-    derivatives, sensitivities, sensitivity_options, Derivatives, UnitDirections,
-};
-use crate::simulate::{costs, integrator_options, simulate, SimError};
-use crate::spline::{SplineBasis, SplineError};
-
-/// Gauss points per panel of the exact gradient's quadrature.
-const GAUSS_POINTS: usize = 4;
-use flex_cvode::{Integrator, Solution};
-use flex_multibody::GravityStiffness;
+use crate::spline::SplineBasis;
+use crate::starts::{InitialGuess, StartKind, StartSettings};
+use crate::trust_region;
 use nalgebra::{DMatrix, DVector};
-
-/// How ∂J/∂U is computed.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-pub enum GradientKind {
-    /// ∂J/∂U_k = ∫ ∂H/∂u φ_k dt by Gauss quadrature on every knot interval: the gradient of the
-    /// discretised objective, exact up to the integration tolerance.
-    Exact,
-    /// The thesis's approximation (eq. 3.24): ∂J/∂U_k ≈ Δt ∂H/∂u(t_k).
-    Thesis,
-}
 
 /// The default function tolerance of the last level: stop when 50 iterations ([`FINAL_TOL_WINDOW`])
 /// together lowered J by less than 0.1 % (50 · 2e-5). On the benchmark tasks the last level
@@ -38,6 +20,24 @@ pub const FINAL_TOL: f64 = 2e-5;
 
 /// The window of [`FINAL_TOL`].
 pub const FINAL_TOL_WINDOW: usize = 50;
+
+/// The Newton levels' iteration limit: on the benchmark tasks a level from a poor start takes
+/// 50–120 accepted steps (the valleys of low vibration are long and curved, and the model's
+/// region of validity is small), from the previous level's minimum 30–110.
+pub const NEWTON_MAX_ITERS: usize = 200;
+
+/// The last Newton level stops when a Newton step would lower J by less than 1e-9 of J (at a
+/// positive-definite exact Hessian): below the integration's relative error of J (~1e-9 at the
+/// default rtol 1e-8), a first-order condition in the Hessian's norm.
+pub const FINAL_DECREASE_TOL: f64 = 1e-9;
+
+/// Coarse Newton levels stop at a predicted decrease of 1e-6 of J: the next level moves the
+/// minimum by per cent, so the last digits of a coarse minimum are wasted work.
+pub const COARSE_DECREASE_TOL: f64 = 1e-6;
+
+/// The most unknowns a level solves by Newton: 254, i.e. 127 knots of two joints (the exact
+/// Hessian there costs ~10 gradients; at 255 knots it would cost ~40).
+pub const NEWTON_MAX_UNKNOWNS: usize = 256;
 
 /// The default function tolerance of the coarse levels: stop when 50 iterations
 /// ([`COARSE_TOL_WINDOW`]) together lowered J by less than 1 % (50 · 2e-4). Measured on the
@@ -83,8 +83,35 @@ pub struct Settings {
     pub coarse_tol_window: Option<usize>,
     /// Start each level's dense BFGS from the previous level's inverse Hessian, prolonged
     /// ([`transfer_inverse_hessian`]), instead of afresh: lower optima, more forward solves
-    /// (docs/performance.md). Off by default.
+    /// (docs/performance.md). Off by default. (From a Newton level the exact Hessian at its
+    /// minimum is always carried over.)
     pub transfer_hessian: bool,
+    /// The local method of the levels.
+    pub method: Method,
+    /// Trust-region Newton settings of the Newton levels; the coarse levels stop at
+    /// `coarse_decrease_tol` instead of its `decrease_tol`.
+    pub newton: trust_region::Settings,
+    /// The predicted relative decrease at which a coarse Newton level stops
+    /// ([`trust_region::Settings::decrease_tol`]).
+    pub coarse_decrease_tol: f64,
+    /// Levels with more unknowns than this use BFGS under [`Method::Newton`]: the exact
+    /// Hessian's sensitivities cost one n-vector per unknown, its quadrature K² per node.
+    pub newton_max_unknowns: usize,
+    /// The initial guesses of the first level (when no start is given).
+    pub starts: StartSettings,
+    /// Threads for the starts (one start per thread; results do not depend on the count);
+    /// `None`: rayon's default, one per core.
+    pub threads: Option<usize>,
+}
+
+/// The local method of a level.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum Method {
+    /// Trust-region Newton with the exact Hessian ([`trust_region`], [`crate::sensitivity`])
+    /// on levels of at most [`Settings::newton_max_unknowns`] unknowns, BFGS above.
+    Newton,
+    /// Preconditioned BFGS on every level (the thesis's quasi-Newton method, fig. 3.1).
+    Bfgs,
 }
 
 impl Settings {
@@ -108,6 +135,26 @@ impl Settings {
             coarse_tol: Some(COARSE_TOL),
             coarse_tol_window: Some(COARSE_TOL_WINDOW),
             transfer_hessian: false,
+            method: Method::Newton,
+            newton: trust_region::Settings {
+                max_iters: NEWTON_MAX_ITERS,
+                decrease_tol: FINAL_DECREASE_TOL,
+                ..trust_region::Settings::default()
+            },
+            coarse_decrease_tol: COARSE_DECREASE_TOL,
+            newton_max_unknowns: NEWTON_MAX_UNKNOWNS,
+            starts: StartSettings::default(),
+            threads: None,
+        }
+    }
+
+    /// The thesis's method as it was before the Newton levels and the family of starts: BFGS
+    /// on every level from the quintic alone.
+    pub fn bfgs_from_polynomial(problem: &Problem) -> Self {
+        Settings {
+            method: Method::Bfgs,
+            starts: StartSettings::polynomial_only(),
+            ..Settings::for_problem(problem)
         }
     }
 
@@ -125,352 +172,6 @@ impl Settings {
         levels.push(self.knots);
         levels
     }
-}
-
-/// A failure of the optimiser.
-#[derive(Debug, thiserror::Error)]
-pub enum OptimizeError {
-    #[error("{0}")]
-    Spline(#[from] SplineError),
-    #[error("{0}")]
-    Sim(#[from] SimError),
-    #[error("{0}")]
-    Bfgs(String),
-}
-
-/// J(U) and ∂J/∂U for one knot grid: a forward solve, the cost quadrature, a backward costate
-/// solve and the projection of ∂H/∂u on the spline basis.
-pub struct Evaluator<'a> {
-    problem: &'a Problem,
-    basis: SplineBasis,
-    gradient: GradientKind,
-    param: KnotInput,
-    channels: usize,
-    integrator: Integrator,
-    costate_integrator: Integrator,
-    /// Gauss panels per knot interval for the exact gradient (4 points each).
-    panels: usize,
-    nodes: Vec<(f64, f64)>,
-    samples: Vec<f64>,
-    cached: Option<(Vec<f64>, Solution, Costs)>,
-    /// The forward sensitivities' integrator and unit directions, made at the first Hessian.
-    sens: Option<(Integrator, UnitDirections)>,
-    /// The point, sensitivities and derivatives of the last [`Evaluator::derivatives_at`], for
-    /// second-order corrections.
-    last_derivatives: Option<(Vec<f64>, Solution, Derivatives)>,
-    /// Forward solves done so far.
-    pub evaluations: usize,
-    /// Forward + backward solves with a gradient.
-    pub gradients: usize,
-}
-
-impl<'a> Evaluator<'a> {
-    /// An evaluator with `knots` interior knots.
-    pub fn new(
-        problem: &'a Problem,
-        knots: usize,
-        mode: Mode,
-        gradient: GradientKind,
-    ) -> Result<Self, OptimizeError> {
-        let basis = SplineBasis::new(problem.task.duration, knots)?;
-        let param = KnotInput::zeros(problem, mode, basis.clone())?;
-        let channels = KnotInput::channels_of(problem, mode);
-        // ∂H/∂u oscillates with the arm's natural frequencies: panels of 4 Gauss points no
-        // longer than a third of the highest one's period keep the projection accurate to
-        // ~1e-7 even on coarse grids (4-point Gauss error ~ (ωh)⁸/10⁶ per panel).
-        let f_max = highest_frequency(problem);
-        let panels = (3.0 * basis.spacing() * f_max).ceil().max(1.0) as usize;
-        let nodes = basis.composite_nodes(panels, GAUSS_POINTS)?;
-        let integrator = Integrator::new(problem.model.n_state(), integrator_options(problem))
-            .map_err(SimError::from)?;
-        let costate_integrator = Integrator::new(problem.model.n_state(), costate_options(problem))
-            .map_err(SimError::from)?;
-        Ok(Evaluator {
-            problem,
-            samples: vec![0.0; nodes.len() * channels],
-            nodes,
-            basis,
-            gradient,
-            param,
-            channels,
-            integrator,
-            costate_integrator,
-            panels,
-            cached: None,
-            sens: None,
-            last_derivatives: None,
-            evaluations: 0,
-            gradients: 0,
-        })
-    }
-
-    /// The knot grid.
-    pub fn basis(&self) -> &SplineBasis {
-        &self.basis
-    }
-
-    fn set(&mut self, x: &[f64]) -> Result<(), OptimizeError> {
-        Ok(self.param.set_values(x)?)
-    }
-
-    /// Simulates at knot values `x` (cached), returning the costs.
-    pub fn costs_at(&mut self, x: &[f64]) -> Result<Costs, OptimizeError> {
-        if let Some((cx, _, c)) = &self.cached {
-            if cx == x {
-                return Ok(*c);
-            }
-        }
-        self.set(x)?;
-        let sol = simulate(self.problem, &self.param, &mut self.integrator)?;
-        self.evaluations += 1;
-        let c = costs(self.problem, &sol, &self.param);
-        self.cached = Some((x.to_vec(), sol, c));
-        Ok(c)
-    }
-
-    /// J and ∂J/∂U at `x` into `grad` (knot-major, N × channels).
-    pub fn gradient_at(&mut self, x: &[f64], grad: &mut [f64]) -> Result<Costs, OptimizeError> {
-        let c = self.costs_at(x)?;
-        self.set(x)?;
-        let (_, fwd, _) = self.cached.as_ref().expect("costs_at caches the solution");
-        let bwd = costate(self.problem, &self.param, fwd, &mut self.costate_integrator)?;
-        self.gradients += 1;
-        let mut ham = Hamiltonian::new(self.problem, &self.param, fwd, &bwd);
-        let m = self.problem.model.n_rigid();
-        let mut dh = vec![0.0; m];
-        let project = |dh: &[f64], out: &mut [f64], param: &KnotInput, moving: &[usize]| match param
-        {
-            KnotInput::Free(_) => {
-                for (c, &j) in moving.iter().enumerate() {
-                    out[c] = dh[j];
-                }
-            }
-            KnotInput::Line(p) => {
-                out[0] = dh.iter().zip(p.direction()).map(|(a, b)| a * b).sum();
-            }
-        };
-        let ch = self.channels;
-        match self.gradient {
-            GradientKind::Exact => {
-                for (k, &(t, _)) in self.nodes.iter().enumerate() {
-                    ham.input_gradient(t, &mut dh)?;
-                    project(
-                        &dh,
-                        &mut self.samples[k * ch..(k + 1) * ch],
-                        &self.param,
-                        &self.problem.moving,
-                    );
-                }
-                self.basis.adjoint_from_composite_samples(
-                    ch,
-                    self.panels,
-                    GAUSS_POINTS,
-                    &self.samples,
-                    grad,
-                )?;
-            }
-            GradientKind::Thesis => {
-                let dt = self.basis.spacing();
-                for k in 0..self.basis.knot_count() {
-                    let t = self.basis.knot_time(k + 1);
-                    ham.input_gradient(t, &mut dh)?;
-                    project(
-                        &dh,
-                        &mut grad[k * ch..(k + 1) * ch],
-                        &self.param,
-                        &self.problem.moving,
-                    );
-                    grad[k * ch..(k + 1) * ch].iter_mut().for_each(|g| *g *= dt);
-                }
-            }
-        }
-        Ok(c)
-    }
-
-    /// J, ∂J/∂U and ∂²J/∂U² at `x` from the forward sensitivities (crate::sensitivity): the
-    /// exact Hessian if `exact` (one costate solve more), the Gauss–Newton matrix plus the
-    /// Inputs term's exact Hessian otherwise. One forward solve (cached), one sensitivity solve
-    /// of dimension n·K for the K unknowns, and the quadrature.
-    pub fn derivatives_at(
-        &mut self,
-        x: &[f64],
-        exact: bool,
-    ) -> Result<(Costs, Derivatives), OptimizeError> {
-        let c = self.costs_at(x)?;
-        self.set(x)?;
-        if self.sens.is_none() {
-            let dirs = UnitDirections::new(self.problem, &self.param, &self.basis)?;
-            let dim = self.problem.model.n_state() * dirs.count();
-            let integ =
-                Integrator::new(dim, sensitivity_options(self.problem)).map_err(SimError::from)?;
-            self.sens = Some((integ, dirs));
-        }
-        let (_, fwd, _) = self.cached.as_ref().expect("costs_at caches the solution");
-        let (integ, dirs) = self.sens.as_mut().expect("made above");
-        let sens = sensitivities(self.problem, &self.param, dirs, fwd, integ)?;
-        let bwd = if exact {
-            self.gradients += 1;
-            Some(costate(
-                self.problem,
-                &self.param,
-                fwd,
-                &mut self.costate_integrator,
-            )?)
-        } else {
-            None
-        };
-        let d = derivatives(
-            self.problem,
-            &self.param,
-            dirs,
-            fwd,
-            &sens,
-            bwd.as_ref(),
-            &self.nodes,
-        )?;
-        self.last_derivatives = Some((x.to_vec(), sens, d.clone()));
-        Ok((c, d))
-    }
-
-    /// The second-order correction of a step `s` from `x` (the point of the last
-    /// [`Evaluator::derivatives_at`]): with J = ½|r|² + Inputs, the part of r(x + s) that its
-    /// linearisation at x missed, e = r(x + s) − r(x) − J_r s, pulled back by a Gauss–Newton
-    /// step d = −(J_rᵀJ_r + ∇²Inputs)⁻¹ J_rᵀe. One quadrature along the trial's (cached)
-    /// trajectory with the sensitivities at x; no new solve but the trial's own.
-    pub fn correction_at(&mut self, x: &[f64], s: &[f64]) -> Option<Vec<f64>> {
-        let trial: Vec<f64> = x.iter().zip(s).map(|(a, b)| a + b).collect();
-        self.costs_at(&trial).ok()?;
-        let (lx, sens, d) = self.last_derivatives.as_ref()?;
-        if lx.as_slice() != x {
-            return None;
-        }
-        let (cx, fwd, _) = self.cached.as_ref()?;
-        if cx != &trial {
-            return None;
-        }
-        let k = d.gradient.len();
-        let g_trial =
-            crate::sensitivity::residual_gradient(self.problem, sens, fwd, k, &self.nodes);
-        let sv = nalgebra::DVector::from_column_slice(s);
-        let gs = &d.gauss_newton * &sv;
-        let e = nalgebra::DVector::from_iterator(
-            k,
-            (0..k).map(|i| g_trial[i] - d.residual_gradient[i] - gs[i]),
-        );
-        let chol = (&d.gauss_newton + &d.inputs).cholesky()?;
-        Some((-chol.solve(&e)).as_slice().to_vec())
-    }
-
-    /// The forward solution at the last evaluated point.
-    pub fn last_solution(&self) -> Option<&Solution> {
-        self.cached.as_ref().map(|(_, s, _)| s)
-    }
-}
-
-impl crate::trust_region::SecondOrderObjective for Evaluator<'_> {
-    fn dim(&self) -> usize {
-        self.basis.knot_count() * self.channels
-    }
-    fn value(&mut self, x: &[f64]) -> Result<f64, String> {
-        self.costs_at(x).map(|c| c.total).map_err(|e| e.to_string())
-    }
-    fn value_and_gradient(&mut self, x: &[f64]) -> Result<(f64, Vec<f64>), String> {
-        let mut g = vec![0.0; x.len()];
-        let c = self.gradient_at(x, &mut g).map_err(|e| e.to_string())?;
-        Ok((c.total, g))
-    }
-    fn derivatives(&mut self, x: &[f64]) -> Result<(f64, Vec<f64>, DMatrix<f64>), String> {
-        let (c, d) = self.derivatives_at(x, true).map_err(|e| e.to_string())?;
-        Ok((c.total, d.gradient, d.hessian))
-    }
-    fn correction(&mut self, x: &[f64], s: &[f64]) -> Option<Vec<f64>> {
-        if std::env::var("NO_SOC").is_ok() {
-            return None;
-        }
-        self.correction_at(x, s)
-    }
-}
-
-impl Objective for Evaluator<'_> {
-    fn dim(&self) -> usize {
-        self.basis.knot_count() * self.channels
-    }
-    fn value(&mut self, x: &[f64]) -> Result<f64, String> {
-        self.costs_at(x).map(|c| c.total).map_err(|e| e.to_string())
-    }
-    fn value_and_gradient(&mut self, x: &[f64], grad: &mut [f64]) -> Result<f64, String> {
-        self.gradient_at(x, grad)
-            .map(|c| c.total)
-            .map_err(|e| e.to_string())
-    }
-
-    /// The final-joint-state part of J: from rest, q_j(T) = q_j(0) + ∫(T − t) u_j dt and
-    /// q̇_j(T) = ∫ u_j dt are linear in the knot values, so ½ x_eᵀ P x_e restricted to them has
-    /// the Hessian Eᵀ W E with E's rows ∂q_j(T)/∂U and ∂q̇_j(T)/∂U, and W the joint rows and
-    /// columns of P. (The elastic final state and the strain depend nonlinearly on U and are
-    /// left to BFGS.)
-    fn known_curvature(&self) -> Option<KnownCurvature> {
-        let t_end = self.problem.task.duration;
-        let nk = self.basis.knot_count();
-        // ∫(T − t) φ_k and ∫ φ_k: exact with 4 Gauss points (cubic × linear).
-        let (mut a, mut b) = (vec![0.0; nk], vec![0.0; nk]);
-        self.basis.adjoint(|t| t_end - t, 4, &mut a).ok()?;
-        self.basis.adjoint(|_| 1.0, 4, &mut b).ok()?;
-        let (m, nc) = (self.problem.model.n_rigid(), self.problem.model.n_coords());
-        let ch = self.channels;
-        // ∂u_j/∂(channel c): 1 for the joint a free channel drives, the line's direction.
-        let du = |j: usize, c: usize| self.param.joint_weight(j, c);
-        let mut rows = Vec::with_capacity(2 * m);
-        for w in [&a, &b] {
-            for j in 0..m {
-                let mut e = vec![0.0; nk * ch];
-                for k in 0..nk {
-                    for c in 0..ch {
-                        e[k * ch + c] = w[k] * du(j, c);
-                    }
-                }
-                rows.push(e);
-            }
-        }
-        let idx: Vec<usize> = (0..m).chain(nc..nc + m).collect();
-        let weight = idx
-            .iter()
-            .flat_map(|&i| idx.iter().map(move |&j| (i, j)))
-            .map(|(i, j)| self.problem.p[(i, j)])
-            .collect();
-        Some(KnownCurvature { rows, weight })
-    }
-}
-
-/// CVODE settings for the costate: Adams–Moulton (order ≤ 7) with Newton iteration and the
-/// exact costate Jacobian, tolerances 100× looser than the state's. The costate oscillates with
-/// the arm's modes as the state does, and Adams takes longer steps there than BDF (testbed task
-/// 1 at 400 knots: ~17 ms per costate against ~45 ms with BDF and CVODE's defaults). The
-/// gradient only steers the search (BFGS tolerates relative gradient errors far above 1e-6),
-/// while J itself, which decides acceptance, keeps the task's tolerance; with the default rtol
-/// 1e-8 the costate's 1e-6 still gives gradients that agree with finite differences of J to
-/// ~1e-9 (crates/flex-pmp/tests/gradient.rs).
-pub fn costate_options(problem: &Problem) -> flex_cvode::Options {
-    // Adams–Newton with the forward solve's order cap and Jacobian reuse (they pay here too:
-    // 27 ms against 34 ms per gradient on testbed task 1 at 400 knots with CVODE's defaults),
-    // whatever method the task chose for the state equation.
-    let mut o = crate::simulate::method_options(problem, flex_cvode::Method::AdamsNewton);
-    let s = &problem.task.integrator;
-    o.rtol = s.rtol * 100.0;
-    o.atol = flex_cvode::AbsTol::Scalar(s.atol * 100.0);
-    o
-}
-
-/// Highest natural frequency (Hz) at the start configuration with the joints locked; 1 Hz if
-/// the model has no elastic coordinates.
-fn highest_frequency(problem: &Problem) -> f64 {
-    let mut ws = problem.workspace();
-    problem
-        .model
-        .natural_modes(&mut ws, &problem.task.start, GravityStiffness::Exclude)
-        .ok()
-        .and_then(|m| m.frequencies_hz.last().copied())
-        .unwrap_or(1.0)
 }
 
 /// The initial guess at `knots` knots: the quintic's accelerations on the moving joints (or
@@ -573,10 +274,14 @@ pub struct Progress<'a> {
     pub level: usize,
     pub knots: usize,
     pub levels: usize,
-    /// Iteration within the level, and across all levels.
+    /// On the first level, which of the starts (index into [`OptimizeResult::starts`]) and how
+    /// many there are; later levels continue the best one (`start` is then its index).
+    pub start: usize,
+    pub starts: usize,
+    /// Iteration within the level (and start), and the run's iterations so far (all starts).
     pub iteration: usize,
     pub total_iterations: usize,
-    /// Forward solves across all levels.
+    /// Simulations (forward solves) so far, the run's total (all starts).
     pub evaluations: usize,
     pub value: f64,
     pub gradient_norm: f64,
@@ -584,15 +289,86 @@ pub struct Progress<'a> {
     pub x: &'a [f64],
 }
 
+/// Why a level stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum LevelStop {
+    /// Newton: the predicted decrease of a Newton step at a positive-definite exact Hessian
+    /// met its tolerance (a first-order condition in the Hessian's norm).
+    Converged,
+    /// BFGS: the relative decrease of J over its window fell below the tolerance.
+    FunctionTolerance,
+    /// BFGS: ‖∇J‖ fell below its relative tolerance.
+    GradientTolerance,
+    /// The iteration limit.
+    MaxIterations,
+    /// BFGS: a line search failed right after a restart.
+    LineSearchFailed,
+    /// Newton: no step in a region shrunk to the integration's noise lowered J, and the
+    /// predicted decrease had not met its tolerance.
+    RadiusCollapsed,
+    /// The callback asked to stop.
+    Interrupted,
+}
+
+impl LevelStop {
+    /// Whether a convergence test was met.
+    pub fn converged(self) -> bool {
+        matches!(
+            self,
+            LevelStop::Converged | LevelStop::FunctionTolerance | LevelStop::GradientTolerance
+        )
+    }
+}
+
+impl From<Stop> for LevelStop {
+    fn from(s: Stop) -> Self {
+        match s {
+            Stop::FunctionTolerance => LevelStop::FunctionTolerance,
+            Stop::GradientTolerance => LevelStop::GradientTolerance,
+            Stop::MaxIterations => LevelStop::MaxIterations,
+            Stop::LineSearchFailed => LevelStop::LineSearchFailed,
+            Stop::Interrupted => LevelStop::Interrupted,
+        }
+    }
+}
+
+impl From<trust_region::Stop> for LevelStop {
+    fn from(s: trust_region::Stop) -> Self {
+        match s {
+            trust_region::Stop::Converged => LevelStop::Converged,
+            trust_region::Stop::MaxIterations => LevelStop::MaxIterations,
+            trust_region::Stop::RadiusCollapsed => LevelStop::RadiusCollapsed,
+            trust_region::Stop::Interrupted => LevelStop::Interrupted,
+        }
+    }
+}
+
 /// One refinement level's result.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct LevelResult {
     pub knots: usize,
+    pub method: Method,
     pub cost: Costs,
     pub iterations: usize,
+    /// Simulations (forward solves) of the level.
     pub evaluations: usize,
-    pub stop: Stop,
+    pub stop: LevelStop,
+    /// ‖∇J‖ at the level's end (J per unit of U).
     pub gradient_norm: f64,
+    /// The predicted relative decrease of a Newton step, ½gᵀH⁻¹g/J, at the end (Newton levels
+    /// with a positive-definite Hessian; `None` otherwise).
+    pub predicted_decrease: Option<f64>,
+}
+
+/// One start of the first level and where it went.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct StartResult {
+    pub kind: StartKind,
+    /// J at the start and at the end of the first level.
+    pub initial_cost: f64,
+    pub cost: Costs,
+    pub iterations: usize,
+    pub stop: LevelStop,
 }
 
 /// The optimiser's result.
@@ -603,11 +379,19 @@ pub struct OptimizeResult {
     pub knots: usize,
     pub mode: Mode,
     pub cost: Costs,
+    /// The first level's starts (one entry when a start was given), and the index of the one
+    /// the later levels continued.
+    pub starts: Vec<StartResult>,
+    pub chosen_start: usize,
+    /// The levels the chosen start went through (its first level included).
     pub levels: Vec<LevelResult>,
+    /// Iterations and simulations of the whole run, all starts.
     pub iterations: usize,
     pub evaluations: usize,
     pub gradient_norm: f64,
+    /// The last level, at the task's knots, met its convergence test.
     pub converged: bool,
+    pub stop: LevelStop,
 }
 
 /// Where to start [`optimize`]: a level's knot count and knot values (a checkpoint, or a
@@ -618,112 +402,369 @@ pub struct Start {
     pub values: Vec<f64>,
 }
 
-/// Minimises J for `problem`: for each refinement level, BFGS from the previous level's
-/// solution prolonged to the new knots (the first level from `start` or [`initial_guess`]).
-/// `callback` sees every iteration and may stop the run by returning `false`; the result then
-/// holds the current point with `converged = false`.
+/// What one level's local solve hands to the next.
+struct LevelOutcome {
+    x: Vec<f64>,
+    result: LevelResult,
+    initial_cost: f64,
+    /// The dense inverse-Hessian approximation (row-major), from BFGS or the exact Hessian.
+    inverse_hessian: Option<Vec<f64>>,
+    stopped: bool,
+}
+
+/// Counters shared by the starts' threads, and the stop request.
+struct Shared<'c> {
+    iterations: std::sync::atomic::AtomicUsize,
+    evaluations: std::sync::atomic::AtomicUsize,
+    stop: std::sync::atomic::AtomicBool,
+    #[allow(clippy::type_complexity)]
+    callback: std::sync::Mutex<&'c mut (dyn FnMut(&Progress) -> bool + Send)>,
+}
+
+impl Shared<'_> {
+    fn report(&self, p: &Progress) -> bool {
+        use std::sync::atomic::Ordering::Relaxed;
+        if self.stop.load(Relaxed) {
+            return false;
+        }
+        let go = {
+            let mut cb = self.callback.lock().unwrap_or_else(|e| e.into_inner());
+            (*cb)(p)
+        };
+        if !go {
+            self.stop.store(true, Relaxed);
+        }
+        go
+    }
+}
+
+/// Where a level sits in the run, for its progress reports.
+#[derive(Clone, Copy)]
+struct LevelContext {
+    level: usize,
+    levels: usize,
+    start: usize,
+    starts: usize,
+    last: bool,
+}
+
+/// Runs one level from `x` with the level's local method.
+fn run_level(
+    problem: &Problem,
+    settings: &Settings,
+    knots: usize,
+    x: &[f64],
+    hinv: Option<Vec<f64>>,
+    ctx: LevelContext,
+    shared: &Shared,
+) -> Result<LevelOutcome, OptimizeError> {
+    use std::sync::atomic::Ordering::Relaxed;
+    let mut ev = Evaluator::new(problem, knots, settings.mode, settings.gradient)?;
+    let unknowns = knots * crate::input::KnotInput::channels_of(problem, settings.mode);
+    let newton = settings.method == Method::Newton
+        && unknowns <= settings.newton_max_unknowns
+        && settings.gradient == GradientKind::Exact;
+    let initial_cost = ev.costs_at(x)?.total;
+    let mut stopped = false;
+    // Iterations and evaluations already reported by this level (the shared totals advance by
+    // the increments).
+    let (mut seen_iters, mut seen_evals) = (0, 0);
+    let mut report = |iteration: usize, evaluations: usize, value: f64, gnorm: f64, xr: &[f64]| {
+        shared.iterations.fetch_add(iteration - seen_iters, Relaxed);
+        shared
+            .evaluations
+            .fetch_add(evaluations - seen_evals, Relaxed);
+        seen_iters = iteration;
+        seen_evals = evaluations;
+        let go = shared.report(&Progress {
+            level: ctx.level,
+            knots,
+            levels: ctx.levels,
+            start: ctx.start,
+            starts: ctx.starts,
+            iteration,
+            total_iterations: shared.iterations.load(Relaxed),
+            evaluations: shared.evaluations.load(Relaxed),
+            value,
+            gradient_norm: gnorm,
+            x: xr,
+        });
+        stopped |= !go;
+        go
+    };
+    if newton {
+        let mut ts = settings.newton.clone();
+        if !ctx.last {
+            ts.decrease_tol = settings.coarse_decrease_tol;
+        }
+        let out = trust_region::minimize(&mut ev, x, &ts, |r| {
+            report(r.iteration, r.evaluations, r.value, r.gradient_norm, r.x)
+        })
+        .map_err(OptimizeError::Bfgs)?;
+        let cost = ev.costs_at(&out.x)?;
+        // The exact Hessian at the level's end, inverted for the next level when positive
+        // definite; its Newton decrement is the level's first-order measure.
+        let chol = out.hessian.clone().cholesky();
+        let g = DVector::from_column_slice(&out.gradient);
+        let predicted_decrease = chol
+            .as_ref()
+            .map(|c| 0.5 * g.dot(&c.solve(&g)) / cost.total.abs().max(f64::MIN_POSITIVE));
+        let mut stop = LevelStop::from(out.stop);
+        // A region that collapsed at the integration's noise floor, at a positive-definite
+        // Hessian whose Newton step would gain less than 1e-7 of J, is a minimum to the
+        // accuracy J has.
+        if stop == LevelStop::RadiusCollapsed && predicted_decrease.is_some_and(|d| d <= 1e-7) {
+            stop = LevelStop::Converged;
+        }
+        let inverse_hessian = chol.map(|c| {
+            let inv = c.inverse();
+            let n = inv.nrows();
+            (0..n * n).map(|k| inv[(k / n, k % n)]).collect()
+        });
+        Ok(LevelOutcome {
+            result: LevelResult {
+                knots,
+                method: Method::Newton,
+                cost,
+                iterations: out.iterations,
+                evaluations: ev.evaluations,
+                stop,
+                gradient_norm: g.norm(),
+                predicted_decrease,
+            },
+            x: out.x,
+            initial_cost,
+            inverse_hessian,
+            stopped,
+        })
+    } else {
+        let mut ls = settings.bfgs.clone();
+        if !ctx.last {
+            ls.max_iters = ls.max_iters.min(settings.coarse_max_iters);
+            if let Some(t) = settings.coarse_tol {
+                ls.tol = t;
+            }
+            if let Some(w) = settings.coarse_tol_window {
+                ls.tol_window = w;
+            }
+        }
+        let out = bfgs::minimize_from(&mut ev, x, hinv, &ls, |r| {
+            report(r.iteration, r.evaluations, r.value, r.gradient_norm, r.x)
+        })
+        .map_err(OptimizeError::Bfgs)?;
+        let cost = ev.costs_at(&out.x)?;
+        let gnorm = out.gradient.iter().map(|g| g * g).sum::<f64>().sqrt();
+        Ok(LevelOutcome {
+            result: LevelResult {
+                knots,
+                method: Method::Bfgs,
+                cost,
+                iterations: out.iterations,
+                evaluations: ev.evaluations,
+                stop: out.stop.into(),
+                gradient_norm: gnorm,
+                predicted_decrease: None,
+            },
+            x: out.x,
+            initial_cost,
+            inverse_hessian: out.inverse_hessian,
+            stopped,
+        })
+    }
+}
+
+/// Minimises J for `problem`: on the first refinement level the local method runs from every
+/// initial guess of [`Settings::starts`] ([`crate::starts::family`]; from `start` alone when
+/// one is given), in parallel, and the best (lowest J, the earlier start on a tie) continues;
+/// each further level starts from the previous one's solution prolonged to its knots. The
+/// choice depends only on the starts' costs, so the result is the same for any thread count.
+/// `callback` sees every iteration (from the starts' threads, one at a time) and may stop the
+/// run by returning `false`; the result then holds the best point so far with
+/// `converged = false`.
 pub fn optimize(
     problem: &Problem,
     settings: &Settings,
     start: Option<Start>,
-    mut callback: impl FnMut(&Progress) -> bool,
+    mut callback: impl FnMut(&Progress) -> bool + Send,
 ) -> Result<OptimizeResult, OptimizeError> {
     let mut levels = settings.levels();
-    let start_is_polynomial = start.is_none();
-    let (mut x, first) = match start {
+    let guesses: Vec<InitialGuess> = match start {
         Some(s) => {
             levels.retain(|&n| n >= s.knots);
             if levels.first() != Some(&s.knots) {
                 levels.insert(0, s.knots);
             }
-            (s.values, s.knots)
+            vec![InitialGuess {
+                kind: StartKind::Given,
+                values: s.values,
+            }]
         }
-        None => (initial_guess(problem, levels[0], settings.mode)?, levels[0]),
+        None => {
+            let mut starts = settings.starts.clone();
+            // The thesis's method from the quintic on a mirror-symmetric task keeps the strict
+            // tolerance on its coarse levels (see `Settings::coarse_tol`); the Coupling Map's
+            // path is the start that leaves the plateau.
+            if settings.method == Method::Bfgs
+                && starts == StartSettings::polynomial_only()
+                && settings.coarse_tol.is_some()
+                && polynomial_start_on_plateau(problem, settings.mode, levels[0])?
+            {
+                starts.coupling_map = false;
+            }
+            crate::starts::family(problem, levels[0], settings.mode, &starts)?
+        }
     };
-    // From the polynomial on a mirror-symmetric task the coarse levels keep the final level's
-    // tolerance (see `Settings::coarse_tol`).
-    let on_plateau = settings.coarse_tol.is_some()
-        && start_is_polynomial
-        && polynomial_start_on_plateau(problem, settings.mode, first)?;
-    let mut current_knots = first;
-    let mut results = Vec::new();
-    let mut hinv: Option<Vec<f64>> = None;
-    let (mut total_iters, mut total_evals) = (0, 0);
-    let channels = match settings.mode {
-        Mode::Free => problem.moving.len(),
-        Mode::Line => 1,
+    let on_plateau = settings.method == Method::Bfgs
+        && guesses.len() == 1
+        && guesses[0].kind == StartKind::Polynomial
+        && settings.coarse_tol.is_some()
+        && polynomial_start_on_plateau(problem, settings.mode, levels[0])?;
+    let mut level_settings = settings.clone();
+    if on_plateau {
+        level_settings.coarse_tol = None;
+        level_settings.coarse_tol_window = None;
+    }
+    let settings = &level_settings;
+    let cb: &mut (dyn FnMut(&Progress) -> bool + Send) = &mut callback;
+    let shared = Shared {
+        iterations: 0.into(),
+        evaluations: 0.into(),
+        stop: false.into(),
+        callback: std::sync::Mutex::new(cb),
     };
     let nlevels = levels.len();
-    for (li, &knots) in levels.iter().enumerate() {
-        if knots != current_knots {
-            hinv = match (settings.transfer_hessian, hinv.take()) {
-                (true, Some(h)) => {
-                    transfer_inverse_hessian(problem, current_knots, &h, channels, knots)?
-                }
-                _ => None,
-            };
-            x = prolong(problem, current_knots, &x, channels, knots)?;
-            current_knots = knots;
-        }
-        let mut ev = Evaluator::new(problem, knots, settings.mode, settings.gradient)?;
-        let mut stopped = false;
-        let mut level_settings = settings.bfgs.clone();
-        if li + 1 < nlevels {
-            level_settings.max_iters = level_settings.max_iters.min(settings.coarse_max_iters);
-            if !on_plateau {
-                if let Some(t) = settings.coarse_tol {
-                    level_settings.tol = t;
-                }
-                if let Some(w) = settings.coarse_tol_window {
-                    level_settings.tol_window = w;
-                }
+    let nstarts = guesses.len();
+    let first = levels[0];
+    let run_start = |i: usize| {
+        run_level(
+            problem,
+            settings,
+            first,
+            &guesses[i].values,
+            None,
+            LevelContext {
+                level: 0,
+                levels: nlevels,
+                start: i,
+                starts: nstarts,
+                last: nlevels == 1,
+            },
+            &shared,
+        )
+    };
+    let outcomes: Vec<Result<LevelOutcome, OptimizeError>> = if nstarts == 1 {
+        vec![run_start(0)]
+    } else {
+        use rayon::prelude::*;
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(settings.threads.unwrap_or(0))
+            .build()
+            .map_err(|e| OptimizeError::Bfgs(format!("thread pool: {e}")))?;
+        pool.install(|| (0..nstarts).into_par_iter().map(run_start).collect())
+    };
+    // A start whose simulation failed is dropped; if all failed, the first error is the run's.
+    let mut first_error = None;
+    let mut firsts: Vec<Option<LevelOutcome>> = Vec::with_capacity(nstarts);
+    for o in outcomes {
+        match o {
+            Ok(o) => firsts.push(Some(o)),
+            Err(e) => {
+                first_error.get_or_insert(e);
+                firsts.push(None);
             }
         }
-        let outcome = bfgs::minimize_from(&mut ev, &x, hinv.take(), &level_settings, |r| {
-            let go = callback(&Progress {
-                level: li,
-                knots,
-                levels: nlevels,
-                iteration: r.iteration,
-                total_iterations: total_iters + r.iteration,
-                evaluations: total_evals + r.evaluations,
-                value: r.value,
-                gradient_norm: r.gradient_norm,
-                x: r.x,
-            });
-            stopped |= !go;
-            go
-        })
-        .map_err(OptimizeError::Bfgs)?;
-        total_iters += outcome.iterations;
-        total_evals += ev.evaluations;
-        let cost = ev.costs_at(&outcome.x)?;
-        let gnorm = outcome.gradient.iter().map(|g| g * g).sum::<f64>().sqrt();
-        results.push(LevelResult {
-            knots,
-            cost,
-            iterations: outcome.iterations,
-            evaluations: ev.evaluations,
-            stop: outcome.stop,
-            gradient_norm: gnorm,
+    }
+    let chosen = (0..nstarts)
+        .filter(|&i| firsts[i].is_some())
+        .min_by(|&a, &b| {
+            let (ca, cb) = (
+                firsts[a]
+                    .as_ref()
+                    .map_or(f64::INFINITY, |o| o.result.cost.total),
+                firsts[b]
+                    .as_ref()
+                    .map_or(f64::INFINITY, |o| o.result.cost.total),
+            );
+            ca.total_cmp(&cb).then(a.cmp(&b))
         });
-        x = outcome.x;
-        hinv = outcome.inverse_hessian;
+    let Some(chosen) = chosen else {
+        return Err(first_error.expect("no start succeeded, so one failed"));
+    };
+    let starts: Vec<StartResult> = guesses
+        .iter()
+        .zip(&firsts)
+        .filter_map(|(g, o)| {
+            o.as_ref().map(|o| StartResult {
+                kind: g.kind.clone(),
+                initial_cost: o.initial_cost,
+                cost: o.result.cost,
+                iterations: o.result.iterations,
+                stop: o.result.stop,
+            })
+        })
+        .collect();
+    let chosen_index = starts.len() - firsts[chosen..].iter().filter(|o| o.is_some()).count();
+    let best = firsts[chosen].take().expect("chosen among the successful");
+    let mut stopped = best.stopped || shared.stop.load(std::sync::atomic::Ordering::Relaxed);
+    let mut x = best.x;
+    let mut hinv = best.inverse_hessian;
+    let mut results = vec![best.result];
+    let mut current = first;
+    let channels = crate::input::KnotInput::channels_of(problem, settings.mode);
+    for (li, &knots) in levels.iter().enumerate().skip(1) {
         if stopped {
             break;
         }
+        let from_newton = results.last().is_some_and(|r| r.method == Method::Newton);
+        hinv = match hinv.take() {
+            Some(h) if settings.transfer_hessian || from_newton => {
+                transfer_inverse_hessian(problem, current, &h, channels, knots)?
+            }
+            _ => None,
+        };
+        x = prolong(problem, current, &x, channels, knots)?;
+        current = knots;
+        let out = run_level(
+            problem,
+            settings,
+            knots,
+            &x,
+            hinv.take(),
+            LevelContext {
+                level: li,
+                levels: nlevels,
+                start: chosen_index,
+                starts: nstarts,
+                last: li + 1 == nlevels,
+            },
+            &shared,
+        )?;
+        stopped = out.stopped;
+        x = out.x;
+        hinv = out.inverse_hessian;
+        results.push(out.result);
     }
     let last = results.last().expect("at least one level ran").clone();
+    let stop = if stopped {
+        LevelStop::Interrupted
+    } else {
+        last.stop
+    };
     Ok(OptimizeResult {
         values: x,
-        knots: current_knots,
+        knots: current,
         mode: settings.mode,
         cost: last.cost,
-        converged: last.stop.converged() && current_knots == settings.knots,
+        converged: !stopped && last.stop.converged() && current == settings.knots,
         gradient_norm: last.gradient_norm,
+        stop,
+        starts,
+        chosen_start: chosen_index,
         levels: results,
-        iterations: total_iters,
-        evaluations: total_evals,
+        iterations: shared.iterations.load(std::sync::atomic::Ordering::Relaxed),
+        evaluations: shared
+            .evaluations
+            .load(std::sync::atomic::Ordering::Relaxed),
     })
 }
 

@@ -319,109 +319,147 @@ pub fn residual_gradient(
     g
 }
 
+/// The Inputs term's Hessian γT³ ∫ δu_kᵀ δu_l dt (K × K) for `directions`: constant for a
+/// knot grid and mode (u is linear in U), exact with Gauss nodes within the knot intervals.
+pub fn inputs_hessian(
+    problem: &Problem,
+    directions: &UnitDirections,
+    nodes: &[(f64, f64)],
+) -> DMatrix<f64> {
+    let m = problem.model.n_rigid();
+    let kk = directions.count();
+    let mut du = vec![0.0; m * kk];
+    // Rows √w δu_k(t)ᵀ for every node and joint: the Hessian is r·AᵀA.
+    let mut a = DMatrix::<f64>::zeros(nodes.len() * m, kk);
+    for (i, &(t, wt)) in nodes.iter().enumerate() {
+        directions.eval(t, &mut du);
+        let sw = wt.sqrt();
+        for k in 0..kk {
+            for j in 0..m {
+                a[(i * m + j, k)] = sw * du[k * m + j];
+            }
+        }
+    }
+    let mut h = a.transpose() * a;
+    h *= problem.r_weight;
+    h
+}
+
 /// Assembles [`Derivatives`] by quadrature at `nodes` (t, weight; s) along the forward
-/// solution, the sensitivities and, for the exact Hessian, the costate `backward`. The nodes
-/// must integrate the piecewise-cubic inputs' products exactly (Gauss nodes within the knot
-/// intervals, as [`SplineBasis::composite_nodes`] gives) and resolve the arm's oscillations.
+/// solution, the sensitivities and, for the exact Hessian, the costate `backward`; `inputs` is
+/// [`inputs_hessian`] on the same nodes and `values` the knot values U (the Inputs gradient is
+/// exactly `inputs`·U). The nodes must integrate the piecewise-cubic inputs' products exactly
+/// (Gauss nodes within the knot intervals, as [`SplineBasis::composite_nodes`] gives) and
+/// resolve the arm's oscillations.
+///
+/// The integrals are formed as matrix products: with Q = V Λ Vᵀ (Q is only semi-definite: the
+/// hinges carry no strain), the rows √(w_t λ_a) v_aᵀ S_e(t) of all nodes make a matrix A whose
+/// AᵀA is ∫ S_eᵀ Q S_e dt; the second-order term is Zᵀ Y with the stacked z_k(t) in Z and
+/// w_t W(t) z_k(t) in Y.
 #[allow(clippy::too_many_arguments)]
 pub fn derivatives<I: JointInput>(
     problem: &Problem,
     input: &I,
-    directions: &UnitDirections,
     forward: &Solution,
     sens: &Solution,
     backward: Option<&Solution>,
     nodes: &[(f64, f64)],
+    inputs: &DMatrix<f64>,
+    values: &[f64],
+    directions: &UnitDirections,
 ) -> Result<Derivatives, SimError> {
     let model = &problem.model;
-    let (n, m, s) = (model.n_state(), model.n_rigid(), model.n_elastic());
+    let (n, m) = (model.n_state(), model.n_rigid());
     let kk = directions.count();
-    let r = problem.r_weight;
     let el = problem.elastic_range();
+    let eig = problem.q_strain.clone().symmetric_eigen();
+    // The strain directions with their weights (zero eigenvalues dropped).
+    let qdirs: Vec<(f64, Vec<f64>)> = (0..el.len())
+        .filter(|&a| eig.eigenvalues[a] > 0.0)
+        .map(|a| {
+            (
+                eig.eigenvalues[a],
+                eig.eigenvectors.column(a).iter().copied().collect(),
+            )
+        })
+        .collect();
+    let nq = qdirs.len();
+    let nn = nodes.len();
     let mut ws = problem.workspace();
     let mut g_res = vec![0.0; kk];
-    let mut g_in = vec![0.0; kk];
-    let mut gn = DMatrix::<f64>::zeros(kk, kk);
-    let mut rin = DMatrix::<f64>::zeros(kk, kk);
-    let mut second = DMatrix::<f64>::zeros(kk, kk);
-    let (mut p, mut u) = (vec![0.0; n], vec![0.0; m]);
+    let mut a = DMatrix::<f64>::zeros(nn * nq, kk);
+    let nz = n + m;
+    let (mut z, mut y) = match backward {
+        Some(_) => (
+            DMatrix::<f64>::zeros(nn * nz, kk),
+            DMatrix::<f64>::zeros(nn * nz, kk),
+        ),
+        None => (DMatrix::zeros(0, 0), DMatrix::zeros(0, 0)),
+    };
+    let (mut x, mut p, mut u) = (vec![0.0; n], vec![0.0; n], vec![0.0; m]);
+    let mut sv = vec![0.0; n * kk];
     let mut du = vec![0.0; m * kk];
-    let mut sc = NodeScratch::new(problem, kk);
-    // z_k = (S_k, δu_k) ((n + m) × K) and W = ∇²(pᵀf) at the node.
-    let mut z = DMatrix::<f64>::zeros(n + m, kk);
-    let mut w = DMatrix::<f64>::zeros(n + m, n + m);
-    for &(t, wt) in nodes {
-        sc.residual_at(problem, forward, sens, t, wt, &mut g_res);
-        input.accel(t, &mut u);
-        directions.eval(t, &mut du);
-        for k in 0..kk {
-            let duk = &du[k * m..(k + 1) * m];
-            g_in[k] += wt * r * duk.iter().zip(&u).map(|(a, b)| a * b).sum::<f64>();
-        }
-        for l in 0..kk {
-            for k in 0..=l {
-                let mut v = 0.0;
-                for a in 0..s {
-                    v += sc.sv[k * n + el.start + a] * sc.qs[(a, l)];
-                }
-                gn[(k, l)] += wt * v;
-                let mut vi = 0.0;
-                for j in 0..m {
-                    vi += du[k * m + j] * du[l * m + j];
-                }
-                rin[(k, l)] += wt * r * vi;
+    let mut w = DMatrix::<f64>::zeros(nz, nz);
+    let mut wz = vec![0.0; nz];
+    for (i, &(t, wt)) in nodes.iter().enumerate() {
+        forward.eval(t, &mut x);
+        sens.eval(t, &mut sv);
+        let xe = &x[el.clone()];
+        for (qi, (lam, v)) in qdirs.iter().enumerate() {
+            // (Q x_e) projected: λ_a (v_aᵀ x_e) (v_aᵀ S_e,k) is the integrand of J_rᵀr.
+            let vx: f64 = v.iter().zip(xe).map(|(a, b)| a * b).sum();
+            let scale = (wt * lam).sqrt();
+            for k in 0..kk {
+                let sk = &sv[k * n + el.start..k * n + el.end];
+                let vs: f64 = v.iter().zip(sk).map(|(a, b)| a * b).sum();
+                a[(i * nq + qi, k)] = scale * vs;
+                g_res[k] += wt * lam * vx * vs;
             }
         }
         if let Some(bwd) = backward {
             bwd.eval(t, &mut p);
-            model.hamiltonian_hessian(&mut ws, &sc.x, &u, &p, &mut w)?;
+            input.accel(t, &mut u);
+            directions.eval(t, &mut du);
+            model.hamiltonian_hessian(&mut ws, &x, &u, &p, &mut w)?;
             for k in 0..kk {
-                for i in 0..n {
-                    z[(i, k)] = sc.sv[k * n + i];
+                for r in 0..n {
+                    z[(i * nz + r, k)] = sv[k * n + r];
                 }
                 for j in 0..m {
-                    z[(n + j, k)] = du[k * m + j];
+                    z[(i * nz + n + j, k)] = du[k * m + j];
                 }
-            }
-            let wz = &w * &z;
-            for l in 0..kk {
-                for k in 0..=l {
-                    let v: f64 = (0..n + m).map(|i| z[(i, k)] * wz[(i, l)]).sum();
-                    second[(k, l)] += wt * v;
+                for r in 0..nz {
+                    let mut v = 0.0;
+                    for c in 0..nz {
+                        v += w[(r, c)] * z[(i * nz + c, k)];
+                    }
+                    wz[r] = v;
+                }
+                for r in 0..nz {
+                    y[(i * nz + r, k)] = wt * wz[r];
                 }
             }
         }
     }
+    let mut gn = a.transpose() * &a;
     // The final-state terms.
     let st = sens.final_state();
     add_final_residual(problem, st, forward.final_state(), &mut g_res);
-    let mut ps = DMatrix::<f64>::zeros(n, kk);
-    for k in 0..kk {
-        let sk = &st[k * n..(k + 1) * n];
-        for i in 0..n {
-            ps[(i, k)] = (0..n).map(|j| problem.p[(i, j)] * sk[j]).sum();
-        }
+    let sm = DMatrix::from_column_slice(n, kk, st);
+    gn += sm.transpose() * (&problem.p * &sm);
+    let mut hessian = &gn + inputs;
+    if backward.is_some() {
+        let second = z.transpose() * y;
+        hessian += (&second + second.transpose()) * 0.5;
     }
-    for l in 0..kk {
-        for k in 0..=l {
-            let v: f64 = (0..n).map(|i| st[k * n + i] * ps[(i, l)]).sum();
-            gn[(k, l)] += v;
-        }
-    }
-    for l in 0..kk {
-        for k in 0..l {
-            gn[(l, k)] = gn[(k, l)];
-            rin[(l, k)] = rin[(k, l)];
-            second[(l, k)] = second[(k, l)];
-        }
-    }
-    let hessian = &gn + &rin + &second;
-    let gradient = g_res.iter().zip(&g_in).map(|(a, b)| a + b).collect();
+    let uv = nalgebra::DVector::from_column_slice(values);
+    let g_in = inputs * uv;
+    let gradient = g_res.iter().zip(g_in.iter()).map(|(a, b)| a + b).collect();
     Ok(Derivatives {
         gradient,
         hessian,
         residual_gradient: g_res,
         gauss_newton: gn,
-        inputs: rin,
+        inputs: inputs.clone(),
     })
 }

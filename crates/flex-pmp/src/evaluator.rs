@@ -1,0 +1,390 @@
+//! One knot grid's objective: J(U) by a forward solve and the cost quadrature, ∂J/∂U from the
+//! costate (thesis eq. 3.17, projected on the spline basis) or the forward sensitivities, and
+//! ∂²J/∂U² from the sensitivities ([`crate::sensitivity`]) — what the optimisers of
+//! [`crate::optimize`] minimise.
+
+use crate::bfgs::{KnownCurvature, Objective};
+use crate::costate::{costate, Hamiltonian};
+use crate::input::{KnotInput, Mode};
+use crate::problem::{Costs, Problem};
+use crate::sensitivity::{
+    derivatives, sensitivities, sensitivity_options, Derivatives, UnitDirections,
+};
+use crate::simulate::{costs, integrator_options, simulate, SimError};
+use crate::spline::{SplineBasis, SplineError};
+use flex_cvode::{Integrator, Solution};
+use flex_multibody::GravityStiffness;
+use nalgebra::DMatrix;
+
+/// Gauss points per panel of the exact gradient's quadrature.
+const GAUSS_POINTS: usize = 4;
+
+/// How ∂J/∂U is computed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum GradientKind {
+    /// ∂J/∂U_k = ∫ ∂H/∂u φ_k dt by Gauss quadrature on every knot interval: the gradient of the
+    /// discretised objective, exact up to the integration tolerance.
+    Exact,
+    /// The thesis's approximation (eq. 3.24): ∂J/∂U_k ≈ Δt ∂H/∂u(t_k).
+    Thesis,
+}
+
+/// A failure of the optimiser.
+#[derive(Debug, thiserror::Error)]
+pub enum OptimizeError {
+    #[error("{0}")]
+    Spline(#[from] SplineError),
+    #[error("{0}")]
+    Sim(#[from] SimError),
+    #[error("{0}")]
+    Bfgs(String),
+}
+
+/// J(U) and ∂J/∂U for one knot grid: a forward solve, the cost quadrature, a backward costate
+/// solve and the projection of ∂H/∂u on the spline basis.
+pub struct Evaluator<'a> {
+    problem: &'a Problem,
+    basis: SplineBasis,
+    gradient: GradientKind,
+    param: KnotInput,
+    channels: usize,
+    integrator: Integrator,
+    costate_integrator: Integrator,
+    /// Gauss panels per knot interval for the exact gradient (4 points each).
+    panels: usize,
+    nodes: Vec<(f64, f64)>,
+    /// The Hessian's quadrature nodes: one panel of 4 Gauss points per period of the highest
+    /// frequency (within the knot intervals). Measured against six panels per period on the
+    /// testbed at 15 and 63 knots: the Hessian agrees to 2e-11 of its largest entry — its
+    /// integrands are smoother than the gradient's ∂H/∂u, which keeps three.
+    hessian_nodes: Vec<(f64, f64)>,
+    samples: Vec<f64>,
+    cached: Option<(Vec<f64>, Solution, Costs)>,
+    /// The forward sensitivities' integrator, unit directions and the Inputs term's (constant)
+    /// Hessian, made at the first Hessian.
+    sens: Option<(Integrator, UnitDirections, DMatrix<f64>)>,
+    /// The point, sensitivities and derivatives of the last [`Evaluator::derivatives_at`], for
+    /// second-order corrections.
+    last_derivatives: Option<(Vec<f64>, Solution, Derivatives)>,
+
+    /// Forward solves done so far.
+    pub evaluations: usize,
+    /// Forward + backward solves with a gradient.
+    pub gradients: usize,
+}
+
+impl<'a> Evaluator<'a> {
+    /// An evaluator with `knots` interior knots.
+    pub fn new(
+        problem: &'a Problem,
+        knots: usize,
+        mode: Mode,
+        gradient: GradientKind,
+    ) -> Result<Self, OptimizeError> {
+        let basis = SplineBasis::new(problem.task.duration, knots)?;
+        let param = KnotInput::zeros(problem, mode, basis.clone())?;
+        let channels = KnotInput::channels_of(problem, mode);
+        // ∂H/∂u oscillates with the arm's natural frequencies: panels of 4 Gauss points no
+        // longer than a third of the highest one's period keep the projection accurate to
+        // ~1e-7 even on coarse grids (4-point Gauss error ~ (ωh)⁸/10⁶ per panel).
+        let f_max = highest_frequency(problem);
+        let panels = (3.0 * basis.spacing() * f_max).ceil().max(1.0) as usize;
+        let nodes = basis.composite_nodes(panels, GAUSS_POINTS)?;
+        let hessian_panels = (basis.spacing() * f_max).ceil().max(1.0) as usize;
+        let hessian_nodes = basis.composite_nodes(hessian_panels, GAUSS_POINTS)?;
+        let integrator = Integrator::new(problem.model.n_state(), integrator_options(problem))
+            .map_err(SimError::from)?;
+        let costate_integrator = Integrator::new(problem.model.n_state(), costate_options(problem))
+            .map_err(SimError::from)?;
+        Ok(Evaluator {
+            problem,
+            samples: vec![0.0; nodes.len() * channels],
+            nodes,
+            hessian_nodes,
+            basis,
+            gradient,
+            param,
+            channels,
+            integrator,
+            costate_integrator,
+            panels,
+            cached: None,
+            sens: None,
+            last_derivatives: None,
+            evaluations: 0,
+            gradients: 0,
+        })
+    }
+
+    /// The knot grid.
+    pub fn basis(&self) -> &SplineBasis {
+        &self.basis
+    }
+
+    fn set(&mut self, x: &[f64]) -> Result<(), OptimizeError> {
+        Ok(self.param.set_values(x)?)
+    }
+
+    /// Simulates at knot values `x` (cached), returning the costs.
+    pub fn costs_at(&mut self, x: &[f64]) -> Result<Costs, OptimizeError> {
+        if let Some((cx, _, c)) = &self.cached {
+            if cx == x {
+                return Ok(*c);
+            }
+        }
+        self.set(x)?;
+        let sol = simulate(self.problem, &self.param, &mut self.integrator)?;
+        self.evaluations += 1;
+        let c = costs(self.problem, &sol, &self.param);
+        self.cached = Some((x.to_vec(), sol, c));
+        Ok(c)
+    }
+
+    /// J and ∂J/∂U at `x` into `grad` (knot-major, N × channels).
+    pub fn gradient_at(&mut self, x: &[f64], grad: &mut [f64]) -> Result<Costs, OptimizeError> {
+        let c = self.costs_at(x)?;
+        self.set(x)?;
+        let (_, fwd, _) = self.cached.as_ref().expect("costs_at caches the solution");
+        let bwd = costate(self.problem, &self.param, fwd, &mut self.costate_integrator)?;
+        self.gradients += 1;
+        let mut ham = Hamiltonian::new(self.problem, &self.param, fwd, &bwd);
+        let m = self.problem.model.n_rigid();
+        let mut dh = vec![0.0; m];
+        let project = |dh: &[f64], out: &mut [f64], param: &KnotInput, moving: &[usize]| match param
+        {
+            KnotInput::Free(_) => {
+                for (c, &j) in moving.iter().enumerate() {
+                    out[c] = dh[j];
+                }
+            }
+            KnotInput::Line(p) => {
+                out[0] = dh.iter().zip(p.direction()).map(|(a, b)| a * b).sum();
+            }
+        };
+        let ch = self.channels;
+        match self.gradient {
+            GradientKind::Exact => {
+                for (k, &(t, _)) in self.nodes.iter().enumerate() {
+                    ham.input_gradient(t, &mut dh)?;
+                    project(
+                        &dh,
+                        &mut self.samples[k * ch..(k + 1) * ch],
+                        &self.param,
+                        &self.problem.moving,
+                    );
+                }
+                self.basis.adjoint_from_composite_samples(
+                    ch,
+                    self.panels,
+                    GAUSS_POINTS,
+                    &self.samples,
+                    grad,
+                )?;
+            }
+            GradientKind::Thesis => {
+                let dt = self.basis.spacing();
+                for k in 0..self.basis.knot_count() {
+                    let t = self.basis.knot_time(k + 1);
+                    ham.input_gradient(t, &mut dh)?;
+                    project(
+                        &dh,
+                        &mut grad[k * ch..(k + 1) * ch],
+                        &self.param,
+                        &self.problem.moving,
+                    );
+                    grad[k * ch..(k + 1) * ch].iter_mut().for_each(|g| *g *= dt);
+                }
+            }
+        }
+        Ok(c)
+    }
+
+    /// J, ∂J/∂U and ∂²J/∂U² at `x` from the forward sensitivities (crate::sensitivity): the
+    /// exact Hessian if `exact` (one costate solve more), the Gauss–Newton matrix plus the
+    /// Inputs term's exact Hessian otherwise. One forward solve (cached), one sensitivity solve
+    /// of dimension n·K for the K unknowns, and the quadrature.
+    pub fn derivatives_at(
+        &mut self,
+        x: &[f64],
+        exact: bool,
+    ) -> Result<(Costs, Derivatives), OptimizeError> {
+        let c = self.costs_at(x)?;
+        self.set(x)?;
+        if self.sens.is_none() {
+            let dirs = UnitDirections::new(self.problem, &self.param, &self.basis)?;
+            let dim = self.problem.model.n_state() * dirs.count();
+            let integ =
+                Integrator::new(dim, sensitivity_options(self.problem)).map_err(SimError::from)?;
+            let inputs =
+                crate::sensitivity::inputs_hessian(self.problem, &dirs, &self.hessian_nodes);
+            self.sens = Some((integ, dirs, inputs));
+        }
+        let (_, fwd, _) = self.cached.as_ref().expect("costs_at caches the solution");
+        let (integ, dirs, inputs) = self.sens.as_mut().expect("made above");
+        let sens = sensitivities(self.problem, &self.param, dirs, fwd, integ)?;
+        let bwd = if exact {
+            self.gradients += 1;
+            Some(costate(
+                self.problem,
+                &self.param,
+                fwd,
+                &mut self.costate_integrator,
+            )?)
+        } else {
+            None
+        };
+        let d = derivatives(
+            self.problem,
+            &self.param,
+            fwd,
+            &sens,
+            bwd.as_ref(),
+            &self.hessian_nodes,
+            inputs,
+            x,
+            dirs,
+        )?;
+        self.last_derivatives = Some((x.to_vec(), sens, d.clone()));
+        Ok((c, d))
+    }
+
+    /// The second-order correction of a step `s` from `x` (the point of the last
+    /// [`Evaluator::derivatives_at`]): with J = ½|r|² + Inputs, the part of r(x + s) that its
+    /// linearisation at x missed, e = r(x + s) − r(x) − J_r s, pulled back by a Gauss–Newton
+    /// step d = −(J_rᵀJ_r + ∇²Inputs)⁻¹ J_rᵀe. One quadrature along the trial's (cached)
+    /// trajectory with the sensitivities at x; no new solve but the trial's own.
+    pub fn correction_at(&mut self, x: &[f64], s: &[f64]) -> Option<Vec<f64>> {
+        let trial: Vec<f64> = x.iter().zip(s).map(|(a, b)| a + b).collect();
+        self.costs_at(&trial).ok()?;
+        let (lx, sens, d) = self.last_derivatives.as_ref()?;
+        if lx.as_slice() != x {
+            return None;
+        }
+        let (cx, fwd, _) = self.cached.as_ref()?;
+        if cx != &trial {
+            return None;
+        }
+        let k = d.gradient.len();
+        let g_trial =
+            crate::sensitivity::residual_gradient(self.problem, sens, fwd, k, &self.hessian_nodes);
+        let sv = nalgebra::DVector::from_column_slice(s);
+        let gs = &d.gauss_newton * &sv;
+        let e = nalgebra::DVector::from_iterator(
+            k,
+            (0..k).map(|i| g_trial[i] - d.residual_gradient[i] - gs[i]),
+        );
+        let chol = (&d.gauss_newton + &d.inputs).cholesky()?;
+        Some((-chol.solve(&e)).as_slice().to_vec())
+    }
+
+    /// The forward solution at the last evaluated point.
+    pub fn last_solution(&self) -> Option<&Solution> {
+        self.cached.as_ref().map(|(_, s, _)| s)
+    }
+}
+
+impl crate::trust_region::SecondOrderObjective for Evaluator<'_> {
+    fn dim(&self) -> usize {
+        self.basis.knot_count() * self.channels
+    }
+    fn value(&mut self, x: &[f64]) -> Result<f64, String> {
+        self.costs_at(x).map(|c| c.total).map_err(|e| e.to_string())
+    }
+    fn value_and_gradient(&mut self, x: &[f64]) -> Result<(f64, Vec<f64>), String> {
+        let mut g = vec![0.0; x.len()];
+        let c = self.gradient_at(x, &mut g).map_err(|e| e.to_string())?;
+        Ok((c.total, g))
+    }
+    fn derivatives(&mut self, x: &[f64]) -> Result<(f64, Vec<f64>, DMatrix<f64>), String> {
+        let (c, d) = self.derivatives_at(x, true).map_err(|e| e.to_string())?;
+        Ok((c.total, d.gradient, d.hessian))
+    }
+    fn correction(&mut self, x: &[f64], s: &[f64]) -> Option<Vec<f64>> {
+        if std::env::var("NO_SOC").is_ok() {
+            return None;
+        }
+        self.correction_at(x, s)
+    }
+}
+
+impl Objective for Evaluator<'_> {
+    fn dim(&self) -> usize {
+        self.basis.knot_count() * self.channels
+    }
+    fn value(&mut self, x: &[f64]) -> Result<f64, String> {
+        self.costs_at(x).map(|c| c.total).map_err(|e| e.to_string())
+    }
+    fn value_and_gradient(&mut self, x: &[f64], grad: &mut [f64]) -> Result<f64, String> {
+        self.gradient_at(x, grad)
+            .map(|c| c.total)
+            .map_err(|e| e.to_string())
+    }
+
+    /// The final-joint-state part of J: from rest, q_j(T) = q_j(0) + ∫(T − t) u_j dt and
+    /// q̇_j(T) = ∫ u_j dt are linear in the knot values, so ½ x_eᵀ P x_e restricted to them has
+    /// the Hessian Eᵀ W E with E's rows ∂q_j(T)/∂U and ∂q̇_j(T)/∂U, and W the joint rows and
+    /// columns of P. (The elastic final state and the strain depend nonlinearly on U and are
+    /// left to BFGS.)
+    fn known_curvature(&self) -> Option<KnownCurvature> {
+        let t_end = self.problem.task.duration;
+        let nk = self.basis.knot_count();
+        // ∫(T − t) φ_k and ∫ φ_k: exact with 4 Gauss points (cubic × linear).
+        let (mut a, mut b) = (vec![0.0; nk], vec![0.0; nk]);
+        self.basis.adjoint(|t| t_end - t, 4, &mut a).ok()?;
+        self.basis.adjoint(|_| 1.0, 4, &mut b).ok()?;
+        let (m, nc) = (self.problem.model.n_rigid(), self.problem.model.n_coords());
+        let ch = self.channels;
+        // ∂u_j/∂(channel c): 1 for the joint a free channel drives, the line's direction.
+        let du = |j: usize, c: usize| self.param.joint_weight(j, c);
+        let mut rows = Vec::with_capacity(2 * m);
+        for w in [&a, &b] {
+            for j in 0..m {
+                let mut e = vec![0.0; nk * ch];
+                for k in 0..nk {
+                    for c in 0..ch {
+                        e[k * ch + c] = w[k] * du(j, c);
+                    }
+                }
+                rows.push(e);
+            }
+        }
+        let idx: Vec<usize> = (0..m).chain(nc..nc + m).collect();
+        let weight = idx
+            .iter()
+            .flat_map(|&i| idx.iter().map(move |&j| (i, j)))
+            .map(|(i, j)| self.problem.p[(i, j)])
+            .collect();
+        Some(KnownCurvature { rows, weight })
+    }
+}
+
+/// CVODE settings for the costate: Adams–Moulton (order ≤ 7) with Newton iteration and the
+/// exact costate Jacobian, tolerances 100× looser than the state's. The costate oscillates with
+/// the arm's modes as the state does, and Adams takes longer steps there than BDF (testbed task
+/// 1 at 400 knots: ~17 ms per costate against ~45 ms with BDF and CVODE's defaults). The
+/// gradient only steers the search (BFGS tolerates relative gradient errors far above 1e-6),
+/// while J itself, which decides acceptance, keeps the task's tolerance; with the default rtol
+/// 1e-8 the costate's 1e-6 still gives gradients that agree with finite differences of J to
+/// ~1e-9 (crates/flex-pmp/tests/gradient.rs).
+pub fn costate_options(problem: &Problem) -> flex_cvode::Options {
+    // Adams–Newton with the forward solve's order cap and Jacobian reuse (they pay here too:
+    // 27 ms against 34 ms per gradient on testbed task 1 at 400 knots with CVODE's defaults),
+    // whatever method the task chose for the state equation.
+    let mut o = crate::simulate::method_options(problem, flex_cvode::Method::AdamsNewton);
+    let s = &problem.task.integrator;
+    o.rtol = s.rtol * 100.0;
+    o.atol = flex_cvode::AbsTol::Scalar(s.atol * 100.0);
+    o
+}
+
+/// Highest natural frequency (Hz) at the start configuration with the joints locked; 1 Hz if
+/// the model has no elastic coordinates.
+fn highest_frequency(problem: &Problem) -> f64 {
+    let mut ws = problem.workspace();
+    problem
+        .model
+        .natural_modes(&mut ws, &problem.task.start, GravityStiffness::Exclude)
+        .ok()
+        .and_then(|m| m.frequencies_hz.last().copied())
+        .unwrap_or(1.0)
+}
