@@ -7,6 +7,7 @@ use nalgebra::{DMatrix, SymmetricEigen};
 
 use crate::beam::Beam;
 use crate::error::FemError;
+use crate::modal::generalized_eigen_faer;
 
 /// A rigid body attached at the beam tip, with its centre of mass on the tip node.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -57,11 +58,12 @@ pub fn mass_matrix_with_tip(beam: &Beam, tip: &TipBody) -> Result<DMatrix<f64>, 
     Ok(m)
 }
 
-/// Natural frequencies and mode shapes of the clamped beam carrying `tip`, from K φ = ω² M φ.
+/// Natural frequencies and mode shapes of the clamped beam carrying `tip`, from K φ = ω² M φ
+/// (the assembled finite-element eigenproblem, solved by faer: [`generalized_eigen_faer`]).
 pub fn cantilever_modes(beam: &Beam, tip: &TipBody) -> Result<Modes, FemError> {
     let m = mass_matrix_with_tip(beam, tip)?;
     let k = beam.stiffness_matrix();
-    let (omega2, mut shapes) = generalized_eigen(&k, &m)?;
+    let (omega2, mut shapes) = generalized_eigen_faer(&k, &m)?;
     let (w, _) = beam.tip_dofs()?;
     for mut col in shapes.column_iter_mut() {
         if col[w] < 0.0 {
@@ -83,7 +85,7 @@ pub fn cantilever_modes(beam: &Beam, tip: &TipBody) -> Result<Modes, FemError> {
 /// quadrature or from products of transforms differ from symmetric by ~1e-15 relative.
 const SYMMETRY_TOLERANCE: f64 = 1e-9;
 
-fn check_square_symmetric(name: &'static str, a: &DMatrix<f64>) -> Result<(), FemError> {
+pub(crate) fn check_square_symmetric(name: &'static str, a: &DMatrix<f64>) -> Result<(), FemError> {
     if !a.is_square() {
         return Err(FemError::NotSquare {
             name,

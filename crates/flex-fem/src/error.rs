@@ -63,6 +63,14 @@ pub enum FemError {
     /// The mass matrix of a generalized eigenproblem has no Cholesky factor.
     #[error("mass matrix is not positive definite")]
     MassNotPositiveDefinite,
+    /// A modal basis asked for no modes, or for more than the model has coordinates.
+    #[error("cannot keep {count} modes of a model with {dofs} coordinates (need 1 to {dofs})")]
+    ModeCount {
+        /// Modes asked for.
+        count: usize,
+        /// Coordinates of the finite-element model.
+        dofs: usize,
+    },
     /// The symmetric eigensolver did not converge.
     #[error("symmetric eigen-decomposition did not converge")]
     EigenNoConvergence,
