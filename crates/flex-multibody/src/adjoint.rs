@@ -15,14 +15,15 @@
 //! dual-number passes of f. Its forward sweep costs almost nothing: every quantity it needs is
 //! linear in q̈ and w, so it follows from the kinematics f already ran.
 
-use crate::kinematics::{frame_axes, frame_offset, Data, FrameAxes};
+use crate::kinematics::{combination, frame_offset, Data};
 use crate::model::Model;
 use nalgebra::{Matrix3, Vector3};
 
 /// The reverse-mode gradient of the virtual power
 ///
-/// s(q, q̇) = wᵀ [M(q) q̈ + h(q, q̇) + K q]_e
-///         = Σ_bodies m V·(a − g) + Ω·(I_w α + ω × I_w ω) + Σ_points m V·(a − g) + wᵀ K q_e,
+/// s(q, q̇) = wᵀ [M(q) q̈ + h(q, q̇) + K q + D q̇]_e
+///         = Σ_bodies m V·(a − g) + Ω·(I_w α + ω × I_w ω) + Σ_points m V·(a − g)
+///           + wᵀ K q_e + wᵀ D q̇_e,
 ///
 /// the power (W) of the inertial, gravity and elastic forces in the virtual velocity `w_full`
 /// (length m + s, zero on the joints; V, Ω the velocities it gives each body) at fixed
@@ -113,7 +114,7 @@ pub(crate) fn virtual_power_gradient(
     for p in &model.points {
         let k = p.frame;
         let (mut wdef, mut wdot, mut wddot, mut wvirt) = (0.0, 0.0, 0.0, 0.0);
-        for &(idx, coef) in &p.shape[..p.nshape] {
+        for &(idx, coef) in &p.shape {
             wdef += d.q[idx] * coef;
             wdot += d.qd[idx] * coef;
             wddot += qdd[idx] * coef;
@@ -144,19 +145,25 @@ pub(crate) fn virtual_power_gradient(
         bw_bar += rho_bar * wdef;
         let wdef_bar = rho_bar.dot(&bw);
         d.bar_rot[k] += rho_bar * p.axial.transpose() + bw_bar * p.bend.transpose();
-        for &(idx, coef) in &p.shape[..p.nshape] {
+        for &(idx, coef) in &p.shape {
             q_bar[idx] += coef * wdef_bar;
             qd_bar[idx] += coef * wdot_bar;
         }
     }
-    // wᵀ K q_e
+    // wᵀ K q_e + wᵀ D q̇_e
     let (m, s) = (model.n_rigid(), model.n_elastic());
     let stiff = model.stiffness();
+    let damp = model.damping();
     for a in 0..s {
         let wa = w_full[m + a];
         if wa != 0.0 {
             for b in 0..s {
                 q_bar[m + b] += stiff[(a, b)] * wa;
+            }
+            if model.damped {
+                for b in 0..s {
+                    qd_bar[m + b] += damp[(a, b)] * wa;
+                }
             }
         }
     }
@@ -166,12 +173,17 @@ pub(crate) fn virtual_power_gradient(
             Some(p) => (d.rot[p], d.omega[p], d.alpha[p], d.omega_virt[p]),
             None => (Matrix3::identity(), z, z, z),
         };
-        let FrameAxes {
-            axis,
-            turn: rate,
-            slide: lin,
-        } = frame_axes(fr);
+        // The frame turns by Σ c·q over `fr.turn` and slides by Σ c·q over its slide terms
+        // (one unit term for a joint, a hinge or a nodal beam tip): the adjoint of each
+        // combination spreads its bar over the terms.
+        let axis = fr.axis;
+        let turn = fr.turn.as_slice();
         let local = frame_offset::<f64>(fr, &d.q);
+        let (qd_turn, qdd_turn, w_turn) = (
+            combination(turn, &d.qd),
+            combination(turn, qdd),
+            combination(turn, w_full),
+        );
         let (rb, wb, alb, ab, wvb, vvb) = (
             d.bar_rot[k],
             d.bar_omega[k],
@@ -186,18 +198,27 @@ pub(crate) fn virtual_power_gradient(
         let mut rp_bar = rb * rl.transpose();
         // R_k = R_p rl(θ): ∂rl/∂θ = [axis]× rl.
         let rl_bar = rp.transpose() * rb;
-        q_bar[rate] += rl_bar.dot(&(fr.turn_k * rl));
+        let angle_bar = rl_bar.dot(&(fr.turn_k * rl));
+        for &(i, cf) in turn {
+            q_bar[i] += cf * angle_bar;
+        }
         // ω_k = ω_p + A q̇
         let mut wp_bar = wb;
-        let mut ax_bar = wb * d.qd[rate];
-        qd_bar[rate] += wb.dot(&ax);
+        let mut ax_bar = wb * qd_turn;
+        let rate_bar = wb.dot(&ax);
+        for &(i, cf) in turn {
+            qd_bar[i] += cf * rate_bar;
+        }
         // α_k = α_p + ω_p × (A q̇) + A q̈
         let mut ap_bar = alb;
-        let rel_w = ax * d.qd[rate];
+        let rel_w = ax * qd_turn;
         wp_bar += rel_w.cross(&alb);
         let rel_w_bar = alb.cross(&wp);
-        ax_bar += rel_w_bar * d.qd[rate] + alb * qdd[rate];
-        qd_bar[rate] += rel_w_bar.dot(&ax);
+        ax_bar += rel_w_bar * qd_turn + alb * qdd_turn;
+        let rate_bar = rel_w_bar.dot(&ax);
+        for &(i, cf) in turn {
+            qd_bar[i] += cf * rate_bar;
+        }
         // a_k = a_p + α_p × d + ω_p × (ω_p × d) [+ 2 ω_p × B q̇_w + B q̈_w]
         let aap_bar = ab;
         ap_bar += dv.cross(&ab);
@@ -208,17 +229,23 @@ pub(crate) fn virtual_power_gradient(
         dv_bar += nu_bar.cross(&wp);
         // Ω_k = Ω_p + A w_virt, V_k = V_p + Ω_p × d [+ B w_virt]
         let wvp_bar = wvb + dv.cross(&vvb);
-        ax_bar += wvb * w_full[rate];
+        ax_bar += wvb * w_turn;
         dv_bar += vvb.cross(&wvp);
-        if let Some((bend, wi)) = lin {
+        if let Some((bend, slide)) = &fr.slide {
             let bv = rp * bend;
-            let rel_v = bv * d.qd[wi];
+            let qd_w = combination(slide, &d.qd);
+            let rel_v = bv * qd_w;
             wp_bar += rel_v.cross(&ab) * 2.0;
             let rel_v_bar = ab.cross(&wp) * 2.0;
-            let bv_bar = rel_v_bar * d.qd[wi] + ab * qdd[wi] + vvb * w_full[wi];
-            qd_bar[wi] += rel_v_bar.dot(&bv);
-            // d = R_p local with local ∋ bend·q_w
-            q_bar[wi] += dv_bar.dot(&bv);
+            let bv_bar =
+                rel_v_bar * qd_w + ab * combination(slide, qdd) + vvb * combination(slide, w_full);
+            let rate_bar = rel_v_bar.dot(&bv);
+            // d = R_p local with local ∋ bend·w
+            let w_bar = dv_bar.dot(&bv);
+            for &(i, cf) in slide {
+                qd_bar[i] += cf * rate_bar;
+                q_bar[i] += cf * w_bar;
+            }
             rp_bar += bv_bar * bend.transpose();
         }
         rp_bar += dv_bar * local.transpose() + ax_bar * axis.transpose();

@@ -88,7 +88,8 @@ pub struct RigidLinkDesc {
 
 /// A flexible link: an optional virtual hinge at `hinge.radius` along `direction`, then a uniform
 /// Euler–Bernoulli beam of `elements` cubic Hermite elements, clamped at its root, bending along
-/// `bending`.
+/// `bending`. The link contributes its hinge's coordinate (if any) and the beam's: 2·elements
+/// finite-element coordinates, or `modes` modal amplitudes.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FlexLinkDesc {
     /// Length of the beam, m (> 0); the beam starts at the hinge (or at the joint without one).
@@ -101,8 +102,17 @@ pub struct FlexLinkDesc {
     pub ei: f64,
     /// Mass per unit length ρA, kg/m (> 0).
     pub mass_per_length: f64,
-    /// Number of finite elements (≥ 1); the link contributes 2·elements elastic coordinates.
+    /// Number of finite elements (≥ 1).
     pub elements: usize,
+    /// Modal reduction (component mode synthesis): `Some(K)` keeps the first K modes of the
+    /// beam's finite-element model — clamped at its root in the hinge frame (the joint frame
+    /// without a hinge), carrying the link's tip attachments — as its K elastic coordinates;
+    /// `None` keeps all 2·elements finite-element coordinates. 1 ≤ K ≤ 2·elements.
+    pub modes: Option<usize>,
+    /// Structural damping: the modal damping ratio ζ (dimensionless, ≥ 0) of every mode of the
+    /// link — hinge and beam together, clamped at the joint, with its tip attachments, in the
+    /// coordinates the link keeps; 0 for none.
+    pub damping_ratio: f64,
     /// Optional virtual hinge at the beam root.
     pub hinge: Option<HingeDesc>,
     /// Rigid bodies fixed to the link's root frame or its (deflecting) tip frame.

@@ -3,7 +3,9 @@
 //! The equations are obtained by projecting every body's Newton–Euler equations on its partial
 //! velocities (Kane's method), which for a holonomic chain is Lagrange's equations:
 //!
-//! M(q) q̈ + h(q, q̇) + [0; K q_e] = [τ; 0],
+//! M(q) q̈ + h(q, q̇) + [0; K q_e + D q̇_e] = [τ; 0],
+//!
+//! with D the structural damping of the links (zero in the thesis's models),
 //! M = Σ m J_vᵀ J_v + J_ωᵀ I J_ω,  h = Σ m J_vᵀ (a_bias − g) + J_ωᵀ (I α_bias + ω × I ω).
 
 use crate::kinematics::{c, cv, elastic_frames, frames, Data};
@@ -35,6 +37,10 @@ pub enum DynamicsError {
         min: f64,
         max: f64,
     },
+    /// Newton's iteration for the static equilibrium under gravity did not converge (the arm
+    /// buckles under its own weight, or sags past where the iteration can follow it).
+    #[error("no static equilibrium under gravity: {0}")]
+    NoEquilibrium(String),
     /// An argument of the wrong length.
     #[error("{what} has length {got}, expected {expected}")]
     Dimension {
@@ -115,7 +121,7 @@ fn mass_and_bias_lower<S: RealField + Copy>(model: &Model, d: &mut Data<S>) {
         for j in 0..n {
             d.jv[j] = d.p_vel[k * n + j] + d.p_omega[k * n + j].cross(&rho);
         }
-        for &(idx, coef) in &p.shape[..p.nshape] {
+        for &(idx, coef) in &p.shape {
             d.jv[idx] += bw * c::<S>(coef);
         }
         for i in 0..n {
@@ -136,7 +142,7 @@ fn point_motion<S: RealField + Copy>(
 ) -> (S, Vector3<S>, Vector3<S>) {
     let mut wdef = S::zero();
     let mut wdot = S::zero();
-    for &(idx, coef) in &p.shape[..p.nshape] {
+    for &(idx, coef) in &p.shape {
         wdef += d.q[idx] * c::<S>(coef);
         wdot += d.qd[idx] * c::<S>(coef);
     }
@@ -145,24 +151,43 @@ fn point_motion<S: RealField + Copy>(
     (wdot, bw, rho)
 }
 
-/// Elastic restoring force K q_e added to the elastic rows of `out` (length m + s).
-pub(crate) fn add_stiffness_force<S: RealField + Copy>(
+/// Elastic restoring and damping force K q_e + D q̇_e added to the elastic rows of `out`
+/// (length m + s).
+pub(crate) fn add_elastic_force<S: RealField + Copy>(
     model: &Model,
     q: &[S],
+    qd: &[S],
     out: &mut DVector<S>,
 ) {
     let (m, s) = (model.n_rigid(), model.n_elastic());
-    let k = model.stiffness();
     for a in 0..s {
-        let mut f = S::zero();
+        out[m + a] += elastic_force_row(model, a, &q[m..], &qd[m..]);
+    }
+}
+
+/// Row `a` of K q_e + D q̇_e (N, N·m) for elastic coordinates and rates `qe`, `qde`; the
+/// damping part only when the model is damped, so an undamped model computes K q_e alone.
+#[inline]
+fn elastic_force_row<S: RealField + Copy>(model: &Model, a: usize, qe: &[S], qde: &[S]) -> S {
+    let s = model.n_elastic();
+    let stiff = model.stiffness();
+    let mut f = S::zero();
+    for b in 0..s {
+        let kab = stiff[(a, b)];
+        if kab != 0.0 {
+            f += qe[b] * c::<S>(kab);
+        }
+    }
+    if model.damped {
+        let damp = model.damping();
         for b in 0..s {
-            let kab = k[(a, b)];
-            if kab != 0.0 {
-                f += q[m + b] * c::<S>(kab);
+            let dab = damp[(a, b)];
+            if dab != 0.0 {
+                f += qde[b] * c::<S>(dab);
             }
         }
-        out[m + a] += f;
     }
+    f
 }
 
 /// Solves `a x = b` in place by Cholesky (a = L Lᵀ), for a symmetric positive-definite `a` of
@@ -235,7 +260,7 @@ fn cholesky_solve_2x2<S: RealField + Copy>(a: &mut [S], b: &mut [S]) -> Result<(
 
 /// x = (L Lᵀ)⁻¹ b in place, for the factor L left in `l`'s lower triangle by
 /// [`cholesky_solve_in_place`].
-fn cholesky_substitute<S: RealField + Copy>(l: &DMatrix<S>, b: &mut DVector<S>) {
+pub(crate) fn cholesky_substitute<S: RealField + Copy>(l: &DMatrix<S>, b: &mut DVector<S>) {
     let n = l.nrows();
     // L y = b, then Lᵀ x = y.
     for i in 0..n {
@@ -291,7 +316,7 @@ pub(crate) fn joint_coupling(model: &Model, d: &mut Data<f64>, w: &[f64], out: &
     for p in &model.points {
         let k = p.frame;
         let (mut wdef, mut wacc) = (0.0, 0.0);
-        for &(idx, coef) in &p.shape[..p.nshape] {
+        for &(idx, coef) in &p.shape {
             wdef += d.q[idx] * coef;
             wacc += w[idx - m] * coef;
         }
@@ -360,16 +385,9 @@ pub(crate) fn elastic_state_derivative<S: RealField + Copy>(
     }
     elastic_frames(model, d, Some(u));
     elastic_mass_and_residual(model, d, true);
-    // M_ee q̈_e = −(M_er u + h_e + K q_e)
-    let stiff = model.stiffness();
+    // M_ee q̈_e = −(M_er u + h_e + K q_e + D q̇_e)
     for a in 0..s {
-        let mut kq = S::zero();
-        for b in 0..s {
-            let kab = stiff[(a, b)];
-            if kab != 0.0 {
-                kq += x[m + b] * c::<S>(kab);
-            }
-        }
+        let kq = elastic_force_row(model, a, &x[m..n], &x[n + m..]);
         d.rhs_e[a] = -(d.rhs_e[a] + kq);
     }
     cholesky_solve_in_place(&mut d.mee, &mut d.rhs_e)?;
@@ -441,7 +459,7 @@ pub(crate) fn elastic_mass_and_residual<S: RealField + Copy>(
             };
         }
         // A beam's shape functions carry only its own (elastic) coordinates.
-        for &(idx, coef) in &p.shape[..p.nshape] {
+        for &(idx, coef) in &p.shape {
             d.jv[idx - m] += bw * c::<S>(coef);
         }
         if residual {
@@ -461,7 +479,7 @@ pub(crate) fn elastic_mass_and_residual<S: RealField + Copy>(
 }
 
 /// The rest of eq. (2.16) once the elastic rows of M (lower triangle) and h are in `d`:
-/// ẋ = (q̇_r, q̇_e, u, q̈_e) with M_ee q̈_e = −(M_er u + h_e + K q_e).
+/// ẋ = (q̇_r, q̇_e, u, q̈_e) with M_ee q̈_e = −(M_er u + h_e + K q_e + D q̇_e).
 fn elastic_accelerations<S: RealField + Copy>(
     model: &Model,
     d: &mut Data<S>,
@@ -477,7 +495,7 @@ fn elastic_accelerations<S: RealField + Copy>(
     }
     let mut kq = std::mem::replace(&mut d.rhs_full, DVector::zeros(0));
     kq.fill(S::zero());
-    add_stiffness_force(model, &x[..n], &mut kq);
+    add_elastic_force(model, &x[..n], &x[n..], &mut kq);
     for a in 0..s {
         let mut r = d.h[m + a] + kq[m + a];
         for i in 0..m {
@@ -512,9 +530,9 @@ fn solve_elastic_mass<S: RealField + Copy>(
     cholesky_solve_in_place(&mut d.mee, &mut d.rhs_e)
 }
 
-/// Force-driven accelerations q̈ = M⁻¹(Q − h − [0; K q_e]) into `d.rhs_full`, for generalised
-/// forces Q (length m + s: joint torques, then forces on the elastic coordinates such as
-/// damping).
+/// Force-driven accelerations q̈ = M⁻¹(Q − h − [0; K q_e + D q̇_e]) into `d.rhs_full`, for
+/// generalised forces Q (length m + s: joint torques, then any further forces on the elastic
+/// coordinates).
 pub(crate) fn forward_dynamics<S: RealField + Copy>(
     model: &Model,
     d: &mut Data<S>,
@@ -526,7 +544,7 @@ pub(crate) fn forward_dynamics<S: RealField + Copy>(
     mass_and_bias(model, d);
     d.rhs_full.fill(S::zero());
     let mut r = std::mem::replace(&mut d.rhs_full, DVector::zeros(0));
-    add_stiffness_force(model, q, &mut r);
+    add_elastic_force(model, q, qd, &mut r);
     for i in 0..r.len() {
         r[i] = forces[i] - (r[i] + d.h[i]);
     }

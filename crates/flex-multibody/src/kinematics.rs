@@ -37,49 +37,30 @@ pub(crate) fn rotation<S: RealField + Copy>(
     })
 }
 
-/// A frame's axes of motion relative to its parent, in the parent's axes: the unit `axis` it
-/// turns about and the coordinate `turn` that turns it, and for a beam tip the direction it
-/// slides along and the coordinate that slides it. Model constants, shared by every kinematic
-/// pass.
-pub(crate) struct FrameAxes {
-    pub axis: Vector3<f64>,
-    pub turn: usize,
-    pub slide: Option<(Vector3<f64>, usize)>,
-}
-
-pub(crate) fn frame_axes(fr: &FrameDef) -> FrameAxes {
-    match fr.motion {
-        Motion::Revolute { axis, coord } => FrameAxes {
-            axis,
-            turn: coord,
-            slide: None,
-        },
-        Motion::BeamTip {
-            bend,
-            normal,
-            w,
-            theta,
-            ..
-        } => FrameAxes {
-            axis: normal,
-            turn: theta,
-            slide: Some((bend, w)),
-        },
+/// Σ coef·v[index] over `terms`, in the scalar of `v`. The first term is formed as a product
+/// rather than added to zero, so a single unit coefficient (a joint, a nodal tip coordinate)
+/// returns `v[index]` itself, bit for bit.
+#[inline]
+pub(crate) fn combination<S: RealField + Copy>(terms: &[(usize, f64)], v: &[S]) -> S {
+    let mut it = terms.iter();
+    let Some(&(i0, c0)) = it.next() else {
+        return S::zero();
+    };
+    let mut acc = v[i0] * c::<S>(c0);
+    for &(i, cf) in it {
+        acc += v[i] * c::<S>(cf);
     }
+    acc
 }
 
 /// A frame's origin in its parent's axes at coordinates q (m): the constant offset, plus for a
 /// beam tip the beam's length along its axis and the tip deflection.
 pub(crate) fn frame_offset<S: RealField + Copy>(fr: &FrameDef, q: &[S]) -> Vector3<S> {
-    match fr.motion {
-        Motion::Revolute { .. } => cv::<S>(&fr.offset),
-        Motion::BeamTip {
-            dir,
-            bend,
-            length,
-            w,
-            ..
-        } => cv::<S>(&fr.offset) + cv::<S>(&dir) * c::<S>(length) + cv::<S>(&bend) * q[w],
+    match (fr.motion, &fr.slide) {
+        (Motion::BeamTip { dir, length, .. }, Some((bend, w))) => {
+            cv::<S>(&fr.offset) + cv::<S>(&dir) * c::<S>(length) + cv::<S>(bend) * combination(w, q)
+        }
+        _ => cv::<S>(&fr.offset),
     }
 }
 
@@ -212,13 +193,15 @@ pub(crate) fn frames<S: RealField + Copy>(model: &Model, d: &mut Data<S>) {
         };
         // Relative motion: local rotation, origin offset, and the relative angular and linear
         // velocity contributed by this frame's own coordinate(s).
-        let FrameAxes { axis, turn, slide } = frame_axes(fr);
-        let rl = rotation(&fr.turn_k, &fr.turn_k2, d.q[turn]);
+        let rl = rotation(&fr.turn_k, &fr.turn_k2, combination(&fr.turn, &d.q));
         let local = frame_offset(fr, &d.q);
-        let ax = rp * cv::<S>(&axis);
-        let rel_w = ax * d.qd[turn];
-        let lin = slide.map(|(bend, i)| (rp * cv::<S>(&bend), i));
-        let rel_v = lin.map_or(Vector3::zeros(), |(l, i)| l * d.qd[i]);
+        let ax = rp * cv::<S>(&fr.axis);
+        let rel_w = ax * combination(&fr.turn, &d.qd);
+        let lin = fr
+            .slide
+            .as_ref()
+            .map(|(bend, w)| (rp * cv::<S>(bend), w.as_slice()));
+        let rel_v = lin.map_or(Vector3::zeros(), |(l, w)| l * combination(w, &d.qd));
         let dvec = rp * local;
         d.rot[k] = rp * rl;
         d.pos[k] = pp + dvec;
@@ -236,9 +219,13 @@ pub(crate) fn frames<S: RealField + Copy>(model: &Model, d: &mut Data<S>) {
             d.p_omega[k * n + j] = po;
             d.p_vel[k * n + j] = pv + po.cross(&dvec);
         }
-        d.p_omega[k * n + turn] += ax;
-        if let Some((l, i)) = lin {
-            d.p_vel[k * n + i] += l;
+        for &(i, cf) in &fr.turn {
+            d.p_omega[k * n + i] += ax * c::<S>(cf);
+        }
+        if let Some((l, w)) = lin {
+            for &(i, cf) in w {
+                d.p_vel[k * n + i] += l * c::<S>(cf);
+            }
         }
     }
 }
@@ -261,9 +248,9 @@ pub(crate) fn elastic_frames<S: RealField + Copy>(model: &Model, d: &mut Data<S>
     let two: S = c(2.0);
     for (k, fr) in model.frames.iter().enumerate() {
         let z = Vector3::zeros();
-        let FrameAxes { axis, turn, slide } = frame_axes(fr);
-        let rl = rotation(&fr.turn_k, &fr.turn_k2, d.q[turn]);
+        let rl = rotation(&fr.turn_k, &fr.turn_k2, combination(&fr.turn, &d.q));
         let local = frame_offset(fr, &d.q);
+        let slide = fr.slide.as_ref().map(|(bend, w)| (bend, w.as_slice()));
         // A root frame's parent is the inertial frame: its pose and motion are the relative
         // ones, without the products with the identity and the zero vectors (the same values;
         // at most an exact zero's sign differs).
@@ -274,13 +261,13 @@ pub(crate) fn elastic_frames<S: RealField + Copy>(model: &Model, d: &mut Data<S>
         });
         let (ax, lin, dvec) = match parent {
             Some((rp, ..)) => (
-                rp * cv::<S>(&axis),
-                slide.map(|(bend, i)| (rp * cv::<S>(&bend), i)),
+                rp * cv::<S>(&fr.axis),
+                slide.map(|(bend, w)| (rp * cv::<S>(bend), w)),
                 rp * local,
             ),
             None => (
-                cv::<S>(&axis),
-                slide.map(|(bend, i)| (cv::<S>(&bend), i)),
+                cv::<S>(&fr.axis),
+                slide.map(|(bend, w)| (cv::<S>(bend), w)),
                 local,
             ),
         };
@@ -289,9 +276,12 @@ pub(crate) fn elastic_frames<S: RealField + Copy>(model: &Model, d: &mut Data<S>
         d.dvec[k] = dvec;
         d.pos[k] = parent.map_or(dvec, |(_, pp, ..)| pp + dvec);
         if let Some(u) = u {
-            let rel_w = ax * d.qd[turn];
-            let rel_v = lin.map_or(z, |(l, i)| l * d.qd[i]);
-            let joint_accel = if turn < m { ax * u[turn] } else { z };
+            let rel_w = ax * combination(&fr.turn, &d.qd);
+            let rel_v = lin.map_or(z, |(l, w)| l * combination(w, &d.qd));
+            let joint_accel = match fr.motion {
+                Motion::Revolute { coord, .. } if coord < m => ax * u[coord],
+                _ => z,
+            };
             match parent {
                 Some((_, _, wp, vp, ap, aap)) => {
                     d.omega[k] = wp + rel_w;
@@ -321,12 +311,14 @@ pub(crate) fn elastic_frames<S: RealField + Copy>(model: &Model, d: &mut Data<S>
             d.pe_omega[k * s + e] = po;
             d.pe_vel[k * s + e] = pv + po.cross(&dvec);
         }
-        if turn >= m {
-            d.pe_omega[k * s + turn - m] += ax;
+        for &(i, cf) in fr.turn.iter().filter(|(i, _)| *i >= m) {
+            d.pe_omega[k * s + i - m] += ax * c::<S>(cf);
         }
-        if let Some((l, i)) = lin {
+        if let Some((l, w)) = lin {
             // A beam tip slides only along elastic coordinates.
-            d.pe_vel[k * s + i - m] += l;
+            for &(i, cf) in w {
+                d.pe_vel[k * s + i - m] += l * c::<S>(cf);
+            }
         }
     }
 }

@@ -12,10 +12,12 @@
 mod adjoint;
 pub mod desc;
 mod dynamics;
+mod equilibrium;
 pub mod file;
 mod kinematics;
 mod model;
 mod modes;
+mod reduction;
 mod workspace;
 
 pub use dynamics::DynamicsError;

@@ -13,6 +13,10 @@ pub struct Modes {
     pub frequencies_hz: Vec<f64>,
     /// Mode shapes as columns over the elastic coordinates, M_ee-orthonormal.
     pub shapes: DMatrix<f64>,
+    /// Modal damping ratio of each mode from the structural damping D, φᵀDφ/(2ω)
+    /// (dimensionless): exact when D is diagonal in these modes (a single damped link alone,
+    /// without gravity), the first-order value otherwise; zeros for an undamped model.
+    pub damping_ratios: Vec<f64>,
 }
 
 /// Whether the modes include gravity's linearised stiffness.
@@ -72,12 +76,22 @@ impl Model {
         if w2.iter().any(|&v| v.is_nan() || v <= 0.0) {
             return Err(DynamicsError::NotPositiveDefinite);
         }
+        let d = self.damping();
+        let damping_ratios = w2
+            .iter()
+            .enumerate()
+            .map(|(i, v)| {
+                let phi = shapes.column(i);
+                (phi.transpose() * d * phi)[(0, 0)] / (2.0 * v.sqrt())
+            })
+            .collect();
         Ok(Modes {
             frequencies_hz: w2
                 .iter()
                 .map(|v| v.sqrt() / (2.0 * std::f64::consts::PI))
                 .collect(),
             shapes,
+            damping_ratios,
         })
     }
 }

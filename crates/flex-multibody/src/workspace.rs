@@ -21,6 +21,8 @@ pub struct Workspace {
     /// q̈ and the virtual velocity (0, M_ee⁻¹ p_q̇e) of [`Model::state_jacobian_transpose_product`].
     qdd: Vec<f64>,
     w_virt: Vec<f64>,
+    /// Scratch of the static-equilibrium Newton iteration (`equilibrium`).
+    pub(crate) eq: crate::equilibrium::Scratch,
 }
 
 /// The energies of a configuration and motion, J.
@@ -58,6 +60,7 @@ impl Model {
             forces: vec![0.0; self.n_coords()],
             qdd: vec![0.0; self.n_coords()],
             w_virt: vec![0.0; self.n_coords()],
+            eq: crate::equilibrium::Scratch::new(self),
         }
     }
 
@@ -305,7 +308,8 @@ impl Model {
     }
 
     /// Torque-driven forward dynamics: q̈ (length m + s) from joint torques τ (N·m, length m),
-    /// solving the full system M q̈ = [τ; 0] − h − [0; K q_e] (for the experiment plant).
+    /// solving the full system M q̈ = [τ; 0] − h − [0; K q_e + D q̇_e] (for the experiment
+    /// plant).
     pub fn forward_dynamics(
         &self,
         ws: &mut Workspace,
@@ -325,7 +329,8 @@ impl Model {
 
     /// Forward dynamics under generalised forces Q (length m + s): joint torques (N·m) first,
     /// then forces on the elastic coordinates (N on deflections, N·m on slopes and hinges), e.g.
-    /// structural damping −C q̇_e. Solves M q̈ = Q − h − [0; K q_e].
+    /// a plant's own structural damping −C q̇_e on top of the model's. Solves
+    /// M q̈ = Q − h − [0; K q_e + D q̇_e].
     pub fn forward_dynamics_with_forces(
         &self,
         ws: &mut Workspace,
@@ -417,7 +422,7 @@ impl Model {
                 gravity -= b.mass * g.dot(&p);
             }
             for p in &self.points {
-                let w: f64 = p.shape[..p.nshape].iter().map(|&(i, cf)| q[i] * cf).sum();
+                let w: f64 = p.shape.iter().map(|&(i, cf)| q[i] * cf).sum();
                 let r = d.pos[p.frame] + d.rot[p.frame] * (p.axial + p.bend * w);
                 gravity -= p.mass * g.dot(&r);
             }
@@ -464,7 +469,7 @@ impl Model {
             len: self.beams.len(),
         })?;
         let first = b.first_coord;
-        let qb = nalgebra::DVector::from_column_slice(&q[first..first + b.fem.dofs()]);
+        let qb = &q[first..first + b.n_coords()];
         if !(0.0..=b.fem.length).contains(&x) {
             return Err(DynamicsError::OutOfRange {
                 what: "position along the beam (m)",
@@ -474,10 +479,7 @@ impl Model {
             });
         }
         self.pose_frames(ws, q)?;
-        let w = b
-            .fem
-            .deflection(x, &qb)
-            .map_err(|_| DynamicsError::NonFinite("beam position"))?;
+        let w = b.deflection(x, qb)?;
         Ok(dynamics::point_in_frame(
             &ws.f,
             b.root_frame,

@@ -88,6 +88,8 @@ const FLEX_KEYS: &[&str] = &[
     "direction",
     "bending",
     "elements",
+    "modes",
+    "damping_ratio",
     "ei",
     "youngs_modulus",
     "width",
@@ -221,6 +223,8 @@ fn link(src: &Source, key: &KeyPath, rl: RawLink) -> Result<LinkDesc> {
         ("inertia", rl.inertia.is_some()),
         ("bending", rl.bending.is_some()),
         ("elements", rl.elements.is_some()),
+        ("modes", rl.modes.is_some()),
+        ("damping_ratio", rl.damping_ratio.is_some()),
         ("ei", rl.ei.is_some()),
         ("youngs_modulus", rl.youngs_modulus.is_some()),
         ("width", rl.width.is_some()),
@@ -313,6 +317,24 @@ fn flexible(src: &Source, key: &KeyPath, rl: RawLink) -> Result<FlexLinkDesc> {
             format!("must be an integer ≥ 1 (number of beam elements), got {elements}"),
         ));
     }
+    let modes = match rl.modes {
+        None => None,
+        Some(k) if (1..=2 * elements).contains(&k) => Some(k),
+        Some(k) => {
+            return Err(src.error(
+                &key.key("modes"),
+                format!(
+                    "must be an integer from 1 to {} (modes kept of the beam's {} finite-element coordinates, 2 per element), got {k}",
+                    2 * elements,
+                    2 * elements
+                ),
+            ))
+        }
+    };
+    let damping_ratio = match rl.damping_ratio {
+        None => 0.0,
+        Some(z) => src.non_negative(&key.key("damping_ratio"), z, "")?,
+    };
     let section = |name: &str, v: Option<f64>, need: &str| -> Result<f64> {
         let k = key.key(name);
         let v = src.required(v, &k, &format!("section {name}, m > 0, needed with {need}"))?;
@@ -388,16 +410,27 @@ fn flexible(src: &Source, key: &KeyPath, rl: RawLink) -> Result<FlexLinkDesc> {
         None => None,
     };
     let bodies = attachments(src, key, rl.attachment.unwrap_or_default(), direction)?;
-    Ok(FlexLinkDesc {
+    let link = FlexLinkDesc {
         length,
         direction,
         bending,
         ei,
         mass_per_length,
         elements,
+        modes,
+        damping_ratio,
         hinge,
         bodies,
-    })
+    };
+    // The model solves the link's finite-element eigenproblem for its modes and its damping:
+    // a failure there (non-finite matrices from extreme values) is this file's error.
+    crate::reduction::check_link(&link).map_err(|(name, e)| {
+        src.error(
+            &key.key(name),
+            format!("the link's finite-element eigenproblem has no solution: {e}"),
+        )
+    })?;
+    Ok(link)
 }
 
 fn hinge(

@@ -78,6 +78,8 @@ pub(super) struct RawLink {
     // flexible only
     pub bending: Option<[f64; 3]>,
     pub elements: Option<usize>,
+    pub modes: Option<usize>,
+    pub damping_ratio: Option<f64>,
     pub ei: Option<f64>,
     pub youngs_modulus: Option<f64>,
     pub width: Option<f64>,
