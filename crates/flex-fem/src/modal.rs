@@ -239,10 +239,10 @@ mod tests {
         let m = mass_matrix_with_tip(&b, &tip).unwrap();
         let basis = modal_basis(&b, &m, 3).unwrap();
         let (w2, _) = generalized_eigen(&b.stiffness_matrix(), &m).unwrap();
-        for c in 0..3 {
+        for (c, w2c) in w2.iter().take(3).enumerate() {
             assert_relative_eq!(
                 basis.angular_frequencies[c],
-                w2[c].sqrt(),
+                w2c.sqrt(),
                 max_relative = 1e-10
             );
             let col = basis.shapes.column(c);

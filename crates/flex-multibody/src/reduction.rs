@@ -220,6 +220,87 @@ pub(crate) fn link_damping(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::Lumping;
+
+    /// The K + 2 compressed points and the mesh's Gauss points (dense modal coefficients) give
+    /// the same dynamics: M, h, f, the reverse sweep and the energies at random states of
+    /// reduced, damped variants of three benchmark arms, to rounding (1e-12 of each quantity's
+    /// largest entry).
+    #[test]
+    fn compressed_points_give_the_gauss_points_dynamics() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models");
+        let mut seed = 12345_u64;
+        let mut rnd = |scale: f64| {
+            seed = seed
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            scale * ((seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0)
+        };
+        for (base, elements, modes) in [
+            ("testbed", 6, 3),
+            ("laura-sara", 4, 2),
+            ("remgravity", 3, 4),
+        ] {
+            let mut desc = crate::file::load_model(&root.join(format!("{base}.toml"))).unwrap();
+            for j in &mut desc.joints {
+                if let LinkDesc::Flexible(f) = &mut j.link {
+                    f.elements = elements;
+                    f.modes = Some(modes);
+                    f.damping_ratio = 0.01;
+                }
+            }
+            let a = Model::build(desc.clone(), Lumping::Compressed);
+            let b = Model::build(desc, Lumping::Gauss);
+            assert!(a.points.len() < b.points.len());
+            let (m, nc) = (a.n_rigid(), a.n_coords());
+            let n = 2 * nc;
+            let (mut wa, mut wb) = (a.workspace(), b.workspace());
+            let close = |x: &[f64], y: &[f64], what: &str| {
+                let scale = y.iter().fold(0.0_f64, |s, v| s.max(v.abs()));
+                for (p, q) in x.iter().zip(y) {
+                    assert!(
+                        (p - q).abs() <= 1e-12 * scale,
+                        "{base} {what}: {x:?} vs {y:?}"
+                    );
+                }
+            };
+            for _ in 0..5 {
+                let x: Vec<f64> = (0..n)
+                    .map(|i| {
+                        if i < m {
+                            rnd(3.0)
+                        } else if i < nc {
+                            rnd(0.01)
+                        } else {
+                            rnd(1.0)
+                        }
+                    })
+                    .collect();
+                let u: Vec<f64> = (0..m).map(|_| rnd(2.0)).collect();
+                let p: Vec<f64> = (0..n).map(|_| rnd(1.0)).collect();
+                let (ma, ha) = a.mass_and_nonlinear(&mut wa, &x[..nc], &x[nc..]).unwrap();
+                let (ma, ha) = (ma.clone(), ha.clone());
+                let (mb, hb) = b.mass_and_nonlinear(&mut wb, &x[..nc], &x[nc..]).unwrap();
+                close(ma.as_slice(), mb.as_slice(), "M");
+                close(ha.as_slice(), hb.as_slice(), "h");
+                let (mut fa, mut fb) = (vec![0.0; n], vec![0.0; n]);
+                let (mut ga, mut gb) = (vec![0.0; n], vec![0.0; n]);
+                a.state_jacobian_transpose_product(&mut wa, &x, &u, &p, &mut fa, &mut ga)
+                    .unwrap();
+                b.state_jacobian_transpose_product(&mut wb, &x, &u, &p, &mut fb, &mut gb)
+                    .unwrap();
+                close(&fa, &fb, "f");
+                close(&ga, &gb, "(∂f/∂x)ᵀp");
+                let ea = a.energy(&mut wa, &x[..nc], &x[nc..]).unwrap();
+                let eb = b.energy(&mut wb, &x[..nc], &x[nc..]).unwrap();
+                close(
+                    &[ea.kinetic, ea.gravity],
+                    &[eb.kinetic, eb.gravity],
+                    "energy",
+                );
+            }
+        }
+    }
 
     /// The K + 2 points reproduce the Gram matrix of the Gauss points they replace.
     #[test]

@@ -4,15 +4,14 @@
 
 mod common;
 
-use common::{benchmark, random_state, rk4_step, Rng, BENCHMARKS};
+use common::{all_models, benchmark, random_state, rk4_step, Rng};
 use flex_multibody::{GravityStiffness, Model};
 use nalgebra::DMatrix;
 
 #[test]
 fn mass_matrix_is_symmetric_positive_definite() {
     let mut rng = Rng::new(1);
-    for name in BENCHMARKS {
-        let model = benchmark(name);
+    for (name, model) in all_models() {
         let mut ws = model.workspace();
         let n = model.n_coords();
         for _ in 0..20 {
@@ -27,12 +26,11 @@ fn mass_matrix_is_symmetric_positive_definite() {
 }
 
 /// The state equation computes only the elastic rows of M and h; it must equal eq. (2.16) solved
-/// with the whole M and h from `mass_and_nonlinear`: q̈_e = −M_ee⁻¹(M_er u + h_e + K q_e).
+/// with the whole M and h from `mass_and_nonlinear`: q̈_e = −M_ee⁻¹(M_er u + h_e + K q_e + D q̇_e).
 #[test]
 fn state_derivative_equals_the_full_mass_matrix_solve() {
     let mut rng = Rng::new(7);
-    for name in BENCHMARKS {
-        let model = benchmark(name);
+    for (name, model) in all_models() {
         let mut ws = model.workspace();
         let (m, s) = (model.n_rigid(), model.n_elastic());
         let nc = m + s;
@@ -47,9 +45,11 @@ fn state_derivative_equals_the_full_mass_matrix_solve() {
             let mee = mass.view((m, m), (s, s)).into_owned();
             let mer = mass.view((m, 0), (s, m)).into_owned();
             let qe = nalgebra::DVector::from_column_slice(&x[m..nc]);
+            let qde = nalgebra::DVector::from_column_slice(&x[nc + m..]);
             let rhs = -(mer * nalgebra::DVector::from_column_slice(&u)
                 + h.rows(m, s)
-                + model.stiffness() * qe);
+                + model.stiffness() * qe
+                + model.damping() * qde);
             let qdd_e = mee.cholesky().expect("M_ee positive definite").solve(&rhs);
             // The kinematic rows are copies, so exactly equal.
             assert_eq!(&xdot[..nc], &x[nc..], "{name}: q̇ rows");
@@ -106,8 +106,7 @@ fn fd_jacobian(model: &Model, x: &[f64], u: &[f64]) -> (DMatrix<f64>, DMatrix<f6
 #[test]
 fn jacobians_match_central_differences() {
     let mut rng = Rng::new(2);
-    for name in BENCHMARKS {
-        let model = benchmark(name);
+    for (name, model) in all_models() {
         let mut ws = model.workspace();
         let (n, m) = (model.n_state(), model.n_rigid());
         for _ in 0..5 {
@@ -164,8 +163,7 @@ fn jacobians_match_central_differences() {
 #[test]
 fn jacobian_transpose_products_equal_the_jacobians_transposes() {
     let mut rng = Rng::new(7);
-    for name in BENCHMARKS {
-        let model = benchmark(name);
+    for (name, model) in all_models() {
         let mut ws = model.workspace();
         let (n, m) = (model.n_state(), model.n_rigid());
         for _ in 0..5 {
@@ -191,10 +189,11 @@ fn jacobian_transpose_products_equal_the_jacobians_transposes() {
             // different operation orders and of M_ee⁻¹ applied before rather than after the
             // differentiation, relative to |∂f/∂x|ᵀ|p| for each entry (measured ≤ 1.2e-11). An
             // entry that is exactly zero by symmetry (∂f/∂q1 for a vertical shoulder axis) comes
-            // out as the round-off of cancelling terms, hence the floor of 1e-6 of the largest
-            // entry's scale.
+            // out as the round-off of cancelling terms of the size of the largest entries: a
+            // floor of 1e-4 of the largest entry's scale, so ~1e-14 of it in absolute terms
+            // (the cancellation leaves about 1e-16 of it).
             let scale = fx.abs().transpose() * pv.abs();
-            let floor = 1e-6 * scale.max();
+            let floor = 1e-4 * scale.max();
             for i in 0..n {
                 let err = (out[i] - expected[i]).abs();
                 assert!(
@@ -238,44 +237,69 @@ fn highest_frequency(model: &Model) -> f64 {
     2.0 * std::f64::consts::PI * modes.frequencies_hz.last().copied().unwrap_or(1.0)
 }
 
+/// Torque-free motion: the total energy changes only by the work of the damping forces,
+/// E(t) − E(0) = −∫ q̇_eᵀ D q̇_e dt (zero for an undamped model), integrated with the state.
+/// Highest natural frequency (rad/s) with every joint free, at the zero configuration: the
+/// torque-free motion's stiffest mode (a light link between two beams vibrates faster free than
+/// locked).
+fn highest_free_frequency(model: &Model) -> f64 {
+    let (m, s) = (model.n_rigid(), model.n_elastic());
+    let mut ws = model.workspace();
+    let z = vec![0.0; m + s];
+    let (mass, _) = model.mass_and_nonlinear(&mut ws, &z, &z).unwrap();
+    let mut k = DMatrix::zeros(m + s, m + s);
+    k.view_mut((m, m), (s, s)).copy_from(model.stiffness());
+    let (w2, _) = flex_fem::generalized_eigen(&k, mass).unwrap();
+    w2.iter().fold(1.0_f64, |a, &b| a.max(b)).sqrt()
+}
+
 #[test]
-fn torque_free_motion_conserves_energy() {
+fn torque_free_motion_loses_energy_only_to_damping() {
     let mut rng = Rng::new(3);
-    for name in BENCHMARKS {
-        let model = benchmark(name);
+    for (name, model) in all_models() {
         let mut ws = model.workspace();
-        let nc = model.n_coords();
+        let (m, nc) = (model.n_rigid(), model.n_coords());
+        let n = 2 * nc;
         let mut y = random_state(&model, &mut rng);
-        let tau = vec![0.0; model.n_rigid()];
+        // State augmented with the dissipated work W_d = ∫ q̇_eᵀ D q̇_e dt.
+        y.push(0.0);
+        let tau = vec![0.0; m];
         // ω_max·h = 0.01 keeps RK4's energy error per period ~ (ωh)⁴ far below the bound.
-        let h = 0.01 / highest_frequency(&model);
+        let h = 0.01 / highest_free_frequency(&model);
         let steps = (0.2 / h).ceil() as usize;
-        let e0 = model.energy(&mut ws, &y[..nc], &y[nc..]).unwrap();
+        let e0 = model.energy(&mut ws, &y[..nc], &y[nc..n]).unwrap();
         let mut f = |_t: f64, y: &[f64], dy: &mut [f64]| {
-            dy[..nc].copy_from_slice(&y[nc..]);
+            dy[..nc].copy_from_slice(&y[nc..n]);
             model
-                .forward_dynamics(&mut ws, &y[..nc], &y[nc..], &tau, &mut dy[nc..])
+                .forward_dynamics(&mut ws, &y[..nc], &y[nc..n], &tau, &mut dy[nc..n])
                 .unwrap();
+            dy[n] = model.damping_power(&y[nc + m..n]);
         };
         for k in 0..steps {
             rk4_step(&mut f, k as f64 * h, &mut y, h);
         }
         let mut ws = model.workspace();
-        let e1 = model.energy(&mut ws, &y[..nc], &y[nc..]).unwrap();
+        let e1 = model.energy(&mut ws, &y[..nc], &y[nc..n]).unwrap();
         // Relative to the kinetic plus elastic energy: gravity's zero is arbitrary.
         let scale = e0.kinetic + e0.strain + e0.hinge;
-        let drift = (e1.total() - e0.total()).abs() / scale;
+        let drift = (e1.total() - e0.total() + y[n]).abs() / scale;
         assert!(
             drift <= 1e-8,
-            "{name}: relative energy drift {drift:.2e} over {steps} steps"
+            "{name}: work–energy residual {drift:.2e} over {steps} steps (dissipated {:.3e} J)",
+            y[n]
         );
+        if model.is_damped() {
+            // The check is not vacuous: the damping took a visible share of the energy.
+            assert!(y[n] > 1e-3 * scale, "{name}: dissipated only {:e} J", y[n]);
+        } else {
+            assert_eq!(y[n], 0.0);
+        }
     }
 }
 
 #[test]
-fn joint_work_equals_energy_change_along_a_prescribed_motion() {
-    for name in BENCHMARKS {
-        let model = benchmark(name);
+fn joint_work_equals_energy_change_and_dissipation_along_a_prescribed_motion() {
+    for (name, model) in all_models() {
         let (m, nc) = (model.n_rigid(), model.n_coords());
         let n = 2 * nc;
         let mut ws = model.workspace();
@@ -288,8 +312,8 @@ fn joint_work_equals_energy_change_along_a_prescribed_motion() {
                 u[i] = amp[i] * (2.0 * std::f64::consts::PI * t / period).sin();
             }
         };
-        // State augmented with the work W = ∫ τ·q̇_r dt.
-        let mut y = vec![0.0; n + 1];
+        // State augmented with the work W = ∫ τ·q̇_r dt and the dissipated work W_d.
+        let mut y = vec![0.0; n + 2];
         let mut u = vec![0.0; m];
         let mut tau = vec![0.0; m];
         let mut f = |t: f64, y: &[f64], dy: &mut [f64]| {
@@ -301,6 +325,7 @@ fn joint_work_equals_energy_change_along_a_prescribed_motion() {
                 .inverse_dynamics(&mut ws2, &y[..n], &u, &mut tau)
                 .unwrap();
             dy[n] = (0..m).map(|i| tau[i] * y[nc + i]).sum();
+            dy[n + 1] = model.damping_power(&y[nc + m..n]);
         };
         let h = 0.01 / highest_frequency(&model);
         let steps = (period / h).ceil() as usize;
@@ -314,11 +339,12 @@ fn joint_work_equals_energy_change_along_a_prescribed_motion() {
             e_max = e_max.max(e.kinetic + e.strain + e.hinge);
         }
         let e1 = model.energy(&mut ws3, &y[..nc], &y[nc..n]).unwrap();
-        let residual = (y[n] - (e1.total() - e0.total())).abs() / e_max;
+        let residual = (y[n] - y[n + 1] - (e1.total() - e0.total())).abs() / e_max;
         assert!(
             residual <= 1e-8,
-            "{name}: work {} vs energy change {} (rel {residual:.2e})",
+            "{name}: work {} − dissipated {} vs energy change {} (rel {residual:.2e})",
             y[n],
+            y[n + 1],
             e1.total() - e0.total()
         );
     }

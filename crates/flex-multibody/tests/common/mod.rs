@@ -74,3 +74,54 @@ pub fn random_state(model: &Model, rng: &mut Rng) -> Vec<f64> {
     }
     x
 }
+
+/// Variants of the benchmark models with the features the benchmarks do not use: finer meshes,
+/// modal reduction and structural damping (name, base model, elements, modes, damping ratio of
+/// every flexible link).
+pub const VARIANTS: [(&str, &str, usize, Option<usize>, f64); 4] = [
+    ("testbed-8el-2modes-damped", "testbed", 8, Some(2), 0.02),
+    ("remgravity-1el-damped", "remgravity", 1, None, 0.03),
+    ("laura-sara-3el-2modes", "laura-sara", 3, Some(2), 0.0),
+    (
+        "remspatial-6el-3modes-damped",
+        "remspatial",
+        6,
+        Some(3),
+        0.05,
+    ),
+];
+
+/// The description of a benchmark model with every flexible link meshed, reduced and damped
+/// as given.
+pub fn variant_desc(
+    base: &str,
+    elements: usize,
+    modes: Option<usize>,
+    damping_ratio: f64,
+) -> flex_multibody::desc::ChainDesc {
+    let path = repo_root().join("models").join(format!("{base}.toml"));
+    let mut desc = load_model(&path).unwrap_or_else(|e| panic!("{e}"));
+    for j in &mut desc.joints {
+        if let flex_multibody::desc::LinkDesc::Flexible(f) = &mut j.link {
+            f.elements = elements;
+            f.modes = modes;
+            f.damping_ratio = damping_ratio;
+        }
+    }
+    desc
+}
+
+/// The benchmark models and their [`VARIANTS`], by name.
+pub fn all_models() -> Vec<(String, Model)> {
+    let mut out: Vec<(String, Model)> = BENCHMARKS
+        .iter()
+        .map(|n| (n.to_string(), benchmark(n)))
+        .collect();
+    for (name, base, el, modes, zeta) in VARIANTS {
+        out.push((
+            name.to_string(),
+            Model::new(variant_desc(base, el, modes, zeta)),
+        ));
+    }
+    out
+}
