@@ -22,5 +22,5 @@ mod workspace;
 
 pub use dynamics::DynamicsError;
 pub use model::{BeamInfo, Model};
-pub use modes::{GravityStiffness, Modes};
+pub use modes::{GravityStiffness, Modes, ShapeSample};
 pub use workspace::{Energy, Workspace};

@@ -95,3 +95,95 @@ impl Model {
         })
     }
 }
+
+/// A mode shape at one point of one beam.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ShapeSample {
+    /// Index of the beam in [`Model::beams`].
+    pub beam: usize,
+    /// Position along the beam from its root, m.
+    pub x: f64,
+    /// Displacement of the beam's axis along its bending direction relative to its link's joint
+    /// frame, linearised: the beam's deflection plus the virtual hinge's rotation times the
+    /// lever arm x (zero without a hinge). Normalised with the mode's largest |displacement| over
+    /// all beams = 1 (that sample positive), so dimensionless.
+    pub displacement: f64,
+    /// The beam's own deflection w(x) alone, with the same normalisation.
+    pub deflection: f64,
+}
+
+impl Model {
+    /// Mode `mode` of `modes` (from [`Model::natural_modes`] of this model) sampled at
+    /// `points` ≥ 2 equally spaced positions along every beam, root to tip.
+    pub fn mode_shape(
+        &self,
+        modes: &Modes,
+        mode: usize,
+        points: usize,
+    ) -> Result<Vec<ShapeSample>, DynamicsError> {
+        let (m, s) = (self.n_rigid(), self.n_elastic());
+        check_len("mode shape rows", modes.shapes.nrows(), s)?;
+        if mode >= modes.shapes.ncols() {
+            return Err(DynamicsError::Index {
+                what: "mode",
+                index: mode,
+                len: modes.shapes.ncols(),
+            });
+        }
+        if points < 2 {
+            return Err(DynamicsError::Dimension {
+                what: "samples per beam",
+                got: points,
+                expected: 2,
+            });
+        }
+        let phi = modes.shapes.column(mode);
+        let mut q = vec![0.0; m + s];
+        for a in 0..s {
+            q[m + a] = phi[a];
+        }
+        let mut out = Vec::with_capacity(points * self.beams.len());
+        for (bi, b) in self.beams.iter().enumerate() {
+            // (hinge axis × beam direction)·bending: how far along the bending direction a unit
+            // hinge rotation moves the point at unit distance (1 for the default hinge axis).
+            let lever = match (&self.desc().joints[b.link].link, b.hinge_coord) {
+                (crate::desc::LinkDesc::Flexible(f), Some(h)) => {
+                    let a = f.hinge.as_ref().map_or(b.dir.cross(&b.bend), |h| {
+                        nalgebra::Vector3::new(h.axis[0], h.axis[1], h.axis[2])
+                    });
+                    q[h] * a.cross(&b.dir).dot(&b.bend)
+                }
+                _ => 0.0,
+            };
+            let qb = &q[b.first_coord..b.first_coord + b.n_coords()];
+            for k in 0..points {
+                let x = if k + 1 == points {
+                    b.fem.length
+                } else {
+                    b.fem.length * k as f64 / (points - 1) as f64
+                };
+                let w = b.deflection(x, qb)?;
+                out.push(ShapeSample {
+                    beam: bi,
+                    x,
+                    displacement: w + lever * x,
+                    deflection: w,
+                });
+            }
+        }
+        let big = out.iter().fold(0.0_f64, |a, p| {
+            if p.displacement.abs() > a.abs() {
+                p.displacement
+            } else {
+                a
+            }
+        });
+        if big != 0.0 {
+            for p in &mut out {
+                p.displacement /= big;
+                p.deflection /= big;
+            }
+        }
+        Ok(out)
+    }
+}

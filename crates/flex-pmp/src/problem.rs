@@ -3,10 +3,16 @@
 //!
 //! J = ½ x_eᵀ P x_e + ½ ∫₀ᵀ (xᵀ Q x + uᵀ R u) dt, E = M L²/T²,
 //! Q = diag(0, K_s, 0, 0)/(E T), R = γ T³ I, P = (β/E)·blockdiag(α E I, K, M(x_d)).
+//!
+//! With the task's `rest = "equilibrium"` (the default) the start state x(0) and the goal x_d
+//! hold the static equilibria under gravity q_e*(q_start), q_e*(q_goal) instead of q_e = 0;
+//! with `strain = "dynamic"` the strain integrand measures q_e − q_e*(q_r) at the current joint
+//! angles.
 
-use crate::task::Task;
+use crate::task::{Rest, StrainMeasure, Task};
 use flex_multibody::{DynamicsError, Model, Workspace};
 use nalgebra::DMatrix;
+use std::sync::Mutex;
 
 /// The costs reported by the thesis's tables 4.5–4.8 (dimensionless).
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
@@ -55,10 +61,34 @@ pub struct Problem {
     pub q_strain: DMatrix<f64>,
     /// The input weight r of R = r·I: γ T³.
     pub r_weight: f64,
+    /// Scratch of the quasi-static deflection for `strain = "dynamic"` (None otherwise).
+    quasi_static: Option<QuasiStatic>,
+}
+
+/// A workspace for the equilibria of the dynamic strain measure, behind a lock so that the
+/// objective's `&self` methods can use it (uncontended in the usual one problem per thread).
+#[derive(Debug)]
+struct QuasiStatic(Mutex<QuasiStaticScratch>);
+
+#[derive(Debug, Clone)]
+struct QuasiStaticScratch {
+    ws: Workspace,
+    qe: Vec<f64>,
+    /// q_e − q_e*.
+    dev: Vec<f64>,
+    sensitivity: DMatrix<f64>,
+}
+
+impl Clone for QuasiStatic {
+    fn clone(&self) -> Self {
+        let inner = self.0.lock().unwrap_or_else(|e| e.into_inner()).clone();
+        QuasiStatic(Mutex::new(inner))
+    }
 }
 
 impl Problem {
-    /// Builds the model and the weights of a task.
+    /// Builds the model and the weights of a task; fails if `rest = "equilibrium"` and the
+    /// arm has no static equilibrium at its start or goal.
     pub fn new(task: Task) -> Result<Self, DynamicsError> {
         let model = Model::new(task.model.clone());
         let (m, s) = (model.n_rigid(), model.n_elastic());
@@ -70,6 +100,10 @@ impl Problem {
         x0[..m].copy_from_slice(&task.start);
         xd[..m].copy_from_slice(&task.goal);
         let mut ws = model.workspace();
+        if task.rest == Rest::Equilibrium {
+            model.static_equilibrium(&mut ws, &task.start, &mut x0[m..m + s])?;
+            model.static_equilibrium(&mut ws, &task.goal, &mut xd[m..m + s])?;
+        }
         let zeros = vec![0.0; m + s];
         let (mass, _) = model.mass_and_nonlinear(&mut ws, &xd[..m + s], &zeros)?;
         let mut p = DMatrix::zeros(n, n);
@@ -88,7 +122,16 @@ impl Problem {
             }
         }
         let q_strain = model.strain_stiffness() / (e * t);
+        let quasi_static = (task.strain == StrainMeasure::Dynamic).then(|| {
+            QuasiStatic(Mutex::new(QuasiStaticScratch {
+                ws: model.workspace(),
+                qe: vec![0.0; s],
+                dev: vec![0.0; s],
+                sensitivity: DMatrix::zeros(s, m),
+            }))
+        });
         Ok(Problem {
+            quasi_static,
             moving: task.moving_joints(),
             r_weight: task.gamma * t.powi(3),
             energy_scale: e,
@@ -130,20 +173,54 @@ impl Problem {
         }
     }
 
-    /// The strain integrand ½ xᵀ Q x = ½ q_eᵀ K_s q_e/(E T) at state `x`, 1/s.
+    /// The strain integrand at state `x`, 1/s: ½ xᵀ Q x = ½ q_eᵀ K_s q_e/(E T), or with
+    /// `strain = "dynamic"` ½ (q_e − q_e*)ᵀ K_s (q_e − q_e*)/(E T) with q_e* the static
+    /// equilibrium at x's joint angles (NaN where there is none, which fails the evaluation).
     pub fn strain_rate(&self, x: &[f64]) -> f64 {
-        self.strain_rate_elastic(&x[self.elastic_range()])
+        match &self.quasi_static {
+            None => self.strain_rate_elastic(&x[self.elastic_range()]),
+            Some(qs) => {
+                let mut sc = qs.0.lock().unwrap_or_else(|e| e.into_inner());
+                if self.quasi_static_deflection(&mut sc, x).is_err() {
+                    return f64::NAN;
+                }
+                let m = self.model.n_rigid();
+                let QuasiStaticScratch { qe, dev, .. } = &mut *sc;
+                for (a, d) in dev.iter_mut().enumerate() {
+                    *d = x[m + a] - qe[a];
+                }
+                self.strain_rate_elastic(dev)
+            }
+        }
     }
 
-    /// Indices of the elastic coordinates q_e in the state x = (q_r, q_e, q̇_r, q̇_e): the only
-    /// components the strain integrand reads.
+    /// Whether the strain integrand reads only the elastic coordinates (`strain = "total"`):
+    /// then [`Problem::strain_rate_elastic`] of them is [`Problem::strain_rate`].
+    pub fn strain_reads_elastic_only(&self) -> bool {
+        self.quasi_static.is_none()
+    }
+
+    /// q_e*(q_r) at x's joint angles into `sc.qe`, by Newton from q_e = 0 every time, so that
+    /// the result does not depend on the order of evaluation.
+    fn quasi_static_deflection(
+        &self,
+        sc: &mut QuasiStaticScratch,
+        x: &[f64],
+    ) -> Result<(), DynamicsError> {
+        let m = self.model.n_rigid();
+        sc.qe.fill(0.0);
+        let QuasiStaticScratch { ws, qe, .. } = sc;
+        self.model.static_equilibrium(ws, &x[..m], qe)
+    }
+
+    /// Indices of the elastic coordinates q_e in the state x = (q_r, q_e, q̇_r, q̇_e).
     pub fn elastic_range(&self) -> std::ops::Range<usize> {
         let m = self.model.n_rigid();
         m..m + self.model.n_elastic()
     }
 
-    /// The strain integrand ½ q_eᵀ K_s q_e/(E T) from the elastic coordinates `qe` alone (length
-    /// s), 1/s: [`Problem::strain_rate`] without the rest of the state.
+    /// The total strain integrand ½ q_eᵀ K_s q_e/(E T) from the elastic coordinates `qe` alone
+    /// (length s), 1/s: [`Problem::strain_rate`] for `strain = "total"`.
     pub fn strain_rate_elastic(&self, qe: &[f64]) -> f64 {
         let s = self.model.n_elastic();
         debug_assert_eq!(qe.len(), s);
@@ -156,13 +233,43 @@ impl Problem {
         c
     }
 
-    /// Q x (length n) at state `x`, into `out` (its only non-zero block is the q_e rows).
+    /// The gradient of [`Problem::strain_rate`] (length n) at state `x`, into `out`: Q x (its
+    /// only non-zero block is the q_e rows), or for the dynamic measure Q_s e on the q_e rows
+    /// and −(∂q_e*/∂q_r)ᵀ Q_s e on the joint rows, e = q_e − q_e*.
     pub fn strain_rate_gradient(&self, x: &[f64], out: &mut [f64]) {
         out.fill(0.0);
         let m = self.model.n_rigid();
         let s = self.model.n_elastic();
+        let Some(qs) = &self.quasi_static else {
+            for a in 0..s {
+                out[m + a] = (0..s).map(|b| self.q_strain[(a, b)] * x[m + b]).sum();
+            }
+            return;
+        };
+        let mut sc = qs.0.lock().unwrap_or_else(|e| e.into_inner());
+        let solved = self.quasi_static_deflection(&mut sc, x).and_then(|()| {
+            let QuasiStaticScratch {
+                ws,
+                qe,
+                sensitivity,
+                ..
+            } = &mut *sc;
+            self.model
+                .equilibrium_sensitivity(ws, &x[..m], qe, sensitivity)
+        });
+        if solved.is_err() {
+            out.fill(f64::NAN);
+            return;
+        }
         for a in 0..s {
-            out[m + a] = (0..s).map(|b| self.q_strain[(a, b)] * x[m + b]).sum();
+            out[m + a] = (0..s)
+                .map(|b| self.q_strain[(a, b)] * (x[m + b] - sc.qe[b]))
+                .sum();
+        }
+        for j in 0..m {
+            out[j] = -(0..s)
+                .map(|a| sc.sensitivity[(a, j)] * out[m + a])
+                .sum::<f64>();
         }
     }
 

@@ -1,12 +1,14 @@
 //! Forward simulation of the state equation ẋ = f(x, u(t)) with CVODE (thesis §3.2.2), and the
 //! analysis of a simulated trajectory: the costs of J, joint torques, strain energy and the
-//! energy check of thesis §3.2.4 (work done by the joint torques = change of total energy).
+//! energy check of thesis §3.2.4 (work done by the joint torques = change of total energy +
+//! work dissipated by structural damping).
 
 use crate::input::JointInput;
 use crate::problem::{Costs, Problem};
 use crate::spline::gauss_legendre;
 use flex_cvode::{CallbackError, CvodeError, Integrator, Method, OdeSystem, Options, Solution};
-use flex_multibody::{DynamicsError, Workspace};
+use flex_multibody::desc::LinkDesc;
+use flex_multibody::{DynamicsError, GravityStiffness, Workspace};
 use nalgebra::DMatrix;
 
 /// A simulation or analysis that failed.
@@ -130,6 +132,65 @@ impl<I: JointInput> OdeSystem for StateOde<'_, I> {
     }
 }
 
+/// Integrator steps per period of the model's highest natural frequency that the forward
+/// simulation takes once that mode sets the step (Adams–Newton at rtol 1e-8 on the testbed
+/// meshed with 4 elements: 116 459 steps over 4 s at 3.7 kHz, 7.9 per period).
+pub const STEPS_PER_PERIOD: f64 = 8.0;
+
+/// Estimated steps above which [`integration_warning`] warns: the one-element benchmarks take
+/// 700–3 500, a 2-element testbed 17 000 (0.3 s), a 4-element one 116 000 (4 s).
+pub const WARN_STEPS: f64 = 50_000.0;
+
+/// A warning when the model's highest natural frequency (joints locked at the task's start,
+/// gravity's stiffness included) would make the forward simulation take more than
+/// [`WARN_STEPS`] steps ([`STEPS_PER_PERIOD`] per period over T), naming the flexible links
+/// whose `modes` key would remove the frequencies that carry no energy; None otherwise.
+pub fn integration_warning(problem: &Problem) -> Option<String> {
+    let model = &problem.model;
+    if model.n_elastic() == 0 {
+        return None;
+    }
+    let mut ws = problem.workspace();
+    let modes = model
+        .natural_modes(&mut ws, &problem.task.start, GravityStiffness::Include)
+        .or_else(|_| model.natural_modes(&mut ws, &problem.task.start, GravityStiffness::Exclude))
+        .ok()?;
+    let f_max = modes.frequencies_hz.last().copied()?;
+    let steps = STEPS_PER_PERIOD * f_max * problem.task.duration;
+    if steps <= WARN_STEPS {
+        return None;
+    }
+    let links: Vec<String> = model
+        .desc()
+        .joints
+        .iter()
+        .filter_map(|j| match &j.link {
+            LinkDesc::Flexible(f) if f.modes.is_none() && f.elements > 1 => Some(format!(
+                "\"{}\" ({} elements, {} coordinates)",
+                j.name,
+                f.elements,
+                2 * f.elements
+            )),
+            _ => None,
+        })
+        .collect();
+    let remedy = if links.is_empty() {
+        "fewer `modes` on the flexible links keep only their lowest frequencies".to_owned()
+    } else {
+        format!(
+            "`modes = 2` (or a few more) on the flexible link of {} keeps only its lowest modes, which carry the energy",
+            links.join(", ")
+        )
+    };
+    Some(format!(
+        "the model's highest natural frequency is {:.0} Hz: integrating {} s will take about {:.0} steps (the task allows {} per integration); {remedy}",
+        f_max,
+        problem.task.duration,
+        steps,
+        problem.task.integrator.max_steps
+    ))
+}
+
 /// Integrates the state from x(0) over [0, T] under `input`, with dense output.
 pub fn simulate<I: JointInput>(
     problem: &Problem,
@@ -211,15 +272,25 @@ pub fn costs<I: JointInput>(problem: &Problem, solution: &Solution, input: &I) -
     let rule = gauss_legendre(GAUSS_POINTS).expect("4 points is a valid rule");
     let exact_inputs = exact_input_cost(problem, input, &rule);
     let elastic = problem.elastic_range();
+    let elastic_only = problem.strain_reads_elastic_only();
     let mut qe = vec![0.0; elastic.len()];
+    let mut x = vec![0.0; problem.model.n_state()];
     let mut u = vec![0.0; problem.model.n_rigid()];
     let (mut strain, mut inputs) = (0.0, 0.0);
     for w in trajectory_breaks(solution, input, &[], t_end).windows(2) {
         let half = 0.5 * (w[1] - w[0]);
         for &(xi, wt) in &rule {
             let t = w[0] + half * (1.0 + xi);
-            solution.eval_range(t, elastic.clone(), &mut qe);
-            strain += half * wt * problem.strain_rate_elastic(&qe);
+            strain += half
+                * wt
+                * if elastic_only {
+                    solution.eval_range(t, elastic.clone(), &mut qe);
+                    problem.strain_rate_elastic(&qe)
+                } else {
+                    // The dynamic measure also needs the joint angles.
+                    solution.eval(t, &mut x);
+                    problem.strain_rate(&x)
+                };
             if exact_inputs.is_none() {
                 input.accel(t, &mut u);
                 inputs += half * wt * problem.input_rate(&u);
@@ -243,7 +314,8 @@ pub struct Sample {
     pub tau: Vec<f64>,
     /// Strain energy of the beams ½ q_eᵀ K_s q_e, J.
     pub strain_energy: f64,
-    /// |∫₀ᵗ τ·q̇_r dt − (E_total(t) − E_total(0))| relative to the trajectory's energy scale.
+    /// |∫₀ᵗ τ·q̇_r dt − ∫₀ᵗ q̇_eᵀ D q̇_e dt − (E_total(t) − E_total(0))| relative to the
+    /// trajectory's energy scale.
     pub energy_residual: f64,
 }
 
@@ -254,8 +326,12 @@ pub struct Analysis {
     pub costs: Costs,
     /// Largest strain energy of the beams over the motion, J.
     pub max_strain_energy: f64,
-    /// Largest relative energy-check residual (thesis §3.2.4) over the motion.
+    /// Largest relative energy-check residual (thesis §3.2.4) over the motion: the joint work
+    /// against the change of total energy plus the work dissipated by structural damping.
     pub energy_check_max_rel_error: f64,
+    /// Work dissipated by the structural damping over [0, T], ∫ q̇_eᵀ D q̇_e dt, J (0 for an
+    /// undamped model).
+    pub dissipated_work: f64,
     /// Rows at the requested sample times.
     pub samples: Vec<Sample>,
 }
@@ -294,7 +370,7 @@ pub fn analyse<I: JointInput>(
             Ok::<f64, SimError>((0..m).map(|i| tau[i] * x[nc + i]).sum())
         };
 
-    let (mut strain, mut inputs, mut work) = (0.0, 0.0, 0.0);
+    let (mut strain, mut inputs, mut work, mut dissipated) = (0.0, 0.0, 0.0, 0.0);
     let mut residuals = Vec::with_capacity(breaks.len());
     let mut scale: f64 = 0.0;
     let mut max_strain_energy: f64 = 0.0;
@@ -309,6 +385,7 @@ pub fn analyse<I: JointInput>(
                 let t = ta + half * (1.0 + xi);
                 let p = power(t, &mut x, &mut u, &mut tau, &mut ws)?;
                 work += half * w * p;
+                dissipated += half * w * model.damping_power(&x[nc + m..]);
                 strain += half * w * problem.strain_rate(&x);
                 if exact_inputs.is_none() {
                     inputs += half * w * problem.input_rate(&u);
@@ -319,7 +396,7 @@ pub fn analyse<I: JointInput>(
         let e = model.energy(&mut ws, &x[..nc], &x[nc..])?;
         scale = scale.max(e.kinetic + e.strain + e.hinge + (e.gravity - e0.gravity).abs());
         max_strain_energy = max_strain_energy.max(e.strain);
-        let residual = (work - (e.total() - e0.total())).abs();
+        let residual = (work - dissipated - (e.total() - e0.total())).abs();
         residuals.push(residual);
         while next_sample < sample_times.len()
             && (sample_times[next_sample] - tb).abs() <= 1e-12 * t_end
@@ -347,6 +424,7 @@ pub fn analyse<I: JointInput>(
         costs: Costs::new(final_, strain, inputs),
         max_strain_energy,
         energy_check_max_rel_error,
+        dissipated_work: dissipated,
         samples,
     })
 }

@@ -33,6 +33,39 @@ const METHOD_NAMES: [(&str, Method); 3] = [
     ("adams-newton", Method::AdamsNewton),
 ];
 
+/// The elastic state a maneuver starts in and is asked to end in (task key `rest`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Rest {
+    /// The static equilibrium under gravity at the start and goal joint angles (the beams'
+    /// sag); the undeformed state where gravity does not load them.
+    #[default]
+    Equilibrium,
+    /// q_e = 0 at both ends, whatever gravity does (the thesis's and benchmarks' convention,
+    /// identical to `Equilibrium` on every benchmark task).
+    Undeformed,
+}
+
+/// What the Strain term of J measures (task key `strain`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum StrainMeasure {
+    /// ½ q_eᵀ K_s q_e: the beams' whole strain energy, static sag included (thesis eq. 2.25).
+    #[default]
+    Total,
+    /// ½ (q_e − q_e*)ᵀ K_s (q_e − q_e*), q_e* the static equilibrium at the current joint
+    /// angles: the strain of the vibration about the quasi-static deflection only.
+    Dynamic,
+}
+
+/// The task-file spellings of [`Rest`] and [`StrainMeasure`].
+const REST_NAMES: [(&str, Rest); 2] = [
+    ("equilibrium", Rest::Equilibrium),
+    ("undeformed", Rest::Undeformed),
+];
+const STRAIN_NAMES: [(&str, StrainMeasure); 2] = [
+    ("total", StrainMeasure::Total),
+    ("dynamic", StrainMeasure::Dynamic),
+];
+
 /// A validated task.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Task {
@@ -60,6 +93,10 @@ pub struct Task {
     pub beta: f64,
     /// Weight γ of the input cost R = γ T³ I, dimensionless (> 0).
     pub gamma: f64,
+    /// The elastic start state and the elastic goal of the Final cost.
+    pub rest: Rest,
+    /// What the Strain cost measures.
+    pub strain: StrainMeasure,
     /// Integrator tolerances and step limit.
     pub integrator: IntegratorSettings,
     /// PD joint-controller gains for experiments (optional `[controller]` table).
@@ -118,6 +155,8 @@ struct RawTask {
     alpha: Option<f64>,
     beta: Option<f64>,
     gamma: Option<f64>,
+    rest: Option<String>,
+    strain: Option<String>,
     locked: Option<Vec<String>>,
     start: Option<BTreeMap<String, f64>>,
     goal: Option<BTreeMap<String, f64>>,
@@ -183,26 +222,14 @@ pub fn parse_task(text: &str, path: &Path) -> Result<Task, FileError> {
     )?;
     let beta = positive("beta", raw.beta, "weight β of the final-state penalty, > 0")?;
     let gamma = positive("gamma", raw.gamma, "weight γ of the input cost, > 0")?;
+    let rest = choice(&src, &root.key("rest"), raw.rest, &REST_NAMES)?.unwrap_or_default();
+    let strain = choice(&src, &root.key("strain"), raw.strain, &STRAIN_NAMES)?.unwrap_or_default();
     let integrator = match raw.integrator {
         None => IntegratorSettings::default(),
         Some(ri) => {
             let k = root.key("integrator");
-            let method = match ri.method {
-                None => DEFAULT_METHOD,
-                Some(name) => match METHOD_NAMES.iter().find(|(n, _)| *n == name) {
-                    Some(&(_, m)) => m,
-                    None => {
-                        let names: Vec<String> = METHOD_NAMES
-                            .iter()
-                            .map(|(n, _)| format!("\"{n}\""))
-                            .collect();
-                        return Err(src.error(
-                            &k.key("method"),
-                            format!("must be one of {}, got \"{name}\"", names.join(", ")),
-                        ));
-                    }
-                },
-            };
+            let method =
+                choice(&src, &k.key("method"), ri.method, &METHOD_NAMES)?.unwrap_or(DEFAULT_METHOD);
             let rtol = src.positive(&k.key("rtol"), ri.rtol.unwrap_or(DEFAULT_RTOL), "")?;
             let atol = src.positive(&k.key("atol"), ri.atol.unwrap_or(DEFAULT_ATOL), "")?;
             let max_steps = ri.max_steps.unwrap_or(DEFAULT_MAX_STEPS);
@@ -361,9 +388,34 @@ pub fn parse_task(text: &str, path: &Path) -> Result<Task, FileError> {
         alpha,
         beta,
         gamma,
+        rest,
+        strain,
         integrator,
         controller,
     })
+}
+
+/// The value `names` gives the string at `key`, None if the key is absent; an error listing
+/// the names for any other string.
+fn choice<T: Copy>(
+    src: &Source,
+    key: &KeyPath,
+    given: Option<String>,
+    names: &[(&str, T)],
+) -> Result<Option<T>, FileError> {
+    let Some(name) = given else {
+        return Ok(None);
+    };
+    match names.iter().find(|(n, _)| *n == name) {
+        Some(&(_, v)) => Ok(Some(v)),
+        None => {
+            let list: Vec<String> = names.iter().map(|(n, _)| format!("\"{n}\"")).collect();
+            Err(src.error(
+                key,
+                format!("must be one of {}, got \"{name}\"", list.join(", ")),
+            ))
+        }
+    }
 }
 
 /// A limit, stored in radians, back in degrees without the round-off of the two conversions.

@@ -175,6 +175,46 @@ atol = 1e-6
     }
 }
 
+/// `rest` defaults to the static equilibrium and `strain` to the total strain energy; both
+/// spellings of each parse.
+#[test]
+fn rest_and_strain_defaults_and_choices() {
+    use flex_pmp::task::{Rest, StrainMeasure};
+    let path = root().join("tasks/inline.toml");
+    let text = r#"
+model = "../models/remgravity.toml"
+duration = 2
+knots = 10
+alpha = 1
+beta = 1
+gamma = 1
+[start]
+[goal]
+shoulder = 45
+"#;
+    let t = parse_task(text, &path).unwrap();
+    assert_eq!(
+        (t.rest, t.strain),
+        (Rest::Equilibrium, StrainMeasure::Total)
+    );
+    for (rest, r) in [
+        ("equilibrium", Rest::Equilibrium),
+        ("undeformed", Rest::Undeformed),
+    ] {
+        for (strain, st) in [
+            ("total", StrainMeasure::Total),
+            ("dynamic", StrainMeasure::Dynamic),
+        ] {
+            let text = text.replace(
+                "gamma = 1\n",
+                &format!("gamma = 1\nrest = \"{rest}\"\nstrain = \"{strain}\"\n"),
+            );
+            let t = parse_task(&text, &path).unwrap();
+            assert_eq!((t.rest, t.strain), (r, st), "{rest} {strain}");
+        }
+    }
+}
+
 /// Each non-empty line of `<name>.expected` must occur in the message; a first line starting
 /// with ':' must directly follow the task file's path (so it pins the line and the key). An
 /// expected text naming another file (an error in the model the task names) checks that file.

@@ -58,7 +58,8 @@ pub fn sample_times(t_end: f64, samples: usize) -> Vec<f64> {
 
 /// Names of the elastic coordinates in the model's order: for each flexible link in chain
 /// order, `<joint>_hinge` if it has a virtual hinge, then `<joint>_w<k>`, `<joint>_theta<k>`
-/// (deflection and slope of node k = 1..elements, root to tip).
+/// (deflection and slope of node k = 1..elements, root to tip), or `<joint>_eta<k>` (modal
+/// amplitude k = 1..modes) for a link that keeps `modes`.
 pub fn elastic_names(desc: &ChainDesc) -> Vec<String> {
     let mut names = Vec::new();
     for j in &desc.joints {
@@ -66,9 +67,15 @@ pub fn elastic_names(desc: &ChainDesc) -> Vec<String> {
             if f.hinge.is_some() {
                 names.push(format!("{}_hinge", j.name));
             }
-            for k in 1..=f.elements {
-                names.push(format!("{}_w{k}", j.name));
-                names.push(format!("{}_theta{k}", j.name));
+            match f.modes {
+                // Modal amplitudes η_k (m), `<joint>_eta<k>`.
+                Some(modes) => names.extend((1..=modes).map(|k| format!("{}_eta{k}", j.name))),
+                None => {
+                    for k in 1..=f.elements {
+                        names.push(format!("{}_w{k}", j.name));
+                        names.push(format!("{}_theta{k}", j.name));
+                    }
+                }
             }
         }
     }

@@ -1,9 +1,18 @@
-//! `flex modes MODEL [--at DEG,DEG,...] [--json]`: natural frequencies with the joints locked.
+//! `flex modes MODEL [--at DEG,DEG,...] [--json] [--out DIR]`: natural frequencies, damping
+//! ratios and (with `--out`) mode shapes with the joints locked.
 
 use crate::error::{CliError, CliResult};
+use crate::output::{ensure_dir, write_atomic};
+use crate::plot::{line_chart, Series};
 use flex_multibody::file::load_model;
-use flex_multibody::{GravityStiffness, Model};
-use std::path::PathBuf;
+use flex_multibody::{GravityStiffness, Model, Modes};
+use std::path::{Path, PathBuf};
+
+/// Samples of each mode shape per beam in modes.csv, root to tip.
+const SHAPE_POINTS: usize = 21;
+
+/// Modes drawn in modes.svg.
+const PLOTTED_MODES: usize = 4;
 
 /// The options of `flex modes`.
 #[derive(clap::Args)]
@@ -17,9 +26,13 @@ pub struct Args {
     /// Leave out gravity's linearised stiffness (structural frequencies of K and M_ee alone).
     #[arg(long)]
     pub no_gravity_stiffness: bool,
-    /// Print `{"frequencies_hz": [...]}` on stdout instead of a table.
+    /// Print `{"frequencies_hz": [...], "damping_ratios": [...]}` on stdout instead of a table.
     #[arg(long)]
     pub json: bool,
+    /// Also write modes.csv (frequencies, damping ratios and shape samples along every beam)
+    /// and modes.svg (the first mode shapes) into this directory (created if needed).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
 }
 
 /// Runs `flex modes`: exit 2 ([`CliError::Input`]) for a broken model or a bad `--at`, exit 1
@@ -70,8 +83,14 @@ pub fn run(args: Args) -> CliResult {
     let modes = model
         .natural_modes(&mut ws, &q, gravity)
         .map_err(|e| CliError::Failed(format!("{}: {e}", args.model.display())))?;
+    if let Some(dir) = &args.out {
+        write_shapes(dir, &model, &modes, &at)?;
+    }
     if args.json {
-        let out = serde_json::json!({ "frequencies_hz": modes.frequencies_hz });
+        let out = serde_json::json!({
+            "frequencies_hz": modes.frequencies_hz,
+            "damping_ratios": modes.damping_ratios,
+        });
         println!("{out}");
     } else {
         println!(
@@ -82,10 +101,94 @@ pub fn run(args: Args) -> CliResult {
                 .collect::<Vec<_>>()
                 .join(", ")
         );
-        println!("mode  frequency_hz");
-        for (i, f) in modes.frequencies_hz.iter().enumerate() {
-            println!("{:>4}  {f:.6}", i + 1);
+        println!("mode  frequency_hz  damping_ratio");
+        for (i, (f, z)) in modes
+            .frequencies_hz
+            .iter()
+            .zip(&modes.damping_ratios)
+            .enumerate()
+        {
+            println!("{:>4}  {f:.6}  {z:.6}", i + 1);
         }
     }
     Ok(())
+}
+
+/// modes.csv and modes.svg in `dir`: one CSV row per mode and sample point (mode number,
+/// frequency Hz, damping ratio, joint of the beam's link, x m from the beam root, normalised
+/// displacement and beam deflection), and the first [`PLOTTED_MODES`] shapes drawn.
+fn write_shapes(dir: &Path, model: &Model, modes: &Modes, at: &[f64]) -> CliResult {
+    let failed = |e: flex_multibody::DynamicsError| {
+        CliError::Failed(format!("{}: mode shapes: {e}", dir.display()))
+    };
+    let names: Vec<&str> = model.joint_names().collect();
+    let mut w = csv::Writer::from_writer(Vec::new());
+    let csv_err = |e: csv::Error| CliError::Failed(format!("{}: {e}", dir.display()));
+    w.write_record([
+        "mode",
+        "frequency_hz",
+        "damping_ratio",
+        "joint",
+        "x_m",
+        "displacement",
+        "deflection",
+    ])
+    .map_err(csv_err)?;
+    let mut series = Vec::new();
+    for (i, (&f, &z)) in modes
+        .frequencies_hz
+        .iter()
+        .zip(&modes.damping_ratios)
+        .enumerate()
+    {
+        let samples = model.mode_shape(modes, i, SHAPE_POINTS).map_err(failed)?;
+        for p in &samples {
+            let joint = names[model.beams()[p.beam].link];
+            w.write_record([
+                (i + 1).to_string(),
+                format!("{f:.12e}"),
+                format!("{z:.12e}"),
+                joint.to_string(),
+                format!("{:.12e}", p.x),
+                format!("{:.12e}", p.displacement),
+                format!("{:.12e}", p.deflection),
+            ])
+            .map_err(csv_err)?;
+        }
+        if i < PLOTTED_MODES {
+            for b in 0..model.beams().len() {
+                let joint = names[model.beams()[b].link];
+                let label = if model.beams().len() > 1 {
+                    format!("mode {} ({f:.3} Hz), link {joint}", i + 1)
+                } else {
+                    format!("mode {} ({f:.3} Hz)", i + 1)
+                };
+                let pts = samples
+                    .iter()
+                    .filter(|p| p.beam == b)
+                    .map(|p| (p.x, p.displacement))
+                    .collect();
+                series.push(Series::new(label, pts));
+            }
+        }
+    }
+    let bytes = w
+        .into_inner()
+        .map_err(|e| CliError::Failed(format!("{}: {e}", dir.display())))?;
+    ensure_dir(dir)?;
+    write_atomic(&dir.join("modes.csv"), &bytes)?;
+    line_chart(
+        &dir.join("modes.svg"),
+        &format!(
+            "{}: mode shapes at ({}) deg",
+            model.desc().name,
+            at.iter()
+                .map(|a| a.to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+        "position along the beam (m)",
+        "displacement (normalised)",
+        &series,
+    )
 }

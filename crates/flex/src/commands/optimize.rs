@@ -162,7 +162,11 @@ pub fn load_problem(task: &Path, knots: Option<usize>, constrained: bool) -> Cli
             task.path.display()
         )));
     }
-    Problem::new(task.clone()).map_err(|e| failed(&task.path, e))
+    let problem = Problem::new(task.clone()).map_err(|e| failed(&task.path, e))?;
+    if let Some(w) = flex_pmp::simulate::integration_warning(&problem) {
+        eprintln!("warning: {}: {w}", task.model_path.display());
+    }
+    Ok(problem)
 }
 
 fn read_checkpoint(dir: &Path, problem: &Problem, s: &Settings) -> CliResult<Start> {

@@ -9,6 +9,7 @@ use crate::trajectory_csv::read_knots;
 use crate::trajectory_out::{compute, draw_to_temp, failed, trajectory_table, Computed};
 use flex_pmp::input::{QuinticInput, SplineInput};
 use flex_pmp::problem::Problem;
+use flex_pmp::simulate::integration_warning;
 use flex_pmp::spline::SplineBasis;
 use flex_pmp::task::load_task;
 use std::path::{Path, PathBuf};
@@ -51,6 +52,9 @@ pub fn run(args: Args) -> CliResult {
         Some(read_knots(Path::new(&args.trajectory), &task)?)
     };
     let problem = Problem::new(task).map_err(|e| failed(&args.task, e))?;
+    if let Some(w) = integration_warning(&problem) {
+        eprintln!("warning: {}: {w}", problem.task.model_path.display());
+    }
     let started = Instant::now();
     let result = match &knots {
         None => {
@@ -72,6 +76,12 @@ pub fn run(args: Args) -> CliResult {
         "{} along {}: cost final {:.6e}, strain {:.6e}, inputs {:.6e}, total {:.6e}",
         problem.task.name, args.trajectory, c.final_, c.strain, c.inputs, c.total
     );
+    if problem.model.is_damped() {
+        eprintln!(
+            "work dissipated by structural damping {:.6e} J",
+            result.analysis.dissipated_work
+        );
+    }
     eprintln!(
         "max strain energy {:.6e} J, energy check {:.2e}; {} steps, {} rhs, {} jac evaluations; {:.3} s wall ({:.0}× real time)",
         result.analysis.max_strain_energy,
@@ -100,6 +110,7 @@ fn summary(problem: &Problem, trajectory: &str, result: &Computed) -> serde_json
         },
         "max_strain_energy": a.max_strain_energy,
         "energy_check_max_rel_error": a.energy_check_max_rel_error,
+        "dissipated_work": a.dissipated_work,
         "integrator": {
             "steps": st.steps,
             "rhs_evals": st.rhs_evals,
@@ -117,6 +128,7 @@ fn write_results(args: &Args, problem: &Problem, result: &Computed) -> CliResult
         a.costs.total,
         a.max_strain_energy,
         a.energy_check_max_rel_error,
+        a.dissipated_work,
     ];
     if numbers.iter().any(|v| !v.is_finite()) {
         return Err(failed(
