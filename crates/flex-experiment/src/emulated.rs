@@ -99,7 +99,6 @@ pub struct EmulatedPlant {
     qs: Vec<f64>,
     qds: Vec<f64>,
     forces: Vec<f64>,
-    beam_q: Vec<DVector<f64>>,
 }
 
 impl EmulatedPlant {
@@ -176,11 +175,6 @@ impl EmulatedPlant {
         let n = m + s;
         let mut q = vec![0.0; n];
         q[..m].copy_from_slice(q_r);
-        let beam_q = model
-            .beams()
-            .iter()
-            .map(|b| DVector::zeros(b.fem.dofs()))
-            .collect();
         let gauges = config.gauges.clone();
         let mut plant = EmulatedPlant {
             ws,
@@ -200,7 +194,6 @@ impl EmulatedPlant {
             qs: vec![0.0; n],
             qds: vec![0.0; n],
             forces: vec![0.0; n],
-            beam_q,
             model,
         };
         plant.sense()?;
@@ -259,12 +252,19 @@ impl EmulatedPlant {
                 let s = n - m;
                 let (mass, h) = self.model.mass_and_nonlinear(&mut self.ws, q, qd)?;
                 let k = self.model.stiffness();
+                // The truth model's own structural damping acts besides the plant's.
+                let d = self.model.damping();
                 let mee = mass.view((m, m), (s, s)).clone_owned();
                 let mut rhs = DVector::zeros(s);
                 for a in 0..s {
                     let mut f = -h[m + a];
                     for b in 0..s {
                         f -= k[(a, b)] * q[m + b] + self.damping[(a, b)] * qd[m + b];
+                    }
+                    if self.model.is_damped() {
+                        for b in 0..s {
+                            f -= d[(a, b)] * qd[m + b];
+                        }
                     }
                     rhs[a] = f;
                 }
@@ -322,16 +322,12 @@ impl EmulatedPlant {
             };
             self.meas.rates[i] = self.qd[i] + self.noise.gaussian(self.sensors.rate_noise);
         }
-        for (b, info) in self.model.beams().iter().enumerate() {
-            let first = info.first_coord;
-            let qb = &mut self.beam_q[b];
-            qb.copy_from_slice(&self.q[first..first + info.fem.dofs()]);
-        }
         for (g, site) in self.gauges.iter().enumerate() {
             let beam = &self.model.beams()[site.beam];
+            let first = beam.first_coord;
+            // EI w''(x) from the beam's coordinates (through the modal basis of a reduced beam).
             let mom = beam
-                .fem
-                .bending_moment(site.x, &self.beam_q[site.beam])
+                .bending_moment(site.x, &self.q[first..first + beam.n_coords()])
                 .map_err(|e| crate::error::ExperimentError::Numerical(format!("gauge: {e}")))?;
             self.meas.moments[g] = mom + self.noise.gaussian(self.sensors.gauge_noise);
         }

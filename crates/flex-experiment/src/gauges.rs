@@ -5,10 +5,13 @@
 //! curvature is linear: EI y''(x_k) = M_k at the two gauge positions fixes it. Evaluating the
 //! cubic gives every node's deflection and slope of the planning beam; for gauges at L/3 and 2L/3
 //! the tip values reduce to eq. 4.3 (y(L) = L² M₁/2EI) and eq. 4.4 (y'(L) = L (M₁ + M₂)/2EI).
-//! The strain energy is then ½ q̃ᵀ K q̃ with the planning beam's stiffness (eq. 4.5).
+//! The strain energy is then ½ q̃ᵀ K q̃ with the planning beam's stiffness (eq. 4.5). A planning
+//! beam that keeps modal coordinates gets the modal amplitudes nearest to the nodal estimate in
+//! kinetic energy, η = (ΦᵀMΦ)⁻¹ΦᵀM q̃, and the strain energy ½ ηᵀ(ΦᵀKΦ)η of those.
 
 use crate::error::{input, Result};
 use flex_fem::beam::Beam;
+use flex_multibody::BeamInfo;
 use nalgebra::{DMatrix, DVector};
 
 /// The estimator for one beam of the planning model and its two gauges.
@@ -17,9 +20,12 @@ pub struct GaugeEstimator {
     beam: Beam,
     x1: f64,
     x2: f64,
+    /// Stiffness of the planning beam's coordinates (nodal, or modal).
     stiffness: DMatrix<f64>,
-    /// Node positions (m) of the beam's coordinates, root excluded.
+    /// Node positions (m) of the beam's nodal coordinates, root excluded.
     nodes: Vec<f64>,
+    /// Nodal coordinates → the planning beam's modal ones, for a reduced beam.
+    to_coords: Option<DMatrix<f64>>,
 }
 
 impl GaugeEstimator {
@@ -48,7 +54,27 @@ impl GaugeEstimator {
             x1,
             x2,
             nodes,
+            to_coords: None,
         })
+    }
+
+    /// The estimator for a planning model's beam, in that beam's coordinates (modal ones for a
+    /// beam that keeps `modes`), with gauges at `x1` and `x2` (m from its root).
+    pub fn for_beam(info: &BeamInfo, x1: f64, x2: f64) -> Result<Self> {
+        let mut est = Self::new(info.fem, x1, x2)?;
+        if let (Some(phi), Some(p)) = (info.modal_basis(), info.nodal_to_coords()) {
+            let k = phi.transpose() * &est.stiffness * phi;
+            est.stiffness = (&k + k.transpose()) * 0.5;
+            est.to_coords = Some(p.clone());
+        }
+        Ok(est)
+    }
+
+    /// Number of the planning beam's coordinates the estimate fills (2·elements, or its modes).
+    pub fn n_coords(&self) -> usize {
+        self.to_coords
+            .as_ref()
+            .map_or(2 * self.nodes.len(), |p| p.nrows())
     }
 
     /// The thesis's gauges at L/3 and 2L/3 of `beam`.
@@ -90,9 +116,9 @@ impl GaugeEstimator {
         self.deflection_and_slope(self.beam.length, m1, m2)
     }
 
-    /// The planning beam's coordinates (deflection m, slope rad at each node, root to tip) of
-    /// the estimated cubic, into `out` (length 2·elements).
-    pub fn coordinates(&self, m1: f64, m2: f64, out: &mut [f64]) {
+    /// The estimated cubic's nodal values (deflection m, slope rad at each node, root to tip),
+    /// into `out` (length 2·elements).
+    fn nodal(&self, m1: f64, m2: f64, out: &mut [f64]) {
         for (k, &x) in self.nodes.iter().enumerate() {
             let (w, th) = self.deflection_and_slope(x, m1, m2);
             out[2 * k] = w;
@@ -100,9 +126,23 @@ impl GaugeEstimator {
         }
     }
 
-    /// Estimated strain energy ½ q̃ᵀ K q̃ (J), eq. 4.5.
+    /// The planning beam's coordinates of the estimated cubic, into `out` (length
+    /// [`GaugeEstimator::n_coords`]): its nodal values (deflection m, slope rad at each node,
+    /// root to tip), or for a modal beam the modal amplitudes nearest to them (m).
+    pub fn coordinates(&self, m1: f64, m2: f64, out: &mut [f64]) {
+        match &self.to_coords {
+            None => self.nodal(m1, m2, out),
+            Some(p) => {
+                let mut q = DVector::zeros(2 * self.nodes.len());
+                self.nodal(m1, m2, q.as_mut_slice());
+                out.copy_from_slice((p * q).as_slice());
+            }
+        }
+    }
+
+    /// Estimated strain energy ½ qᵀ K q (J) of the planning beam's coordinates, eq. 4.5.
     pub fn strain_energy(&self, m1: f64, m2: f64) -> f64 {
-        let mut q = DVector::zeros(self.nodes.len() * 2);
+        let mut q = DVector::zeros(self.n_coords());
         self.coordinates(m1, m2, q.as_mut_slice());
         0.5 * q.dot(&(&self.stiffness * &q))
     }
@@ -175,6 +215,44 @@ mod tests {
             est.strain_energy(m1, m2),
             beam.strain_energy(&q).unwrap(),
             max_relative = 1e-12
+        );
+    }
+
+    /// A modal planning beam's estimate: with every mode kept it is the nodal estimate in other
+    /// coordinates (Φ η = q̃, the same strain energy); with 2 of 8 elements' 16 modes it is the
+    /// nearest modal state, whose strain energy and tip deflection are close.
+    #[test]
+    fn modal_planning_beams_get_modal_coordinates() {
+        let path =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/testbed.toml");
+        let mut desc = flex_multibody::file::load_model(&path).unwrap();
+        let (m1, m2) = (2.5, 1.1);
+        let mut energies = Vec::new();
+        for modes in [None, Some(16), Some(2)] {
+            if let flex_multibody::desc::LinkDesc::Flexible(f) = &mut desc.joints[1].link {
+                f.elements = 8;
+                f.modes = modes;
+            }
+            let model = flex_multibody::Model::new(desc.clone());
+            let info = &model.beams()[0];
+            let l = info.fem.length;
+            let est = GaugeEstimator::for_beam(info, l / 3.0, 2.0 * l / 3.0).unwrap();
+            let mut q = vec![0.0; est.n_coords()];
+            est.coordinates(m1, m2, &mut q);
+            assert_eq!(q.len(), info.n_coords());
+            let (tip, _) = est.tip(m1, m2);
+            let rel = info.deflection(l, &q).unwrap() / tip - 1.0;
+            // All modes: a change of basis, exact to rounding; two modes: within 1 %.
+            let bound = if modes == Some(2) { 1e-2 } else { 1e-10 };
+            assert!(rel.abs() < bound, "{modes:?}: tip {rel:e}");
+            energies.push(est.strain_energy(m1, m2));
+        }
+        assert_relative_eq!(energies[1], energies[0], max_relative = 1e-10);
+        eprintln!("strain energies (nodal, 16 modes, 2 modes): {energies:?}");
+        // Measured 4.7e-4 apart.
+        assert!(
+            (energies[2] / energies[0] - 1.0).abs() < 1e-2,
+            "{energies:?}"
         );
     }
 

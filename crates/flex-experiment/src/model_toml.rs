@@ -131,6 +131,12 @@ pub fn to_model_toml(desc: &ChainDesc, comment: &str) -> String {
                 let _ = writeln!(out, "direction = {}", vec3(f.direction));
                 let _ = writeln!(out, "bending = {}", vec3(f.bending));
                 let _ = writeln!(out, "elements = {}", f.elements);
+                if let Some(k) = f.modes {
+                    let _ = writeln!(out, "modes = {k}");
+                }
+                if f.damping_ratio != 0.0 {
+                    let _ = writeln!(out, "damping_ratio = {}", num(f.damping_ratio));
+                }
                 let _ = writeln!(out, "ei = {}             # N·m²", num(f.ei));
                 let _ = writeln!(out, "mass = {}           # kg", num(mass));
                 if let Some(h) = &f.hinge {
@@ -172,6 +178,22 @@ mod tests {
             }
         }
         assert!(n >= 4);
+    }
+
+    /// A reduced, damped link round-trips too.
+    #[test]
+    fn modes_and_damping_round_trip() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/testbed.toml");
+        let mut desc = load_model(&path).unwrap();
+        if let LinkDesc::Flexible(f) = &mut desc.joints[1].link {
+            f.elements = 6;
+            f.modes = Some(3);
+            f.damping_ratio = 0.0123;
+        }
+        let text = to_model_toml(&desc, "");
+        assert!(text.contains("modes = 3") && text.contains("damping_ratio = 0.0123"));
+        let back = parse_model(&text, Path::new("x.toml")).unwrap();
+        assert_eq!(back, desc);
     }
 
     #[test]

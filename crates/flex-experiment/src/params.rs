@@ -201,9 +201,17 @@ impl Param {
             )));
         }
         if self.kind == ParamKind::Elements {
+            let name = self.full_name(desc);
             if let LinkDesc::Flexible(f) = &mut desc.joints[self.joint].link {
                 // admissible() guarantees a whole number in [1, 1000].
-                f.elements = value as usize;
+                let elements = value as usize;
+                if let Some(k) = f.modes.filter(|&k| k > 2 * elements) {
+                    return Err(input(format!(
+                        "parameter {name}: {elements} elements have {} coordinates, fewer than the {k} modes the link keeps",
+                        2 * elements
+                    )));
+                }
+                f.elements = elements;
             }
             return Ok(());
         }
@@ -213,6 +221,43 @@ impl Param {
         *s = value;
         Ok(())
     }
+}
+
+/// `desc` with the structural damping a vibration test measured: the `damping_ratio` of its
+/// last flexible link (the one the test's gauges read) chosen so that the model's first mode at
+/// the test's joint angles `q_r` (rad, gravity's stiffness included) has the `measured` ratio.
+/// The model's modal ratios are linear in the link's ratio, so one evaluation at ratio 1 gives
+/// the factor; for a last link alone with the joints locked and no gravity the two ratios are
+/// equal.
+pub fn with_measured_damping(desc: &ChainDesc, measured: f64, q_r: &[f64]) -> Result<ChainDesc> {
+    if !(measured.is_finite() && measured >= 0.0) {
+        return Err(input(format!(
+            "measured damping ratio must be finite and non-negative, got {measured}"
+        )));
+    }
+    let last = desc
+        .joints
+        .iter()
+        .rposition(|j| matches!(j.link, LinkDesc::Flexible(_)))
+        .ok_or_else(|| input("the model has no flexible link to damp"))?;
+    let set = |ratio: f64| {
+        let mut d = desc.clone();
+        if let LinkDesc::Flexible(f) = &mut d.joints[last].link {
+            f.damping_ratio = ratio;
+        }
+        d
+    };
+    let unit = flex_multibody::Model::new(set(1.0));
+    let mut ws = unit.workspace();
+    let modes = unit.natural_modes(&mut ws, q_r, flex_multibody::GravityStiffness::Include)?;
+    let per_unit = modes.damping_ratios.first().copied().unwrap_or(0.0);
+    if !(per_unit.is_finite() && per_unit > 0.0) {
+        return Err(input(format!(
+            "the first mode of joint {}'s link is not damped by that link's structural damping",
+            desc.joints[last].name
+        )));
+    }
+    Ok(set(measured / per_unit))
 }
 
 #[cfg(test)]

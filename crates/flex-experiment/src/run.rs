@@ -165,7 +165,7 @@ pub fn estimators(
             )));
         };
         out.push((
-            GaugeEstimator::new(info.fem, gauges[g1].x, gauges[g2].x)?,
+            GaugeEstimator::for_beam(info, gauges[g1].x, gauges[g2].x)?,
             [g1, g2],
         ));
     }
@@ -202,7 +202,7 @@ pub fn estimated_states(problem: &Problem, log: &ExperimentLog) -> Result<Vec<Ve
             x[n..n + m].copy_from_slice(&r.qd);
             for (b, (e, [g1, g2])) in est.iter().enumerate() {
                 let first = problem.model.beams()[b].first_coord;
-                let dofs = e.beam().dofs();
+                let dofs = e.n_coords();
                 e.coordinates(r.moments[*g1], r.moments[*g2], &mut x[first..first + dofs]);
             }
             x

@@ -15,7 +15,6 @@ use crate::emulated::{EmulatedConfig, EmulatedPlant, JointMode};
 use crate::error::{input, ExperimentError, Result};
 use crate::plant::Plant;
 use crate::records::GaugeRecord;
-use flex_multibody::desc::LinkDesc;
 use nalgebra::{DMatrix, DVector};
 
 /// How the link is set vibrating.
@@ -77,27 +76,25 @@ pub fn vibration_test(
         .last()
         .ok_or_else(|| input("vibration test: the model has no flexible link"))?
         .clone();
-    let has_hinge =
-        matches!(&model.desc().joints[beam.link].link, LinkDesc::Flexible(f) if f.hinge.is_some());
     let b0 = beam.first_coord - m;
-    let hinge = has_hinge.then(|| b0 - 1);
+    let hinge = beam.hinge_coord.map(|h| h - m);
     let l = beam.fem.length;
+    let numerical = |e: flex_multibody::DynamicsError| ExperimentError::Numerical(e.to_string());
     // Generalised force (on the elastic coordinates) of a unit force along the bending
-    // direction at x on the beam: the hinge sees its moment arm x, the beam its shape functions.
+    // direction at x on the beam: the hinge sees its moment arm x, the beam its shape functions
+    // (through the modal basis of a reduced beam).
     let point_force = |x: f64| -> Result<DVector<f64>> {
         let mut f = DVector::zeros(s);
         if let Some(h) = hinge {
             f[h] = x;
         }
-        let loc = beam
-            .fem
-            .locate(x)
-            .map_err(|e| ExperimentError::Numerical(e.to_string()))?;
-        let n = flex_fem::hermite::shape(loc.xi, beam.fem.element_length());
-        for (d, na) in loc.dofs.iter().zip(n) {
-            if let Some(i) = d {
-                f[b0 + i] += na;
-            }
+        for (i, c) in beam
+            .coefficients(x, false)
+            .map_err(numerical)?
+            .iter()
+            .enumerate()
+        {
+            f[b0 + i] += c;
         }
         Ok(f)
     };
@@ -128,16 +125,19 @@ pub fn vibration_test(
                     DVector::from_fn(s, |i, _| if i == h { 1.0 } else { 0.0 }),
                     SLAP_RATE,
                 ),
-                (_, None) => (
-                    DVector::from_fn(s, |i, _| {
-                        if i == b0 + 2 * beam.fem.elements - 1 {
-                            1.0
-                        } else {
-                            0.0
-                        }
-                    }),
-                    SLAP_RATE,
-                ),
+                (_, None) => {
+                    // A unit moment at the tip: the tip slope's coefficients.
+                    let mut f = DVector::zeros(s);
+                    for (i, c) in beam
+                        .coefficients(l, true)
+                        .map_err(numerical)?
+                        .iter()
+                        .enumerate()
+                    {
+                        f[b0 + i] = *c;
+                    }
+                    (f, SLAP_RATE)
+                }
             };
             let v = mee.clone().cholesky().ok_or_else(singular)?.solve(&f);
             let scale = target / f.dot(&v);

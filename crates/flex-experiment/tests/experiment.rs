@@ -262,6 +262,40 @@ fn identification_recovers_hinge_stiffness() {
     );
 }
 
+/// Structural damping identified from a pluck: a truth testbed whose link has the modal damping
+/// ratio 0.02 (and the plant none of its own), gauge noise 3e-3 N·m; the ratio written into the
+/// identified model must be within 5 % of the truth's.
+#[test]
+fn a_pluck_identifies_the_links_damping_ratio() {
+    let planning = flex_multibody::file::load_model(&root().join("models/testbed.toml")).unwrap();
+    let mut truth = planning.clone();
+    if let flex_multibody::desc::LinkDesc::Flexible(f) = &mut truth.joints[1].link {
+        f.damping_ratio = 0.02;
+    }
+    let mut config = ideal_plant(&truth);
+    config.damping_ratio = 0.0;
+    config.sensors.gauge_noise = 3e-3;
+    let rec = vibration_test(&config, &[0.0, 0.0], Excitation::Pluck, 20.0, 100.0).unwrap();
+    let beam = Model::new(planning.clone()).beams()[0].fem;
+    let est = GaugeEstimator::thirds(beam).unwrap();
+    let analysis = analyse_record(&rec, &est).unwrap();
+    let k = Param::parse(&planning, "hinge.stiffness").unwrap();
+    let free = [FreeParam::with_default_bounds(&planning, k).unwrap()];
+    let id = identify(&planning, &[analysis], &free, &[0.0, 0.0]).unwrap();
+    let written =
+        flex_experiment::params::with_measured_damping(&id.desc, id.damping_ratio, &[0.0, 0.0])
+            .unwrap();
+    let zeta = match &written.joints[1].link {
+        flex_multibody::desc::LinkDesc::Flexible(f) => f.damping_ratio,
+        flex_multibody::desc::LinkDesc::Rigid(_) => unreachable!(),
+    };
+    println!(
+        "pluck: measured first-mode ratio {:.5}, written link ratio {zeta:.5} (truth 0.02)",
+        id.damping_ratio
+    );
+    assert!((zeta - 0.02).abs() < 0.05 * 0.02, "{zeta}");
+}
+
 /// The same against the shipped truth plant (two elements, so the one-element planning model
 /// cannot match it exactly, and a 640 N·m/rad hinge): the first frequency still within 2 %.
 /// With inertia and stiffness free, the highest frequency must not rise above the

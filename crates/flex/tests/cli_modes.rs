@@ -174,3 +174,79 @@ fn at_outside_the_joint_limits_exits_2() {
     assert!(err.contains("not finite"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The testbed meshed with 8 elements, 2 modes kept and damping 0.02, written to `dir`.
+fn damped_modal_testbed(dir: &Path) -> PathBuf {
+    let text = std::fs::read_to_string(root().join("models/testbed.toml")).unwrap();
+    let line = text
+        .lines()
+        .find(|l| l.starts_with("elements = 1"))
+        .expect("the testbed's elements line");
+    let text = text.replace(line, "elements = 8\nmodes = 2\ndamping_ratio = 0.02");
+    let model = dir.join("testbed-modal.toml");
+    std::fs::write(&model, text).unwrap();
+    model
+}
+
+/// `--out` writes modes.csv (21 samples per beam and mode, the frequencies and damping ratios
+/// of the JSON, shapes normalised to a largest displacement of 1) and modes.svg; `--json` has
+/// the damping ratios: 0.02 for every mode of the damped link alone (no gravity stiffness).
+#[test]
+fn out_writes_mode_shapes_and_json_has_damping_ratios() {
+    let dir = temp_dir("modes-out");
+    let model = damped_modal_testbed(&dir);
+    let out = dir.join("out");
+    let o = flex(&[
+        "modes",
+        model.to_str().unwrap(),
+        "--json",
+        "--no-gravity-stiffness",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let f = frequencies(&o);
+    let z: Vec<f64> = v["damping_ratios"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    assert_eq!((f.len(), z.len()), (3, 3), "hinge and two modes");
+    for zi in &z {
+        assert!((zi - 0.02).abs() < 1e-10, "{z:?}");
+    }
+    let csv = std::fs::read_to_string(out.join("modes.csv")).unwrap();
+    let mut lines = csv.lines();
+    assert_eq!(
+        lines.next().unwrap(),
+        "mode,frequency_hz,damping_ratio,joint,x_m,displacement,deflection"
+    );
+    let rows: Vec<Vec<String>> = lines
+        .map(|l| l.split(',').map(str::to_owned).collect())
+        .collect();
+    assert_eq!(rows.len(), 3 * 21);
+    for mode in 1..=3 {
+        let r: Vec<&Vec<String>> = rows.iter().filter(|r| r[0] == mode.to_string()).collect();
+        assert_eq!(r.len(), 21);
+        let num = |s: &str| s.parse::<f64>().unwrap();
+        assert!((num(&r[0][1]) - f[mode - 1]).abs() <= 1e-9 * f[mode - 1]);
+        assert!((num(&r[0][2]) - z[mode - 1]).abs() <= 1e-12);
+        assert!(r.iter().all(|row| row[3] == "elbow"));
+        assert_eq!((num(&r[0][4]), num(&r[20][4])), (0.0, 0.5));
+        let big = r.iter().map(|row| num(&row[5])).fold(0.0_f64, f64::max);
+        assert!(
+            (big - 1.0).abs() < 1e-12,
+            "mode {mode}: largest displacement {big}"
+        );
+        assert_eq!(num(&r[0][5]), 0.0, "the clamped root does not move");
+    }
+    let svg = std::fs::read_to_string(out.join("modes.svg")).unwrap();
+    assert!(
+        svg.starts_with("<svg") && svg.contains("mode 1"),
+        "{}",
+        &svg[..100]
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

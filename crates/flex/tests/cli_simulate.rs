@@ -525,3 +525,89 @@ fn unknown_integration_method_exits_2() {
     assert!(!dir.join("o").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Unknown `rest` and `strain` values are task-file errors: exit 2 naming file, line and key.
+#[test]
+fn unknown_rest_and_strain_exit_2() {
+    for (task, want) in [
+        (
+            "tests/broken/tasks/unknown-rest.toml",
+            ":8: rest: must be one of \"equilibrium\", \"undeformed\", got \"sagging\"",
+        ),
+        (
+            "tests/broken/tasks/unknown-strain.toml",
+            ":8: strain: must be one of \"total\", \"dynamic\", got \"elastic\"",
+        ),
+    ] {
+        let dir = temp_dir("rest");
+        let o = flex(&[
+            "simulate",
+            task,
+            "--trajectory",
+            "polynomial",
+            "--out",
+            dir.join("o").to_str().unwrap(),
+        ]);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert!(err.contains(&format!("{task}{want}")), "{err}");
+        assert!(!dir.join("o").exists());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
+
+/// testbed-task1 on the testbed meshed with 8 elements, 2 modes kept, damping 0.02: the
+/// trajectory names the modal amplitudes, the summary reports the dissipated work, and the
+/// energy check (which counts it) passes.
+#[test]
+fn a_damped_modal_model_reports_its_dissipated_work() {
+    let dir = temp_dir("damped");
+    let text = std::fs::read_to_string(root().join("models/testbed.toml")).unwrap();
+    let line = text
+        .lines()
+        .find(|l| l.starts_with("elements = 1"))
+        .expect("the testbed's elements line");
+    std::fs::write(
+        dir.join("testbed-modal.toml"),
+        text.replace(line, "elements = 8\nmodes = 2\ndamping_ratio = 0.02"),
+    )
+    .unwrap();
+    let task = std::fs::read_to_string(root().join(TASK))
+        .unwrap()
+        .replace("../models/testbed.toml", "testbed-modal.toml");
+    std::fs::write(dir.join("task.toml"), task).unwrap();
+    let out = dir.join("o");
+    let o = flex(&[
+        "simulate",
+        dir.join("task.toml").to_str().unwrap(),
+        "--trajectory",
+        "polynomial",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(0), "{err}");
+    assert!(
+        err.contains("work dissipated by structural damping"),
+        "{err}"
+    );
+    assert!(!err.contains("warning"), "{err}");
+    let s = summary(&out);
+    let dissipated = s["dissipated_work"].as_f64().unwrap();
+    assert!(dissipated > 0.0, "{s}");
+    assert!(
+        s["energy_check_max_rel_error"].as_f64().unwrap() < 1e-6,
+        "{s}"
+    );
+    let csv = Csv::read(&out.join("trajectory.csv"));
+    for name in [
+        "qe_elbow_hinge",
+        "qe_elbow_eta1",
+        "qe_elbow_eta2",
+        "qed_elbow_eta2",
+    ] {
+        assert!(csv.header.iter().any(|h| h == name), "{:?}", csv.header);
+    }
+    assert!(!csv.header.iter().any(|h| h.contains("theta")));
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -9,7 +9,7 @@ use crate::plot::{line_chart, Series};
 use flex_experiment::gauges::GaugeEstimator;
 use flex_experiment::identify::{analyse_record, identify, FreeParam};
 use flex_experiment::model_toml::to_model_toml;
-use flex_experiment::params::Param;
+use flex_experiment::params::{with_measured_damping, Param};
 use flex_experiment::records::read_gauge_record;
 use flex_multibody::file::load_model;
 use flex_multibody::Model;
@@ -114,10 +114,22 @@ pub fn run(args: Args) -> CliResult {
         analyses.push(a);
     }
     let id = identify(&desc, &analyses, &free, &q_r).map_err(cli_error)?;
+    // The measured damping goes into the identified model as its last link's structural
+    // damping (the ratio that gives the model's first mode the measured one).
+    let identified = with_measured_damping(&id.desc, id.damping_ratio, &q_r).map_err(cli_error)?;
+    let link_damping = identified
+        .joints
+        .iter()
+        .rev()
+        .find_map(|j| match &j.link {
+            flex_multibody::desc::LinkDesc::Flexible(f) => Some(f.damping_ratio),
+            flex_multibody::desc::LinkDesc::Rigid(_) => None,
+        })
+        .unwrap_or(0.0);
 
     ensure_dir(&args.out)?;
     let comment = format!(
-        "Identified by `flex identify` from {} record(s) ({}); base model {}.\nFitted: {}.",
+        "Identified by `flex identify` from {} record(s) ({}); base model {}.\nFitted: {}; damping_ratio {:.6} (measured first-mode ratio {:.6}).",
         args.data.len(),
         args.data
             .iter()
@@ -129,11 +141,13 @@ pub fn run(args: Args) -> CliResult {
             .iter()
             .map(|(n, b, a, _)| format!("{n} {b} -> {a}"))
             .collect::<Vec<_>>()
-            .join(", ")
+            .join(", "),
+        link_damping,
+        id.damping_ratio
     );
     write_atomic(
         &args.out.join("identified.toml"),
-        to_model_toml(&id.desc, &comment).as_bytes(),
+        to_model_toml(&identified, &comment).as_bytes(),
     )?;
     let params: serde_json::Map<String, serde_json::Value> = id
         .parameters
@@ -160,6 +174,7 @@ pub fn run(args: Args) -> CliResult {
     let summary = serde_json::json!({
         "measured_frequencies_hz": id.measured_frequencies_hz,
         "damping_ratio": id.damping_ratio,
+        "link_damping_ratio": link_damping,
         "model_frequencies_hz_before": id.model_frequencies_hz_before,
         "model_frequencies_hz_after": id.model_frequencies_hz_after,
         "parameters": params,
