@@ -85,7 +85,7 @@ pub fn cantilever_modes(beam: &Beam, tip: &TipBody) -> Result<Modes, FemError> {
 /// quadrature or from products of transforms differ from symmetric by ~1e-15 relative.
 const SYMMETRY_TOLERANCE: f64 = 1e-9;
 
-pub(crate) fn check_square_symmetric(name: &'static str, a: &DMatrix<f64>) -> Result<(), FemError> {
+fn check_square_symmetric(name: &'static str, a: &DMatrix<f64>) -> Result<(), FemError> {
     if !a.is_square() {
         return Err(FemError::NotSquare {
             name,
@@ -107,6 +107,27 @@ pub(crate) fn check_square_symmetric(name: &'static str, a: &DMatrix<f64>) -> Re
     Ok(())
 }
 
+/// The pencil (K, M) of a generalized symmetric eigenproblem, checked square, finite, symmetric
+/// to rounding and of equal size, and symmetrised exactly; None for an empty one.
+pub(crate) fn symmetric_pencil(
+    k: &DMatrix<f64>,
+    m: &DMatrix<f64>,
+) -> Result<Option<(DMatrix<f64>, DMatrix<f64>)>, FemError> {
+    check_square_symmetric("stiffness matrix", k)?;
+    check_square_symmetric("mass matrix", m)?;
+    let n = m.nrows();
+    if k.nrows() != n {
+        return Err(FemError::WrongDofCount {
+            expected: n,
+            found: k.nrows(),
+        });
+    }
+    if n == 0 {
+        return Ok(None);
+    }
+    Ok(Some(((k + k.transpose()) * 0.5, (m + m.transpose()) * 0.5)))
+}
+
 /// Solves the generalized symmetric eigenproblem K φ = ω² M φ.
 ///
 /// `k` (stiffness) must be symmetric; `m` (mass) symmetric positive definite, else
@@ -122,20 +143,10 @@ pub fn generalized_eigen(
     k: &DMatrix<f64>,
     m: &DMatrix<f64>,
 ) -> Result<(Vec<f64>, DMatrix<f64>), FemError> {
-    check_square_symmetric("stiffness matrix", k)?;
-    check_square_symmetric("mass matrix", m)?;
-    let n = m.nrows();
-    if k.nrows() != n {
-        return Err(FemError::WrongDofCount {
-            expected: n,
-            found: k.nrows(),
-        });
-    }
-    if n == 0 {
+    let Some((k_sym, m_sym)) = symmetric_pencil(k, m)? else {
         return Ok((Vec::new(), DMatrix::zeros(0, 0)));
-    }
-    let m_sym = (m + m.transpose()) * 0.5;
-    let k_sym = (k + k.transpose()) * 0.5;
+    };
+    let n = m.nrows();
     let chol = m_sym.cholesky().ok_or(FemError::MassNotPositiveDefinite)?;
     let l = chol.l();
     let lt = l.transpose();

@@ -10,7 +10,7 @@ use faer::{Mat, Side};
 use nalgebra::DMatrix;
 
 use crate::beam::Beam;
-use crate::cantilever::check_square_symmetric;
+use crate::cantilever::symmetric_pencil;
 use crate::error::FemError;
 
 fn to_faer(a: &DMatrix<f64>) -> Mat<f64> {
@@ -32,20 +32,11 @@ pub fn generalized_eigen_faer(
     k: &DMatrix<f64>,
     m: &DMatrix<f64>,
 ) -> Result<(Vec<f64>, DMatrix<f64>), FemError> {
-    check_square_symmetric("stiffness matrix", k)?;
-    check_square_symmetric("mass matrix", m)?;
-    let n = m.nrows();
-    if k.nrows() != n {
-        return Err(FemError::WrongDofCount {
-            expected: n,
-            found: k.nrows(),
-        });
-    }
-    if n == 0 {
+    let Some((k_sym, m_sym)) = symmetric_pencil(k, m)? else {
         return Ok((Vec::new(), DMatrix::zeros(0, 0)));
-    }
-    let m_sym = to_faer(&((m + m.transpose()) * 0.5));
-    let k_sym = to_faer(&((k + k.transpose()) * 0.5));
+    };
+    let n = m.nrows();
+    let (k_sym, m_sym) = (to_faer(&k_sym), to_faer(&m_sym));
     // M must be positive definite in either reduction.
     m_sym
         .llt(Side::Lower)
