@@ -15,7 +15,7 @@
 //! dual-number passes of f. Its forward sweep costs almost nothing: every quantity it needs is
 //! linear in q̈ and w, so it follows from the kinematics f already ran.
 
-use crate::kinematics::{combination, frame_offset, Data};
+use crate::kinematics::{frame_offset, Data};
 use crate::model::Model;
 use nalgebra::{Matrix3, Vector3};
 
@@ -177,13 +177,10 @@ pub(crate) fn virtual_power_gradient(
         // (one unit term for a joint, a hinge or a nodal beam tip): the adjoint of each
         // combination spreads its bar over the terms.
         let axis = fr.axis;
-        let turn = fr.turn.as_slice();
+        let turn = fr.turn.terms();
         let local = frame_offset::<f64>(fr, &d.q);
-        let (qd_turn, qdd_turn, w_turn) = (
-            combination(turn, &d.qd),
-            combination(turn, qdd),
-            combination(turn, w_full),
-        );
+        let (qd_turn, qdd_turn, w_turn) =
+            (fr.turn.eval(&d.qd), fr.turn.eval(qdd), fr.turn.eval(w_full));
         let (rb, wb, alb, ab, wvb, vvb) = (
             d.bar_rot[k],
             d.bar_omega[k],
@@ -233,16 +230,15 @@ pub(crate) fn virtual_power_gradient(
         dv_bar += vvb.cross(&wvp);
         if let Some((bend, slide)) = &fr.slide {
             let bv = rp * bend;
-            let qd_w = combination(slide, &d.qd);
+            let qd_w = slide.eval(&d.qd);
             let rel_v = bv * qd_w;
             wp_bar += rel_v.cross(&ab) * 2.0;
             let rel_v_bar = ab.cross(&wp) * 2.0;
-            let bv_bar =
-                rel_v_bar * qd_w + ab * combination(slide, qdd) + vvb * combination(slide, w_full);
+            let bv_bar = rel_v_bar * qd_w + ab * slide.eval(qdd) + vvb * slide.eval(w_full);
             let rate_bar = rel_v_bar.dot(&bv);
             // d = R_p local with local ∋ bend·w
             let w_bar = dv_bar.dot(&bv);
-            for &(i, cf) in slide {
+            for &(i, cf) in slide.terms() {
                 qd_bar[i] += cf * rate_bar;
                 q_bar[i] += cf * w_bar;
             }

@@ -56,9 +56,9 @@ pub(crate) fn combination<S: RealField + Copy>(terms: &[(usize, f64)], v: &[S]) 
 /// A frame's origin in its parent's axes at coordinates q (m): the constant offset, plus for a
 /// beam tip the beam's length along its axis and the tip deflection.
 pub(crate) fn frame_offset<S: RealField + Copy>(fr: &FrameDef, q: &[S]) -> Vector3<S> {
-    match (fr.motion, &fr.slide) {
+    match (&fr.motion, &fr.slide) {
         (Motion::BeamTip { dir, length, .. }, Some((bend, w))) => {
-            cv::<S>(&fr.offset) + cv::<S>(&dir) * c::<S>(length) + cv::<S>(bend) * combination(w, q)
+            cv::<S>(&fr.offset) + cv::<S>(dir) * c::<S>(*length) + cv::<S>(bend) * w.eval(q)
         }
         _ => cv::<S>(&fr.offset),
     }
@@ -193,15 +193,12 @@ pub(crate) fn frames<S: RealField + Copy>(model: &Model, d: &mut Data<S>) {
         };
         // Relative motion: local rotation, origin offset, and the relative angular and linear
         // velocity contributed by this frame's own coordinate(s).
-        let rl = rotation(&fr.turn_k, &fr.turn_k2, combination(&fr.turn, &d.q));
+        let rl = rotation(&fr.turn_k, &fr.turn_k2, fr.turn.eval(&d.q));
         let local = frame_offset(fr, &d.q);
         let ax = rp * cv::<S>(&fr.axis);
-        let rel_w = ax * combination(&fr.turn, &d.qd);
-        let lin = fr
-            .slide
-            .as_ref()
-            .map(|(bend, w)| (rp * cv::<S>(bend), w.as_slice()));
-        let rel_v = lin.map_or(Vector3::zeros(), |(l, w)| l * combination(w, &d.qd));
+        let rel_w = ax * fr.turn.eval(&d.qd);
+        let lin = fr.slide.as_ref().map(|(bend, w)| (rp * cv::<S>(bend), w));
+        let rel_v = lin.map_or(Vector3::zeros(), |(l, w)| l * w.eval(&d.qd));
         let dvec = rp * local;
         d.rot[k] = rp * rl;
         d.pos[k] = pp + dvec;
@@ -219,13 +216,9 @@ pub(crate) fn frames<S: RealField + Copy>(model: &Model, d: &mut Data<S>) {
             d.p_omega[k * n + j] = po;
             d.p_vel[k * n + j] = pv + po.cross(&dvec);
         }
-        for &(i, cf) in &fr.turn {
-            d.p_omega[k * n + i] += ax * c::<S>(cf);
-        }
+        fr.turn.scatter(&mut d.p_omega, k * n, 0, ax);
         if let Some((l, w)) = lin {
-            for &(i, cf) in w {
-                d.p_vel[k * n + i] += l * c::<S>(cf);
-            }
+            w.scatter(&mut d.p_vel, k * n, 0, l);
         }
     }
 }
@@ -248,9 +241,9 @@ pub(crate) fn elastic_frames<S: RealField + Copy>(model: &Model, d: &mut Data<S>
     let two: S = c(2.0);
     for (k, fr) in model.frames.iter().enumerate() {
         let z = Vector3::zeros();
-        let rl = rotation(&fr.turn_k, &fr.turn_k2, combination(&fr.turn, &d.q));
+        let rl = rotation(&fr.turn_k, &fr.turn_k2, fr.turn.eval(&d.q));
         let local = frame_offset(fr, &d.q);
-        let slide = fr.slide.as_ref().map(|(bend, w)| (bend, w.as_slice()));
+        let slide = fr.slide.as_ref();
         // A root frame's parent is the inertial frame: its pose and motion are the relative
         // ones, without the products with the identity and the zero vectors (the same values;
         // at most an exact zero's sign differs).
@@ -276,8 +269,8 @@ pub(crate) fn elastic_frames<S: RealField + Copy>(model: &Model, d: &mut Data<S>
         d.dvec[k] = dvec;
         d.pos[k] = parent.map_or(dvec, |(_, pp, ..)| pp + dvec);
         if let Some(u) = u {
-            let rel_w = ax * combination(&fr.turn, &d.qd);
-            let rel_v = lin.map_or(z, |(l, w)| l * combination(w, &d.qd));
+            let rel_w = ax * fr.turn.eval(&d.qd);
+            let rel_v = lin.map_or(z, |(l, w)| l * w.eval(&d.qd));
             let joint_accel = match fr.motion {
                 Motion::Revolute { coord, .. } if coord < m => ax * u[coord],
                 _ => z,
@@ -311,14 +304,10 @@ pub(crate) fn elastic_frames<S: RealField + Copy>(model: &Model, d: &mut Data<S>
             d.pe_omega[k * s + e] = po;
             d.pe_vel[k * s + e] = pv + po.cross(&dvec);
         }
-        for &(i, cf) in fr.turn.iter().filter(|(i, _)| *i >= m) {
-            d.pe_omega[k * s + i - m] += ax * c::<S>(cf);
-        }
+        fr.turn.scatter(&mut d.pe_omega, k * s, m, ax);
         if let Some((l, w)) = lin {
             // A beam tip slides only along elastic coordinates.
-            for &(i, cf) in w {
-                d.pe_vel[k * s + i - m] += l * c::<S>(cf);
-            }
+            w.scatter(&mut d.pe_vel, k * s, m, l);
         }
     }
 }

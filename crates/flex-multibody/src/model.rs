@@ -29,8 +29,68 @@ pub(crate) enum Motion {
     },
 }
 
-/// A linear combination Σ coef·q[index] of generalised coordinates.
+/// A linear combination Σ coef·q[index] of generalised coordinates (index, coef pairs).
 pub(crate) type Terms = Vec<(usize, f64)>;
+
+/// How a frame turns or slides: by one coordinate itself (a joint's, a hinge's, a nodal beam
+/// tip's), or by a combination of several (a modal beam tip's row of Φ). The unit case is
+/// computed without the multiplications by 1, so a model without modal links runs exactly the
+/// operations it ran before combinations existed.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) enum Combination {
+    Unit([(usize, f64); 1]),
+    Sum(Terms),
+}
+
+impl Combination {
+    /// The combination of one coordinate with coefficient 1.
+    pub fn unit(index: usize) -> Self {
+        Combination::Unit([(index, 1.0)])
+    }
+
+    /// Its (index, coef) pairs (coef 1 for a unit combination).
+    #[inline]
+    pub fn terms(&self) -> &[(usize, f64)] {
+        match self {
+            Combination::Unit(t) => t,
+            Combination::Sum(t) => t,
+        }
+    }
+
+    /// Σ coef·v[index] in the scalar of `v`; v[index] itself for a unit combination.
+    #[inline]
+    pub fn eval<S: nalgebra::RealField + Copy>(&self, v: &[S]) -> S {
+        match self {
+            Combination::Unit([(i, _)]) => v[*i],
+            Combination::Sum(t) => crate::kinematics::combination(t, v),
+        }
+    }
+
+    /// dst[base + index − first] += coef·x for every term with index ≥ `first` (the partial
+    /// velocities a frame's own coordinates add: `first` = 0 over all coordinates, m over the
+    /// elastic ones only).
+    #[inline]
+    pub fn scatter<S: nalgebra::RealField + Copy>(
+        &self,
+        dst: &mut [Vector3<S>],
+        base: usize,
+        first: usize,
+        x: Vector3<S>,
+    ) {
+        match self {
+            Combination::Unit([(i, _)]) => {
+                if *i >= first {
+                    dst[base + i - first] += x;
+                }
+            }
+            Combination::Sum(t) => {
+                for &(i, cf) in t.iter().filter(|(i, _)| *i >= first) {
+                    dst[base + i - first] += x * crate::kinematics::c::<S>(cf);
+                }
+            }
+        }
+    }
+}
 
 /// One frame of the chain: `parent` (None = inertial frame), the constant `offset` of its origin
 /// in the parent frame (m), and its motion.
@@ -42,10 +102,10 @@ pub(crate) struct FrameDef {
     /// The unit axis (parent frame) the frame turns about, and the angle it turns by as a
     /// combination of coordinates: a joint's or hinge's own coordinate, or a beam's tip slope.
     pub axis: Vector3<f64>,
-    pub turn: Terms,
+    pub turn: Combination,
     /// For a beam tip: the direction (parent frame) it slides along and the deflection as a
     /// combination of coordinates.
-    pub slide: Option<(Vector3<f64>, Terms)>,
+    pub slide: Option<(Vector3<f64>, Combination)>,
     /// K = [a]× for the unit axis a the frame turns about, and K²: constants of Rodrigues'
     /// formula, formed once here rather than in every kinematic pass.
     pub turn_k: Matrix3<f64>,
@@ -375,7 +435,7 @@ impl Model {
             parent,
             offset,
             Motion::Revolute { axis, coord },
-            vec![(coord, 1.0)],
+            Combination::unit(coord),
             None,
         )
     }
@@ -385,8 +445,8 @@ impl Model {
         parent: Option<usize>,
         offset: Vector3<f64>,
         motion: Motion,
-        turn: Terms,
-        slide: Option<(Vector3<f64>, Terms)>,
+        turn: Combination,
+        slide: Option<(Vector3<f64>, Combination)>,
     ) -> usize {
         let own = match motion {
             Motion::Revolute { coord, .. } => coord >= self.m,
@@ -554,14 +614,16 @@ impl Model {
         // The tip's deflection and slope: the last node's coordinates, or their rows of Φ.
         let (w_tip, theta_tip) = match &reduced {
             None => (
-                vec![(first + nodal - 2, 1.0)],
-                vec![(first + nodal - 1, 1.0)],
+                Combination::unit(first + nodal - 2),
+                Combination::unit(first + nodal - 1),
             ),
             Some(r) => {
-                let row = |i: usize| -> Terms {
-                    (0..coords)
-                        .map(|c| (first + c, r.basis.shapes[(i, c)]))
-                        .collect()
+                let row = |i: usize| {
+                    Combination::Sum(
+                        (0..coords)
+                            .map(|c| (first + c, r.basis.shapes[(i, c)]))
+                            .collect(),
+                    )
                 };
                 (row(nodal - 2), row(nodal - 1))
             }

@@ -3,7 +3,8 @@
 //! simulate` does: the integration and the analysis at 1001 rows) and optimised (as `flex
 //! optimize` does by default for this task: the polynomial start, refinement 15 → 31 → … → the
 //! task's 400 knots, the task's own settings). Reports the median, fastest and slowest wall
-//! time of each, the integrator's steps, the first natural frequency and the costs, so that the
+//! time of each (the meshes take turns, run by run, so that a shared machine's load falls on all
+//! alike), the integrator's steps, the first natural frequency and the costs, so that the
 //! reduced fine meshes can be compared with the 1-element model (docs/performance.md, "Fine
 //! meshes").
 //!
@@ -59,76 +60,127 @@ fn main() {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
     let base = load_task(&root.join("tasks/testbed-task1.toml")).unwrap_or_else(|e| panic!("{e}"));
 
-    println!("testbed-task1, simulate (+ analyse, 1001 rows) median of {reps}, optimize of {repeats} repeats");
-    println!();
-    println!("| mesh | coordinates | f1 (Hz) | f_max (Hz) | steps | simulate median (ms) | fastest | slowest | polynomial Strain | optimize median (s) | fastest | slowest | iterations | optimal J |");
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
-    for (elements, modes) in meshes {
-        let mut task = base.clone();
-        for j in &mut task.model.joints {
-            if let LinkDesc::Flexible(f) = &mut j.link {
-                f.elements = elements;
-                f.modes = modes;
+    struct Case {
+        mesh: String,
+        problem: Problem,
+        f1: f64,
+        f_max: f64,
+        steps: usize,
+        strain: f64,
+        sim: Vec<f64>,
+        opt: Vec<f64>,
+        iterations: usize,
+        optimum: f64,
+    }
+    let mut cases: Vec<Case> = meshes
+        .iter()
+        .map(|&(elements, modes)| {
+            let mut task = base.clone();
+            for j in &mut task.model.joints {
+                if let LinkDesc::Flexible(f) = &mut j.link {
+                    f.elements = elements;
+                    f.modes = modes;
+                }
             }
-        }
-        let problem = Problem::new(task).expect("problem");
-        let mut ws = problem.workspace();
-        let freq = problem
-            .model
-            .natural_modes(&mut ws, &problem.task.start, GravityStiffness::Include)
-            .expect("modes")
-            .frequencies_hz;
-        let input = QuinticInput::new(&problem).expect("quintic");
-        let t_end = problem.task.duration;
-        let samples: Vec<f64> = (0..1001).map(|k| t_end * k as f64 / 1000.0).collect();
-        let mut integ =
-            Integrator::new(problem.model.n_state(), integrator_options(&problem)).expect("cvode");
-        // One unmeasured run warms caches and the allocator.
-        let sol = simulate(&problem, &input, &mut integ).expect("simulate");
-        let strain = analyse(&problem, &sol, &input, &samples)
+            let problem = Problem::new(task).expect("problem");
+            let mut ws = problem.workspace();
+            let freq = problem
+                .model
+                .natural_modes(&mut ws, &problem.task.start, GravityStiffness::Include)
+                .expect("modes")
+                .frequencies_hz;
+            Case {
+                mesh: match modes {
+                    Some(k) => format!("{elements} elements, {k} modes"),
+                    None => format!("{elements} elements"),
+                },
+                f1: freq[0],
+                f_max: freq.last().copied().unwrap_or(0.0),
+                problem,
+                steps: 0,
+                strain: 0.0,
+                sim: Vec::new(),
+                opt: Vec::new(),
+                iterations: 0,
+                optimum: 0.0,
+            }
+        })
+        .collect();
+    // The meshes take turns, repetition by repetition, so that the machine's load (shared, and
+    // noisy) falls on all of them alike.
+    let samples = |p: &Problem| -> Vec<f64> {
+        let t_end = p.task.duration;
+        (0..1001).map(|k| t_end * k as f64 / 1000.0).collect()
+    };
+    for c in &mut cases {
+        // One unmeasured run warms caches and the allocator, and gives the counters.
+        let p = &c.problem;
+        let input = QuinticInput::new(p).expect("quintic");
+        let mut integ = Integrator::new(p.model.n_state(), integrator_options(p)).expect("cvode");
+        let sol = simulate(p, &input, &mut integ).expect("simulate");
+        c.steps = sol.stats().steps;
+        c.strain = analyse(p, &sol, &input, &samples(p))
             .expect("analyse")
             .costs
             .strain;
-        let steps = sol.stats().steps;
-        let mut sim: Vec<f64> = (0..reps)
-            .map(|_| {
-                let t0 = Instant::now();
-                let sol = simulate(&problem, &input, &mut integ).expect("simulate");
-                black_box(analyse(&problem, &sol, &input, &samples).expect("analyse"));
-                t0.elapsed().as_secs_f64()
-            })
-            .collect();
-        let (sm, sf, ss) = spread(&mut sim);
-        let mesh = match modes {
-            Some(k) => format!("{elements} elements, {k} modes"),
-            None => format!("{elements} elements"),
-        };
-        let opt = if run_optimize {
-            let s = Settings::for_problem(&problem);
-            let mut walls = Vec::new();
-            let mut last = (0, 0.0);
-            for _ in 0..repeats {
+    }
+    for _ in 0..reps {
+        for c in &mut cases {
+            let p = &c.problem;
+            let input = QuinticInput::new(p).expect("quintic");
+            let t0 = Instant::now();
+            let mut integ =
+                Integrator::new(p.model.n_state(), integrator_options(p)).expect("cvode");
+            let sol = simulate(p, &input, &mut integ).expect("simulate");
+            black_box(analyse(p, &sol, &input, &samples(p)).expect("analyse"));
+            c.sim.push(t0.elapsed().as_secs_f64());
+        }
+    }
+    if run_optimize {
+        for _ in 0..repeats {
+            for c in &mut cases {
+                let p = &c.problem;
+                let s = Settings::for_problem(p);
                 let t0 = Instant::now();
                 let knots = s.levels()[0];
-                let values = initial_guess(&problem, knots, Mode::Free).expect("initial guess");
-                let res = optimize(&problem, &s, Some(Start { knots, values }), |_| true)
-                    .expect("optimize");
-                walls.push(t0.elapsed().as_secs_f64());
-                last = (res.iterations, res.cost.total);
+                let values = initial_guess(p, knots, Mode::Free).expect("initial guess");
+                let res =
+                    optimize(p, &s, Some(Start { knots, values }), |_| true).expect("optimize");
+                c.opt.push(t0.elapsed().as_secs_f64());
+                c.iterations = res.iterations;
+                c.optimum = res.cost.total;
             }
-            let (om, of, os) = spread(&mut walls);
-            format!("{om:.2} | {of:.2} | {os:.2} | {} | {:.4e}", last.0, last.1)
-        } else {
+        }
+    }
+
+    println!(
+        "testbed-task1: simulate + analyse (1001 rows), {reps} runs; optimize, {repeats} runs; the meshes interleaved"
+    );
+    println!();
+    println!("| mesh | coordinates | f1 (Hz) | f_max (Hz) | steps | simulate median (ms) | fastest | slowest | polynomial Strain | optimize median (s) | fastest | slowest | iterations | optimal J |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    for c in &mut cases {
+        let (sm, sf, ss) = spread(&mut c.sim);
+        let opt = if c.opt.is_empty() {
             "– | – | – | – | –".to_owned()
+        } else {
+            let (om, of, os) = spread(&mut c.opt);
+            format!(
+                "{om:.2} | {of:.2} | {os:.2} | {} | {:.4e}",
+                c.iterations, c.optimum
+            )
         };
         println!(
-            "| {mesh} | {} | {:.6} | {:.1} | {steps} | {:.2} | {:.2} | {:.2} | {strain:.6e} | {opt} |",
-            problem.model.n_elastic(),
-            freq[0],
-            freq.last().copied().unwrap_or(0.0),
+            "| {} | {} | {:.6} | {:.1} | {} | {:.2} | {:.2} | {:.2} | {:.6e} | {opt} |",
+            c.mesh,
+            c.problem.model.n_elastic(),
+            c.f1,
+            c.f_max,
+            c.steps,
             1e3 * sm,
             1e3 * sf,
-            1e3 * ss
+            1e3 * ss,
+            c.strain
         );
     }
 }
