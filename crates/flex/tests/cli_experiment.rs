@@ -93,7 +93,7 @@ fn run_experiment_polynomial() {
 
 /// A pluck test writes t, M1, M2 at 100 Hz; identification on it recovers the plant's first
 /// frequency (within 2 %) and writes an identified.toml that `flex modes` reads back with the
-/// reported frequencies (to the 6 decimals modes prints).
+/// reported frequencies and the measured first-mode damping.
 #[test]
 fn vibration_test_and_identify() {
     let dir = temp_dir("identify");
@@ -147,6 +147,14 @@ fn vibration_test_and_identify() {
     for (a, b) in back.iter().zip(&after) {
         assert!((a - b).abs() < 1e-9 * b, "{back:?} vs {after:?}");
     }
+    // The measured damping is written as the link's structural damping, chosen so that the
+    // identified model's first mode has the measured ratio.
+    let toml = std::fs::read_to_string(out.join("identified.toml")).unwrap();
+    assert!(toml.contains("damping_ratio = "), "{toml}");
+    let zeta = sum["damping_ratio"].as_f64().unwrap();
+    let first = numbers(&v["damping_ratios"])[0];
+    assert!((first - zeta).abs() < 1e-9 * zeta, "{first} vs measured {zeta}");
+    assert!(sum["link_damping_ratio"].as_f64().unwrap() > 0.0);
 }
 
 /// Bad input exits 2 with a message saying what is wrong, and writes nothing.
