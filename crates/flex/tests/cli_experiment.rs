@@ -153,7 +153,10 @@ fn vibration_test_and_identify() {
     assert!(toml.contains("damping_ratio = "), "{toml}");
     let zeta = sum["damping_ratio"].as_f64().unwrap();
     let first = numbers(&v["damping_ratios"])[0];
-    assert!((first - zeta).abs() < 1e-9 * zeta, "{first} vs measured {zeta}");
+    assert!(
+        (first - zeta).abs() < 1e-9 * zeta,
+        "{first} vs measured {zeta}"
+    );
     assert!(sum["link_damping_ratio"].as_f64().unwrap() > 0.0);
 }
 
