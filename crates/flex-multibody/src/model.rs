@@ -4,7 +4,8 @@
 //! frames), rigid bodies fixed to frames, and the beams' mass, lumped *exactly* at Gauss points:
 //! the kinetic-energy integrands of a cubic Hermite beam are polynomials of degree 6 along the
 //! beam, so 4-point Gauss–Legendre quadrature per element reproduces the consistent mass matrix
-//! and every inertial coupling term without approximation.
+//! and every inertial coupling term without approximation. A beam that keeps modal coordinates
+//! has its inertia carried, just as exactly, by K + 2 points (`reduction::modal_mass_points`).
 
 use crate::desc::{BodyDesc, ChainDesc, FlexLinkDesc, LinkDesc, Site};
 use crate::reduction;
@@ -297,7 +298,8 @@ impl BeamInfo {
 ///
 /// Generalised coordinates q = (q_r, q_e): the m joint angles (rad) in chain order, then the s
 /// elastic coordinates link by link: a virtual hinge's rotation (rad) first, then the beam's
-/// (deflection m, slope rad) of each node root to tip. The state is x = (q_r, q_e, q̇_r, q̇_e).
+/// (deflection m, slope rad) of each node root to tip, or its modal amplitudes (m) when the link
+/// keeps `modes`. The state is x = (q_r, q_e, q̇_r, q̇_e).
 #[derive(Debug, Clone)]
 pub struct Model {
     desc: ChainDesc,
