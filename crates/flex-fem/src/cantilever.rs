@@ -107,12 +107,15 @@ fn check_square_symmetric(name: &'static str, a: &DMatrix<f64>) -> Result<(), Fe
     Ok(())
 }
 
+/// A symmetric pencil (K, M).
+pub(crate) type Pencil = (DMatrix<f64>, DMatrix<f64>);
+
 /// The pencil (K, M) of a generalized symmetric eigenproblem, checked square, finite, symmetric
 /// to rounding and of equal size, and symmetrised exactly; None for an empty one.
 pub(crate) fn symmetric_pencil(
     k: &DMatrix<f64>,
     m: &DMatrix<f64>,
-) -> Result<Option<(DMatrix<f64>, DMatrix<f64>)>, FemError> {
+) -> Result<Option<Pencil>, FemError> {
     check_square_symmetric("stiffness matrix", k)?;
     check_square_symmetric("mass matrix", m)?;
     let n = m.nrows();
