@@ -7,6 +7,7 @@ use nalgebra::{DMatrix, SymmetricEigen};
 
 use crate::beam::Beam;
 use crate::error::FemError;
+use crate::modal::generalized_eigen_faer;
 
 /// A rigid body attached at the beam tip, with its centre of mass on the tip node.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -57,11 +58,12 @@ pub fn mass_matrix_with_tip(beam: &Beam, tip: &TipBody) -> Result<DMatrix<f64>, 
     Ok(m)
 }
 
-/// Natural frequencies and mode shapes of the clamped beam carrying `tip`, from K φ = ω² M φ.
+/// Natural frequencies and mode shapes of the clamped beam carrying `tip`, from K φ = ω² M φ
+/// (the assembled finite-element eigenproblem, solved by faer: [`generalized_eigen_faer`]).
 pub fn cantilever_modes(beam: &Beam, tip: &TipBody) -> Result<Modes, FemError> {
     let m = mass_matrix_with_tip(beam, tip)?;
     let k = beam.stiffness_matrix();
-    let (omega2, mut shapes) = generalized_eigen(&k, &m)?;
+    let (omega2, mut shapes) = generalized_eigen_faer(&k, &m)?;
     let (w, _) = beam.tip_dofs()?;
     for mut col in shapes.column_iter_mut() {
         if col[w] < 0.0 {
@@ -105,6 +107,30 @@ fn check_square_symmetric(name: &'static str, a: &DMatrix<f64>) -> Result<(), Fe
     Ok(())
 }
 
+/// A symmetric pencil (K, M).
+pub(crate) type Pencil = (DMatrix<f64>, DMatrix<f64>);
+
+/// The pencil (K, M) of a generalized symmetric eigenproblem, checked square, finite, symmetric
+/// to rounding and of equal size, and symmetrised exactly; None for an empty one.
+pub(crate) fn symmetric_pencil(
+    k: &DMatrix<f64>,
+    m: &DMatrix<f64>,
+) -> Result<Option<Pencil>, FemError> {
+    check_square_symmetric("stiffness matrix", k)?;
+    check_square_symmetric("mass matrix", m)?;
+    let n = m.nrows();
+    if k.nrows() != n {
+        return Err(FemError::WrongDofCount {
+            expected: n,
+            found: k.nrows(),
+        });
+    }
+    if n == 0 {
+        return Ok(None);
+    }
+    Ok(Some(((k + k.transpose()) * 0.5, (m + m.transpose()) * 0.5)))
+}
+
 /// Solves the generalized symmetric eigenproblem K φ = ω² M φ.
 ///
 /// `k` (stiffness) must be symmetric; `m` (mass) symmetric positive definite, else
@@ -120,20 +146,10 @@ pub fn generalized_eigen(
     k: &DMatrix<f64>,
     m: &DMatrix<f64>,
 ) -> Result<(Vec<f64>, DMatrix<f64>), FemError> {
-    check_square_symmetric("stiffness matrix", k)?;
-    check_square_symmetric("mass matrix", m)?;
-    let n = m.nrows();
-    if k.nrows() != n {
-        return Err(FemError::WrongDofCount {
-            expected: n,
-            found: k.nrows(),
-        });
-    }
-    if n == 0 {
+    let Some((k_sym, m_sym)) = symmetric_pencil(k, m)? else {
         return Ok((Vec::new(), DMatrix::zeros(0, 0)));
-    }
-    let m_sym = (m + m.transpose()) * 0.5;
-    let k_sym = (k + k.transpose()) * 0.5;
+    };
+    let n = m.nrows();
     let chol = m_sym.cholesky().ok_or(FemError::MassNotPositiveDefinite)?;
     let l = chol.l();
     let lt = l.transpose();

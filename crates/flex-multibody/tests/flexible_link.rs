@@ -61,6 +61,8 @@ fn forearm(arm: &Arm, elements: usize) -> JointDesc {
             mass_per_length: arm.rho_a,
             elements,
             hinge: None,
+            modes: None,
+            damping_ratio: 0.0,
             bodies: vec![body(
                 "tip",
                 Site::Tip,

@@ -865,6 +865,12 @@ mod tests {
             coarse_tol: None,
             coarse_tol_window: None,
             transfer_hessian: false,
+            method: Method::Bfgs,
+            newton: trust_region::Settings::default(),
+            coarse_decrease_tol: COARSE_DECREASE_TOL,
+            newton_max_unknowns: NEWTON_MAX_UNKNOWNS,
+            starts: StartSettings::polynomial_only(),
+            threads: None,
         }
     }
 
@@ -932,11 +938,14 @@ mod tests {
         let testbed = first_level(&load("testbed-task1"), None);
         assert_eq!(
             (testbed.iterations, testbed.stop),
-            (1, Stop::FunctionTolerance)
+            (1, LevelStop::FunctionTolerance)
         );
         let rem = load("remspatial");
         let plateau = first_level(&rem, None);
-        assert_eq!((plateau.iterations, plateau.stop), (4, Stop::MaxIterations));
+        assert_eq!(
+            (plateau.iterations, plateau.stop),
+            (4, LevelStop::MaxIterations)
+        );
         let given = Start {
             knots: 7,
             values: initial_guess(&rem, 7, Mode::Free).unwrap(),
@@ -944,7 +953,7 @@ mod tests {
         let from_start = first_level(&rem, Some(given));
         assert_eq!(
             (from_start.iterations, from_start.stop),
-            (1, Stop::FunctionTolerance)
+            (1, LevelStop::FunctionTolerance)
         );
     }
 
