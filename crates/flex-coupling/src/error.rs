@@ -42,6 +42,9 @@ pub enum CouplingError {
     /// An invalid planner or trajectory option.
     #[error("{0}")]
     Invalid(String),
+    /// The caller's watch stopped the computation.
+    #[error("stopped by the caller")]
+    Stopped,
     /// The dynamics could not be evaluated.
     #[error("dynamics: {0}")]
     Dynamics(#[from] DynamicsError),

@@ -6,6 +6,7 @@ use crate::error::CouplingError;
 use crate::matrix::CouplingEvaluator;
 use flex_multibody::Model;
 use rayon::prelude::*;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// Relative gap λ_max − λ_min (to the map's largest λ_max) below which a point's least-coupling
 /// direction is undefined: the two eigenvalues agree to round-off, e.g. where Q̃ vanishes.
@@ -116,14 +117,31 @@ impl CouplingMap {
     /// Evaluates Q̃ restricted to the two joints at every grid point, in parallel (one dynamics
     /// workspace per rayon worker).
     pub fn compute(model: &Model, spec: MapSpec) -> Result<Self, CouplingError> {
+        Self::compute_watched(model, spec, &|_| true)
+    }
+
+    /// [`CouplingMap::compute`] under a caller's watch: called with the fraction of the grid
+    /// done after every grid point (from the worker threads), it returns whether to go on;
+    /// false stops the computation with [`CouplingError::Stopped`].
+    pub fn compute_watched(
+        model: &Model,
+        spec: MapSpec,
+        watch: &(dyn Fn(f64) -> bool + Sync),
+    ) -> Result<Self, CouplingError> {
         spec.validate(model.n_rigid())?;
         let ev = CouplingEvaluator::new(model)?;
         let [ni, nj] = spec.grid;
-        let matrices = (0..ni * nj)
+        let total = ni * nj;
+        let done = AtomicUsize::new(0);
+        let matrices = (0..total)
             .into_par_iter()
             .map_init(
                 || (ev.scratch(), spec.base.clone()),
                 |(sc, q), idx| {
+                    let finished = done.fetch_add(1, Ordering::Relaxed);
+                    if !watch(finished as f64 / total as f64) {
+                        return Err(CouplingError::Stopped);
+                    }
                     let (a, b) = (idx % ni, idx / ni);
                     q[spec.joints[0]] = spec.axis_value(0, a);
                     q[spec.joints[1]] = spec.axis_value(1, b);

@@ -357,8 +357,16 @@ impl Lattice {
         let mut g_idx = [0; 2];
         for k in 0..2 {
             let d = goal[k] - start[k];
-            let steps = (d.abs() / grid_h[k]).round().max(1.0);
-            h[k] = if d == 0.0 { grid_h[k] } else { d.abs() / steps };
+            // A move of less than half a cell along an axis takes no lattice step along it (the
+            // goal node's exact coordinates still end the path): shrinking the spacing to the
+            // move instead would make a lattice of (range / move)² nodes, gigabytes for a
+            // move of a thousandth of a degree.
+            let steps = (d.abs() / grid_h[k]).round();
+            h[k] = if steps == 0.0 {
+                grid_h[k]
+            } else {
+                d.abs() / steps
+            };
             // Nodes below and above the start that stay inside the range (1e-9 of a cell of
             // slack so that a start or goal on the range's edge is a node).
             let below = ((start[k] - ranges[k].0) / h[k] + 1e-9).floor() as usize;
@@ -366,7 +374,7 @@ impl Lattice {
             n[k] = below + above + 1;
             origin[k] = start[k] - below as f64 * h[k];
             s_idx[k] = below;
-            g_idx[k] = if d == 0.0 {
+            g_idx[k] = if steps == 0.0 {
                 below
             } else if d > 0.0 {
                 below + steps as usize
@@ -506,6 +514,20 @@ pub fn plan(
     let h = lattice.h;
     let s_idx = lattice.index(lattice.start);
     let g_idx = lattice.index(lattice.goal);
+    if s_idx == g_idx {
+        // Start and goal within half a grid cell of each other: nothing to search.
+        return Ok(PlannedPath {
+            joints,
+            points: vec![start, goal],
+            corners: Vec::new(),
+            grid_points: vec![start, goal],
+            graph_cost: straight_cost,
+            cost: straight_cost,
+            straight_cost,
+            epsilon_weight: eps_w,
+            metric,
+        });
+    }
 
     let moves: Vec<(i64, i64)> = match options.connectivity {
         Connectivity::Eight => MOVES_8.to_vec(),

@@ -232,3 +232,29 @@ fn directional_metric_runs_along_least_coupling_lines() {
     );
     assert!(iso.graph_cost > 3.0 * path.graph_cost);
 }
+
+/// A move far smaller than a grid cell (1e-20 rad on one joint, a thousandth of a degree on
+/// both) is planned without a lattice of (range / move)² nodes: the old lattice shrank its
+/// spacing to the move and panicked allocating it. On a uniform map the path is the straight
+/// segment between the exact ends.
+#[test]
+fn tiny_moves_plan_without_a_huge_lattice() {
+    let spec = unit_square(21);
+    let map = CouplingMap::from_matrices(spec, vec![[1.0, 0.0, 1.0]; 441]).unwrap();
+    let options = PlanOptions::default();
+    for (start, goal) in [
+        ([0.1, 0.2], [0.9, 0.2 + 1e-20]),
+        ([0.5, 0.5], [0.5 + 1e-20, 0.5]),
+        ([0.3, 0.3], [0.3 + 1.7e-5, 0.3 - 1.7e-5]),
+    ] {
+        let path = plan(&map, start, goal, &options).unwrap();
+        assert_eq!(path.points[0], start);
+        assert_eq!(*path.points.last().unwrap(), goal);
+        let len = (goal[0] - start[0]).hypot(goal[1] - start[1]);
+        assert!(
+            (arc_length(&path.points) - len).abs() <= 1e-9 * len.max(1e-12),
+            "{start:?} → {goal:?}: length {} against {len}",
+            arc_length(&path.points)
+        );
+    }
+}

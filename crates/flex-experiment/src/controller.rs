@@ -23,6 +23,11 @@ pub struct PdGains {
 }
 
 impl PdGains {
+    /// The gains as `kp = [..] N·m/rad, kd = [..] N·m·s/rad` for messages.
+    pub fn describe(&self) -> String {
+        format!("kp = {:?} N·m/rad, kd = {:?} N·m·s/rad", self.kp, self.kd)
+    }
+
     /// Table 4.3: shoulder Kp = 6400, Kd = 150; elbow Kp = 500, Kd = 12.
     pub fn testbed() -> Self {
         PdGains {
@@ -167,6 +172,11 @@ impl PdController {
             qd_buf: vec![0.0; m],
             rd_buf: vec![0.0; m],
         })
+    }
+
+    /// The gains.
+    pub fn gains(&self) -> &PdGains {
+        &self.gains
     }
 
     /// The set points.

@@ -17,6 +17,10 @@ use flex_multibody::desc::ChainDesc;
 use flex_multibody::{GravityStiffness, Model, Workspace};
 use nalgebra::{DMatrix, DVector};
 
+/// Most RK4 sub-steps per control period: 1000 resolve a loop frequency of 1000 × the control
+/// rate, far beyond any gains a real controller at that rate could use.
+pub const MAX_SUBSTEPS: usize = 1000;
+
 /// Sensor imperfections of the emulated testbed.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SensorConfig {
@@ -215,6 +219,80 @@ impl EmulatedPlant {
     /// RK4 sub-steps per control period.
     pub fn substeps(&self) -> usize {
         self.substeps
+    }
+
+    /// Refines the RK4 sub-step for the closed loop under the PD `gains`, linearised about
+    /// each joint configuration of `configurations` (rad; e.g. samples of the desired
+    /// trajectory): M ẍ + (C + K_d) ẋ + (K + K_p) x = 0 over all coordinates, with the gains on
+    /// the joints. Stiff gains raise the loop's frequencies far above the locked-joint modes
+    /// the plant was built with (a light distal joint under a large K_p), and RK4 is unstable
+    /// beyond |λ| h ≈ 2.8; the sub-step is chosen so that |λ_max| h ≤ 1, as for the modes. The
+    /// sub-step only ever shrinks. Errors if the gains do not fit the model.
+    pub fn fit_step_to_loop(
+        &mut self,
+        gains: &crate::controller::PdGains,
+        configurations: &[Vec<f64>],
+    ) -> Result<()> {
+        let (m, s) = (self.model.n_rigid(), self.model.n_elastic());
+        let n = m + s;
+        if gains.kp.len() != m || gains.kd.len() != m {
+            return Err(input(format!(
+                "PD gains: need {m} proportional and {m} derivative gains"
+            )));
+        }
+        let mut stiffness = DMatrix::zeros(n, n);
+        let mut damping = DMatrix::zeros(n, n);
+        for j in 0..m {
+            stiffness[(j, j)] = gains.kp[j];
+            damping[(j, j)] = gains.kd[j];
+        }
+        if s > 0 {
+            stiffness
+                .view_mut((m, m), (s, s))
+                .copy_from(self.model.stiffness());
+            damping.view_mut((m, m), (s, s)).copy_from(&self.damping);
+        }
+        let zeros = vec![0.0; n];
+        let mut q = vec![0.0; n];
+        let mut omega_max = 0.0_f64;
+        for q_r in configurations {
+            if q_r.len() != m {
+                return Err(input(format!(
+                    "a configuration of {} angles for a plant with {m} joints",
+                    q_r.len()
+                )));
+            }
+            q[..m].copy_from_slice(q_r);
+            let (mass, _) = self.model.mass_and_nonlinear(&mut self.ws, &q, &zeros)?;
+            let lu = mass
+                .clone_owned()
+                .cholesky()
+                .ok_or(flex_multibody::DynamicsError::NotPositiveDefinite)?;
+            let mut a = DMatrix::zeros(2 * n, 2 * n);
+            a.view_mut((0, n), (n, n)).fill_with_identity();
+            a.view_mut((n, 0), (n, n))
+                .copy_from(&(-lu.solve(&stiffness)));
+            a.view_mut((n, n), (n, n)).copy_from(&(-lu.solve(&damping)));
+            let largest = a
+                .complex_eigenvalues()
+                .iter()
+                .fold(0.0_f64, |acc, l| acc.max(l.norm()));
+            if !largest.is_finite() {
+                return Err(crate::error::ExperimentError::Numerical(
+                    "the closed loop's eigenvalues are not finite".into(),
+                ));
+            }
+            omega_max = omega_max.max(largest);
+        }
+        let needed = (self.period * omega_max).ceil().max(1.0);
+        if needed > MAX_SUBSTEPS as f64 {
+            return Err(input(format!(
+                "the closed loop under the PD gains {} needs {needed} RK4 sub-steps per control period (at most {MAX_SUBSTEPS}): the gains are far too stiff for this plant",
+                gains.describe()
+            )));
+        }
+        self.substeps = self.substeps.max(needed as usize);
+        Ok(())
     }
 
     /// The true generalised coordinates q = (q_r, q_e) and rates (not what the sensors see).

@@ -16,6 +16,7 @@
 
 use crate::error::{input, Result};
 use flex_multibody::desc::{ChainDesc, LinkDesc};
+use flex_multibody::file::limits::{MAX_ELASTIC_COORDINATES, MAX_ELEMENTS};
 
 /// Which scalar of a link a parameter is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -59,7 +60,9 @@ impl ParamKind {
     fn admissible(self, v: f64) -> bool {
         match self {
             ParamKind::HingeRadius => v.is_finite() && v >= 0.0,
-            ParamKind::Elements => v.is_finite() && v >= 1.0 && v.fract() == 0.0 && v <= 1000.0,
+            ParamKind::Elements => {
+                v.is_finite() && v >= 1.0 && v.fract() == 0.0 && v <= MAX_ELEMENTS as f64
+            }
             _ => v.is_finite() && v > 0.0,
         }
     }
@@ -202,8 +205,22 @@ impl Param {
         }
         if self.kind == ParamKind::Elements {
             if let LinkDesc::Flexible(f) = &mut desc.joints[self.joint].link {
-                // admissible() guarantees a whole number in [1, 1000].
+                // admissible() guarantees a whole number in [1, MAX_ELEMENTS].
                 f.elements = value as usize;
+            }
+            let elastic: usize = desc
+                .joints
+                .iter()
+                .map(|j| match &j.link {
+                    LinkDesc::Flexible(f) => 2 * f.elements + usize::from(f.hinge.is_some()),
+                    LinkDesc::Rigid(_) => 0,
+                })
+                .sum();
+            if elastic > MAX_ELASTIC_COORDINATES {
+                return Err(input(format!(
+                    "parameter {}: {value} elements make {elastic} elastic coordinates, above the ceiling of {MAX_ELASTIC_COORDINATES}",
+                    self.full_name(desc)
+                )));
             }
             return Ok(());
         }

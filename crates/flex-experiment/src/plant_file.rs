@@ -5,6 +5,7 @@ use crate::emulated::{EmulatedConfig, SensorConfig};
 use crate::params::Param;
 use crate::plant::GaugeSite;
 use flex_multibody::desc::{ChainDesc, LinkDesc};
+use flex_multibody::file::limits::{read_input, MAX_TOML_BYTES};
 use flex_multibody::file::source::{KeyPath, Source};
 use flex_multibody::file::{load_referenced_model, FileError};
 use serde::Deserialize;
@@ -13,6 +14,16 @@ use std::path::Path;
 
 /// The testbed controller's rate (thesis §4.2.4), Hz.
 pub const DEFAULT_CONTROL_RATE: f64 = 4000.0;
+
+/// Highest control rate, Hz (`control_rate`; also the highest sample rate of a vibration
+/// test): 25 times the testbed's. Every control period costs at least one RK4 step of the
+/// truth model.
+pub const MAX_CONTROL_RATE: f64 = 100_000.0;
+
+/// Largest sensor noise (standard deviation) in each sensor's unit (`angle_noise` rad,
+/// `rate_noise` rad/s, `gauge_noise` N·m): far above any real sensor's, and low enough that
+/// the squares of the gauge readings (the strain-energy estimate) stay finite.
+pub const MAX_NOISE: f64 = 1e3;
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -87,8 +98,7 @@ pub fn ideal_plant(desc: &ChainDesc) -> EmulatedConfig {
 
 /// Reads and validates the plant file at `path` and the model file it names.
 pub fn load_plant(path: &Path) -> Result<EmulatedConfig, FileError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| FileError::whole_file(path, format!("cannot read plant file: {e}")))?;
+    let text = read_input(path, MAX_TOML_BYTES, "plant file")?;
     parse_plant(&text, path)
 }
 
@@ -107,7 +117,14 @@ pub fn parse_plant(text: &str, path: &Path) -> Result<EmulatedConfig, FileError>
     let (_, mut truth) = load_referenced_model(&src, &model_key, &model_name)?;
 
     let rate = match raw.control_rate {
-        Some(r) => src.positive(&root.key("control_rate"), r, "Hz")?,
+        Some(r) => {
+            let k = root.key("control_rate");
+            let r = src.positive(&k, r, "Hz")?;
+            if r > MAX_CONTROL_RATE {
+                return Err(src.error(&k, format!("at most {MAX_CONTROL_RATE} Hz, got {r} Hz")));
+            }
+            r
+        }
         None => DEFAULT_CONTROL_RATE,
     };
     let damping_ratio = match raw.damping_ratio {
@@ -136,7 +153,14 @@ pub fn parse_plant(text: &str, path: &Path) -> Result<EmulatedConfig, FileError>
         Some(rs) => {
             let k = root.key("sensors");
             let nn = |name: &str, v: Option<f64>, unit: &str| -> Result<f64, FileError> {
-                v.map_or(Ok(0.0), |x| src.non_negative(&k.key(name), x, unit))
+                let x = v.map_or(Ok(0.0), |x| src.non_negative(&k.key(name), x, unit))?;
+                if x > MAX_NOISE {
+                    return Err(src.error(
+                        &k.key(name),
+                        format!("a noise standard deviation of at most {MAX_NOISE} {unit}, got {x} {unit}"),
+                    ));
+                }
+                Ok(x)
             };
             if rs.encoder_counts == Some(0) {
                 return Err(src.error(

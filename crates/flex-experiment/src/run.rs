@@ -3,7 +3,7 @@
 //! fig. 4.14) and the measured objective costs (tables 4.6 and 4.8).
 
 use crate::controller::PdController;
-use crate::error::{input, Result};
+use crate::error::{input, ExperimentError, Result};
 use crate::gauges::GaugeEstimator;
 use crate::plant::{GaugeSite, Plant};
 use crate::records::Table;
@@ -72,6 +72,11 @@ impl ExperimentLog {
     }
 }
 
+/// How far (rad) a measured joint angle may stray from its set point before the run is called
+/// diverged: an unstable loop grows without bound and passes it within a few periods of its
+/// oscillation, while the worst tracking of the thesis's runs (table 4.4) is below 1°.
+pub const DIVERGENCE_ANGLE: f64 = std::f64::consts::FRAC_PI_4;
+
 /// Runs `controller` on `plant` for `duration` s, logging every `log_period` s (which must be a
 /// whole number of control periods, to 1e-9 relative). The first row is the reading at t = 0.
 pub fn run_trajectory(
@@ -80,6 +85,21 @@ pub fn run_trajectory(
     joints: Vec<String>,
     duration: f64,
     log_period: f64,
+) -> Result<ExperimentLog> {
+    run_trajectory_watched(plant, controller, joints, duration, log_period, &|_| true)
+}
+
+/// [`run_trajectory`] under a caller's watch: called with the fraction of the run done at
+/// every log row, it returns whether to go on (false stops the run with an error). A run whose
+/// joints stray more than [`DIVERGENCE_ANGLE`] from their set points, or whose dynamics fail,
+/// has diverged: an error naming the gains.
+pub fn run_trajectory_watched(
+    plant: &mut dyn Plant,
+    controller: &mut PdController,
+    joints: Vec<String>,
+    duration: f64,
+    log_period: f64,
+    watch: &(dyn Fn(f64) -> bool + Sync),
 ) -> Result<ExperimentLog> {
     let dt = plant.period();
     let ratio = log_period / dt;
@@ -123,12 +143,49 @@ pub fn run_trajectory(
                 moments: meas.moments.clone(),
             });
         };
+    let rate = 1.0 / dt;
+    let diverged = |controller: &PdController, why: String| {
+        ExperimentError::Numerical(format!(
+            "the closed loop diverged {why}: the PD gains {} are unstable on this plant at its {rate} Hz control rate (lower the gains or raise the plant's control_rate)",
+            controller.gains().describe()
+        ))
+    };
     record(&mut log, controller, plant.measurement());
     for k in 1..=ticks {
         controller.torque(plant.measurement(), &mut tau);
-        let meas = plant.step(&tau)?;
+        let meas = match plant.step(&tau) {
+            Ok(meas) => meas,
+            Err(ExperimentError::Dynamics(e)) => {
+                return Err(diverged(
+                    controller,
+                    format!("at t = {:.4} s ({e})", k as f64 * dt),
+                ))
+            }
+            Err(e) => return Err(e),
+        };
         if k % every == 0 {
             record(&mut log, controller, meas);
+            let row = log.rows.last().expect("a row was just recorded");
+            let far = (0..m).find(|&j| {
+                let e = (row.q[j] - row.q_cmd[j]).abs();
+                !(e <= DIVERGENCE_ANGLE)
+            });
+            if let Some(j) = far {
+                return Err(diverged(
+                    controller,
+                    format!(
+                        "at t = {:.4} s (joint {} is {:.1}° from its set point)",
+                        row.t,
+                        log.joints[j],
+                        (row.q[j] - row.q_cmd[j]).abs().to_degrees()
+                    ),
+                ));
+            }
+            if !watch(k as f64 / ticks as f64) {
+                return Err(ExperimentError::Numerical(
+                    "run stopped by the caller".into(),
+                ));
+            }
         }
     }
     Ok(log)

@@ -50,6 +50,40 @@ pub const STRIKE_VELOCITY: f64 = 0.2;
 /// Hinge rate after the slap, rad/s.
 pub const SLAP_RATE: f64 = 0.5;
 
+/// Longest vibration record, s (`run-experiment --test --duration`; the thesis's are 20 s).
+pub const MAX_RECORD_DURATION: f64 = 1000.0;
+/// Most samples of a vibration record (duration × rate + 1).
+pub const MAX_RECORD_SAMPLES: usize = 1_000_000;
+
+/// The number of samples of a record of `duration` s at `sample_rate` Hz (duration × rate + 1),
+/// checked: both positive and finite, the duration at most [`MAX_RECORD_DURATION`], the rate at
+/// most [`crate::plant_file::MAX_CONTROL_RATE`], the samples at most [`MAX_RECORD_SAMPLES`].
+pub fn check_record_length(duration: f64, sample_rate: f64) -> Result<usize> {
+    if !(sample_rate.is_finite() && sample_rate > 0.0 && duration.is_finite() && duration > 0.0) {
+        return Err(input(format!(
+            "vibration test: duration ({duration} s) and sample rate ({sample_rate} Hz) must be positive"
+        )));
+    }
+    if duration > MAX_RECORD_DURATION {
+        return Err(input(format!(
+            "vibration test: at most {MAX_RECORD_DURATION} s of record, got {duration} s"
+        )));
+    }
+    let rate_max = crate::plant_file::MAX_CONTROL_RATE;
+    if sample_rate > rate_max {
+        return Err(input(format!(
+            "vibration test: a sample rate of at most {rate_max} Hz, got {sample_rate} Hz"
+        )));
+    }
+    let samples = (duration * sample_rate).round() + 1.0;
+    if samples > MAX_RECORD_SAMPLES as f64 {
+        return Err(input(format!(
+            "vibration test: at most {MAX_RECORD_SAMPLES} samples (duration × rate), got {samples}"
+        )));
+    }
+    Ok(samples as usize)
+}
+
 /// Records `duration` s of free vibration at `sample_rate` Hz after `excitation`, with the
 /// joints at `q_r` (rad). The record starts at the release (t = 0).
 pub fn vibration_test(
@@ -59,11 +93,20 @@ pub fn vibration_test(
     duration: f64,
     sample_rate: f64,
 ) -> Result<GaugeRecord> {
-    if !(sample_rate.is_finite() && sample_rate > 0.0 && duration.is_finite() && duration > 0.0) {
-        return Err(input(format!(
-            "vibration test: duration ({duration} s) and sample rate ({sample_rate} Hz) must be positive"
-        )));
-    }
+    vibration_test_watched(config, q_r, excitation, duration, sample_rate, &|_| true)
+}
+
+/// [`vibration_test`] under a caller's watch: called with the fraction of the record done
+/// after every sample, it returns whether to go on (false stops the test with an error).
+pub fn vibration_test_watched(
+    config: &EmulatedConfig,
+    q_r: &[f64],
+    excitation: Excitation,
+    duration: f64,
+    sample_rate: f64,
+    watch: &(dyn Fn(f64) -> bool + Sync),
+) -> Result<GaugeRecord> {
+    let samples = check_record_length(duration, sample_rate)?;
     if config.gauges.is_empty() {
         return Err(input("vibration test: the plant has no strain gauges"));
     }
@@ -145,12 +188,16 @@ pub fn vibration_test(
         }
     };
     plant.set_elastic(qe.as_slice(), qde.as_slice())?;
-    let samples = (duration * sample_rate).round() as usize + 1;
     let g = plant.gauges().len();
     let mut t = Vec::with_capacity(samples);
     let mut moments = vec![Vec::with_capacity(samples); g];
     let zeros_tau = vec![0.0; m];
     for k in 0..samples {
+        if !watch(k as f64 / samples as f64) {
+            return Err(ExperimentError::Numerical(
+                "vibration test: stopped by the caller".into(),
+            ));
+        }
         let meas = if k == 0 {
             plant.measurement()
         } else {

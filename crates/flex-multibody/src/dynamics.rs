@@ -17,6 +17,11 @@ pub enum DynamicsError {
     /// The elastic (or full) mass matrix is not positive definite at this configuration.
     #[error("the mass matrix is not positive definite (a degenerate configuration or a massless elastic coordinate)")]
     NotPositiveDefinite,
+    /// The linearised stiffness about rest is not positive definite (natural modes): the
+    /// structure is unstable there, e.g. a soft hinge that gravity buckles. `lowest` is the
+    /// lowest ω², 1/s² (≤ 0).
+    #[error("{}", stiffness_message(.lowest, .with_gravity))]
+    StiffnessNotPositiveDefinite { lowest: f64, with_gravity: bool },
     /// A non-finite value (NaN or infinity) appeared in the state, the input or the result.
     #[error("non-finite value in the {0}")]
     NonFinite(&'static str),
@@ -42,6 +47,19 @@ pub enum DynamicsError {
         got: usize,
         expected: usize,
     },
+}
+
+/// The message of [`DynamicsError::StiffnessNotPositiveDefinite`].
+fn stiffness_message(lowest: &f64, with_gravity: &bool) -> String {
+    if *with_gravity {
+        format!(
+            "the linearised stiffness K + K_g (structure plus gravity) is not positive definite at these joint angles (lowest ω² = {lowest:.4e} 1/s²): the arm buckles under its own weight here, a hinge or beam too soft for its load (the structural frequencies alone leave gravity out)"
+        )
+    } else {
+        format!(
+            "the stiffness K is not positive definite (lowest ω² = {lowest:.4e} 1/s²): an elastic coordinate has no stiffness"
+        )
+    }
 }
 
 /// Checks a slice's length.

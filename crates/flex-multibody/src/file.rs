@@ -7,6 +7,7 @@
 
 mod build;
 mod check;
+pub mod limits;
 mod raw;
 pub mod source;
 
@@ -63,8 +64,7 @@ impl FileError {
 
 /// Reads, parses and validates the model file at `path`.
 pub fn load_model(path: &Path) -> Result<ChainDesc, FileError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| FileError::whole_file(path, format!("cannot read model file: {e}")))?;
+    let text = limits::read_input(path, limits::MAX_TOML_BYTES, "model file")?;
     parse_model(&text, path)
 }
 
@@ -82,12 +82,13 @@ pub fn load_referenced_model(
         .parent()
         .unwrap_or_else(|| Path::new(""))
         .join(model_name);
-    let text = std::fs::read_to_string(&model_path).map_err(|e| {
-        src.error(
-            key,
-            format!("cannot read model file {}: {e}", model_path.display()),
-        )
-    })?;
+    let text =
+        limits::read_input(&model_path, limits::MAX_TOML_BYTES, "model file").map_err(|e| {
+            src.error(
+                key,
+                format!("model file {}: {}", model_path.display(), e.message),
+            )
+        })?;
     let model = parse_model(&text, &model_path)?;
     Ok((model_path, model))
 }

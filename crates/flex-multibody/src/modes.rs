@@ -68,9 +68,15 @@ impl Model {
         let mee = ws.f.mass.view((m, m), (s, s)).clone_owned();
         let (w2, shapes) = flex_fem::cantilever::generalized_eigen(&k_eff, &mee)
             .map_err(|_| DynamicsError::NotPositiveDefinite)?;
-        // NaN counts as not positive.
-        if w2.iter().any(|&v| v.is_nan() || v <= 0.0) {
-            return Err(DynamicsError::NotPositiveDefinite);
+        if w2.iter().any(|v| v.is_nan()) {
+            return Err(DynamicsError::NonFinite("natural frequencies"));
+        }
+        // M_ee is positive definite (the Cholesky above): a non-positive ω² is the stiffness's.
+        if let Some(&lowest) = w2.first().filter(|&&v| v <= 0.0) {
+            return Err(DynamicsError::StiffnessNotPositiveDefinite {
+                lowest,
+                with_gravity: gravity == GravityStiffness::Include && self.gravity.norm() > 0.0,
+            });
         }
         Ok(Modes {
             frequencies_hz: w2

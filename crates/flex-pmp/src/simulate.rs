@@ -78,7 +78,18 @@ pub struct StateOde<'a, I: JointInput> {
     u: Vec<f64>,
     xdot: Vec<f64>,
     fx: DMatrix<f64>,
+    watch: Option<&'a Watch<'a>>,
+    calls: usize,
 }
+
+/// A caller's watch over a long computation: called now and then with the fraction done (in
+/// [0, 1]), it returns whether to go on; `false` stops the computation with an error. It is how
+/// a command shows progress and honours Ctrl-C without the library knowing either.
+pub type Watch<'a> = dyn Fn(f64) -> bool + Sync + 'a;
+
+/// Right-hand sides between calls of a [`Watch`] during an integration: a watch costs a call
+/// and an atomic load, small against 64 evaluations of the dynamics.
+const WATCH_EVERY: usize = 64;
 
 impl<'a, I: JointInput> StateOde<'a, I> {
     /// The state equation of `problem` driven by `input`.
@@ -91,6 +102,18 @@ impl<'a, I: JointInput> StateOde<'a, I> {
             u: vec![0.0; m],
             xdot: vec![0.0; n],
             fx: DMatrix::zeros(n, n),
+            watch: None,
+            calls: 0,
+        }
+    }
+
+    /// The same, calling `watch` with the fraction t/T of the integration done every
+    /// [`WATCH_EVERY`] right-hand sides; when it returns false the integration stops with a
+    /// fatal callback error.
+    pub fn watched(problem: &'a Problem, input: &'a I, watch: &'a Watch<'a>) -> Self {
+        StateOde {
+            watch: Some(watch),
+            ..StateOde::new(problem, input)
         }
     }
 }
@@ -107,6 +130,12 @@ impl<I: JointInput> OdeSystem for StateOde<'_, I> {
     }
 
     fn rhs(&mut self, t: f64, y: &[f64], ydot: &mut [f64]) -> Result<(), CallbackError> {
+        if let Some(watch) = self.watch {
+            self.calls += 1;
+            if self.calls % WATCH_EVERY == 0 && !watch(t / self.problem.task.duration) {
+                return Err(CallbackError::Fatal("stopped by the caller".into()));
+            }
+        }
         self.input.accel(t, &mut self.u);
         self.problem
             .model
@@ -150,8 +179,19 @@ pub fn simulate_and_analyse<I: JointInput>(
     input: &I,
     sample_times: &[f64],
 ) -> Result<(Analysis, Stats), SimError> {
+    simulate_and_analyse_watched(problem, input, sample_times, &|_| true)
+}
+
+/// [`simulate_and_analyse`] under a caller's [`Watch`] (progress, and a way to stop it).
+pub fn simulate_and_analyse_watched<I: JointInput>(
+    problem: &Problem,
+    input: &I,
+    sample_times: &[f64],
+    watch: &Watch,
+) -> Result<(Analysis, Stats), SimError> {
     let mut integrator = Integrator::new(problem.model.n_state(), integrator_options(problem))?;
-    let solution = simulate(problem, input, &mut integrator)?;
+    let mut ode = StateOde::watched(problem, input, watch);
+    let solution = integrator.solve(&mut ode, 0.0, &problem.x0, problem.task.duration)?;
     let analysis = analyse(problem, &solution, input, sample_times)?;
     Ok((analysis, *solution.stats()))
 }

@@ -11,6 +11,7 @@ use std::path::{Path, PathBuf};
 
 use flex_cvode::Method;
 use flex_multibody::desc::ChainDesc;
+use flex_multibody::file::limits::{read_input, MAX_TOML_BYTES};
 use flex_multibody::file::source::{KeyPath, Source};
 use flex_multibody::file::{load_referenced_model, FileError};
 use serde::Deserialize;
@@ -25,6 +26,36 @@ pub const DEFAULT_MAX_STEPS: usize = 200_000;
 /// Jacobian, the fastest of the three on every benchmark task at the default tolerances
 /// (docs/performance.md, "Simulation").
 pub const DEFAULT_METHOD: Method = Method::AdamsNewton;
+
+/// Most interior knots of a task (`knots`, `--knots`): the optimiser's unknowns are knots ×
+/// moving joints, and its dense quasi-Newton matrix grows as their square (2000 knots of three
+/// joints: 290 MB).
+pub const MAX_KNOTS: usize = 2000;
+/// Longest maneuver, s (`duration`): the thesis's take 1–4 s; every sample, knot and control
+/// period of a run scales with it.
+pub const MAX_DURATION: f64 = 1000.0;
+/// Loosest relative tolerance of the integrator: beyond 1 % the step-size control no longer
+/// resolves the vibration the costs measure (at rtol = 1e10 the energy check fails by 100 %).
+pub const MAX_RTOL: f64 = 1e-2;
+/// Loosest absolute tolerance of the integrator (rad, m, and their rates).
+pub const MAX_ATOL: f64 = 1e-2;
+/// Most integrator steps per integration (`max_steps`).
+pub const MAX_MAX_STEPS: usize = 10_000_000;
+
+/// Checks a knot count: between 1 and [`MAX_KNOTS`]; the message says what is wrong.
+pub fn check_knots(knots: usize) -> Result<usize, String> {
+    if knots < 1 {
+        Err(format!(
+            "must be an integer ≥ 1 (interior spline knots), got {knots}"
+        ))
+    } else if knots > MAX_KNOTS {
+        Err(format!(
+            "at most {MAX_KNOTS} interior spline knots, got {knots}"
+        ))
+    } else {
+        Ok(knots)
+    }
+}
 
 /// The task-file spellings of the methods, in the order the error message lists them.
 const METHOD_NAMES: [(&str, Method); 3] = [
@@ -143,8 +174,7 @@ struct RawIntegrator {
 
 /// Reads and validates the task file at `path` and the model file it names.
 pub fn load_task(path: &Path) -> Result<Task, FileError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| FileError::whole_file(path, format!("cannot read task file: {e}")))?;
+    let text = read_input(path, MAX_TOML_BYTES, "task file")?;
     parse_task(&text, path)
 }
 
@@ -152,8 +182,7 @@ pub fn load_task(path: &Path) -> Result<Task, FileError> {
 /// task names), else as a model file: the model, and the task when it is one. Model files have
 /// no such key, so this decides which loader's messages the user sees.
 pub fn load_model_or_task(path: &Path) -> Result<(ChainDesc, Option<Task>), FileError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| FileError::whole_file(path, format!("cannot read: {e}")))?;
+    let text = read_input(path, MAX_TOML_BYTES, "model or task file")?;
     if has_top_level_model_key(&text) {
         let task = parse_task(&text, path)?;
         Ok((task.model.clone(), Some(task)))
@@ -195,19 +224,21 @@ pub fn parse_task(text: &str, path: &Path) -> Result<Task, FileError> {
     let duration = {
         let k = root.key("duration");
         let v = src.required(raw.duration, &k, "maneuver duration T, s > 0")?;
-        src.positive(&k, v, "s")?
+        let v = src.positive(&k, v, "s")?;
+        if v > MAX_DURATION {
+            return Err(src.error(
+                &k,
+                format!("at most {MAX_DURATION} s (the ceiling of a task), got {v} s"),
+            ));
+        }
+        v
     };
     let knots = src.required(
         raw.knots,
         &root.key("knots"),
         "number of interior spline knots, integer ≥ 1",
     )?;
-    if knots < 1 {
-        return Err(src.error(
-            &root.key("knots"),
-            format!("must be an integer ≥ 1 (interior spline knots), got {knots}"),
-        ));
-    }
+    check_knots(knots).map_err(|m| src.error(&root.key("knots"), m))?;
     let alpha = positive(
         "alpha",
         raw.alpha,
@@ -235,13 +266,23 @@ pub fn parse_task(text: &str, path: &Path) -> Result<Task, FileError> {
                     }
                 },
             };
-            let rtol = src.positive(&k.key("rtol"), ri.rtol.unwrap_or(DEFAULT_RTOL), "")?;
-            let atol = src.positive(&k.key("atol"), ri.atol.unwrap_or(DEFAULT_ATOL), "")?;
+            let tolerance = |name: &str, v: f64, max: f64| -> Result<f64, FileError> {
+                let v = src.positive(&k.key(name), v, "")?;
+                if v > max {
+                    return Err(src.error(
+                        &k.key(name),
+                        format!("must lie in (0, {max:e}], got {v:e}: a looser tolerance does not resolve the vibration"),
+                    ));
+                }
+                Ok(v)
+            };
+            let rtol = tolerance("rtol", ri.rtol.unwrap_or(DEFAULT_RTOL), MAX_RTOL)?;
+            let atol = tolerance("atol", ri.atol.unwrap_or(DEFAULT_ATOL), MAX_ATOL)?;
             let max_steps = ri.max_steps.unwrap_or(DEFAULT_MAX_STEPS);
-            if max_steps < 1 {
+            if !(1..=MAX_MAX_STEPS).contains(&max_steps) {
                 return Err(src.error(
                     &k.key("max_steps"),
-                    format!("must be an integer ≥ 1, got {max_steps}"),
+                    format!("must be an integer in [1, {MAX_MAX_STEPS}], got {max_steps}"),
                 ));
             }
             IntegratorSettings {

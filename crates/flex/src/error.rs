@@ -1,5 +1,5 @@
 //! Command errors and their exit codes: 2 for bad input (a broken file, an impossible request),
-//! 1 for a failure of the computation itself.
+//! 1 for a failure of the computation itself, 130 for an interrupted run.
 
 use std::fmt;
 
@@ -10,6 +10,8 @@ pub enum CliError {
     Input(String),
     /// The computation failed: exit code 1.
     Failed(String),
+    /// Ctrl-C (or SIGTERM) stopped the run: exit code 130 ([`crate::cancel`]).
+    Interrupted(String),
 }
 
 impl CliError {
@@ -17,6 +19,7 @@ impl CliError {
         match self {
             CliError::Input(_) => 2,
             CliError::Failed(_) => 1,
+            CliError::Interrupted(_) => crate::cancel::EXIT_INTERRUPTED,
         }
     }
 }
@@ -24,7 +27,7 @@ impl CliError {
 impl fmt::Display for CliError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            CliError::Input(m) | CliError::Failed(m) => f.write_str(m),
+            CliError::Input(m) | CliError::Failed(m) | CliError::Interrupted(m) => f.write_str(m),
         }
     }
 }

@@ -3,13 +3,17 @@
 //! The binary is thin: it parses arguments, calls the library crates, and writes results. It is
 //! the only place that talks to the terminal.
 
+mod cancel;
 mod commands;
 mod error;
 mod output;
 mod plot;
+mod progress;
 mod trajectory_out;
 
-use clap::{Parser, Subcommand};
+use cancel::Cancel;
+use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
+use error::{CliError, CliResult};
 use std::process::ExitCode;
 
 #[derive(Parser)]
@@ -42,21 +46,66 @@ enum Command {
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
-    let result = match cli.command {
-        Command::RunExperiment(args) => commands::run_experiment::run(args),
-        Command::Identify(args) => commands::identify::run(args),
-        Command::Modes(args) => commands::modes::run(args),
-        Command::Simulate(args) => commands::simulate::run(args),
-        Command::Optimize(args) => commands::optimize::run(args),
-        Command::Compare(args) => commands::compare::run(args),
-        Command::CouplingMap(args) => commands::coupling_map::run(args),
+    // First of all, so that an interrupt at any moment stops the run cleanly (crate::cancel).
+    let cancel = Cancel::install();
+    // A panic is a bug: one line on stderr and exit 1, after the unwinding has removed any
+    // staging directory (crate::output).
+    std::panic::set_hook(Box::new(|info| {
+        let what = info
+            .payload()
+            .downcast_ref::<&str>()
+            .map(|s| (*s).to_owned())
+            .or_else(|| info.payload().downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "unknown panic".to_owned());
+        let at = info
+            .location()
+            .map(|l| format!(" at {}:{}", l.file(), l.line()))
+            .unwrap_or_default();
+        eprintln!("error: internal error (a bug in flex): {what}{at}");
+    }));
+    // Every option value may be a negative number (`--tol -1` is the value -1, not a flag), so
+    // that a wrong sign gets the option's own message.
+    let command = Cli::command().mut_subcommands(|sub| {
+        sub.mut_args(|a| {
+            if a.get_action().takes_values() {
+                a.allow_negative_numbers(true)
+            } else {
+                a
+            }
+        })
+    });
+    let cli = match Cli::from_arg_matches(&command.get_matches()) {
+        Ok(cli) => cli,
+        Err(e) => e.exit(),
+    };
+    let Ok(result) = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run(cli, &cancel)))
+    else {
+        // The panic hook has printed its line.
+        return ExitCode::FAILURE;
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
+            // A computation stopped by an interrupt fails in its own words: it was the interrupt.
+            let e = match e {
+                CliError::Interrupted(_) => e,
+                _ if cancel.is_set() => CliError::Interrupted(format!("interrupted ({e})")),
+                _ => e,
+            };
             eprintln!("error: {e}");
             ExitCode::from(e.exit_code())
         }
+    }
+}
+
+fn run(cli: Cli, cancel: &Cancel) -> CliResult {
+    match cli.command {
+        Command::RunExperiment(args) => commands::run_experiment::run(args, cancel),
+        Command::Identify(args) => commands::identify::run(args, cancel),
+        Command::Modes(args) => commands::modes::run(args, cancel),
+        Command::Simulate(args) => commands::simulate::run(args, cancel),
+        Command::Optimize(args) => commands::optimize::run(args, cancel),
+        Command::Compare(args) => commands::compare::run(args, cancel),
+        Command::CouplingMap(args) => commands::coupling_map::run(args, cancel),
     }
 }

@@ -2,12 +2,14 @@
 //! simulation with its analysis at the rows of trajectory.csv, and that table
 //! ([`flex_pmp::formats::trajectory`]).
 
+use crate::cancel::Cancel;
 use crate::error::{CliError, CliResult};
+use crate::progress::Progress;
 use flex_pmp::formats::trajectory::sample_times;
 use flex_pmp::formats::Table;
 use flex_pmp::input::JointInput;
 use flex_pmp::problem::Problem;
-use flex_pmp::simulate::{simulate_and_analyse, Analysis, Stats};
+use flex_pmp::simulate::{simulate_and_analyse_watched, Analysis, Stats};
 use std::path::Path;
 
 /// A computation error naming the file it concerns: exit code 1.
@@ -21,12 +23,22 @@ pub struct Computed {
     pub stats: Stats,
 }
 
-/// Simulates `input` and analyses it at `samples` uniform times over [0, T].
-pub fn compute<I: JointInput>(problem: &Problem, input: &I, samples: usize) -> CliResult<Computed> {
+/// Simulates `input` and analyses it at `samples` uniform times over [0, T], with progress on
+/// stderr; stops with [`CliError::Interrupted`] when `cancel` is set.
+pub fn compute<I: JointInput>(
+    problem: &Problem,
+    input: &I,
+    samples: usize,
+    cancel: &Cancel,
+) -> CliResult<Computed> {
+    cancel.check()?;
     let task_path = &problem.task.path;
     let times = sample_times(problem.task.duration, samples);
+    let progress = Progress::new(format!("simulating {}", problem.task.name));
     let (analysis, stats) =
-        simulate_and_analyse(problem, input, &times).map_err(|e| failed(task_path, e))?;
+        simulate_and_analyse_watched(problem, input, &times, &cancel.watch(&progress))
+            .map_err(|e| failed(task_path, e))?;
+    cancel.check()?;
     if analysis.samples.len() != samples {
         return Err(CliError::Failed(format!(
             "{}: the analysis returned {} of {samples} sample rows",

@@ -3,6 +3,7 @@
 
 use std::f64::consts::PI;
 
+use super::limits::{at_most, MAX_ATTACHMENTS, MAX_ELASTIC_COORDINATES, MAX_ELEMENTS, MAX_JOINTS};
 use super::raw::{Gravity, RawAttachment, RawHinge, RawJoint, RawLink, RawModel};
 use super::source::{KeyPath, Source};
 use super::FileError;
@@ -48,10 +49,28 @@ pub(super) fn chain(src: &Source, raw: RawModel) -> Result<ChainDesc> {
             "a model needs at least one [[joint]] table (joints in chain order, base to tip)",
         ));
     }
+    at_most(
+        src,
+        &root.key("joint").index(MAX_JOINTS),
+        raw_joints.len(),
+        MAX_JOINTS,
+        "joints",
+    )?;
     let mut joints: Vec<JointDesc> = Vec::with_capacity(raw_joints.len());
+    let mut elastic = 0;
     for (i, rj) in raw_joints.into_iter().enumerate() {
         let key = root.key("joint").index(i);
         let j = joint(src, &key, rj)?;
+        if let LinkDesc::Flexible(f) = &j.link {
+            elastic += 2 * f.elements + usize::from(f.hinge.is_some());
+            at_most(
+                src,
+                &key.key("link").key("elements"),
+                elastic,
+                MAX_ELASTIC_COORDINATES,
+                "elastic coordinates in the whole model (two per element, one per hinge)",
+            )?;
+        }
         if let Some(first) = joints.iter().position(|o| o.name == j.name) {
             return Err(src.error(
                 &key.key("name"),
@@ -313,6 +332,13 @@ fn flexible(src: &Source, key: &KeyPath, rl: RawLink) -> Result<FlexLinkDesc> {
             format!("must be an integer ≥ 1 (number of beam elements), got {elements}"),
         ));
     }
+    at_most(
+        src,
+        &key.key("elements"),
+        elements,
+        MAX_ELEMENTS,
+        "beam elements per link",
+    )?;
     let section = |name: &str, v: Option<f64>, need: &str| -> Result<f64> {
         let k = key.key(name);
         let v = src.required(v, &k, &format!("section {name}, m > 0, needed with {need}"))?;
@@ -436,6 +462,13 @@ fn attachments(
     list: Vec<RawAttachment>,
     link_direction: [f64; 3],
 ) -> Result<Vec<BodyDesc>> {
+    at_most(
+        src,
+        &link_key.key("attachment").index(MAX_ATTACHMENTS),
+        list.len(),
+        MAX_ATTACHMENTS,
+        "attachments per link",
+    )?;
     list.into_iter()
         .enumerate()
         .map(|(i, a)| attachment(src, &link_key.key("attachment").index(i), a, link_direction))

@@ -11,6 +11,7 @@ use super::table::{Digits, Table};
 use super::WriteError;
 use crate::spline::SplineBasis;
 use crate::task::Task;
+use flex_multibody::file::limits::{read_input, MAX_CSV_BYTES};
 use flex_multibody::file::FileError;
 use std::path::Path;
 
@@ -32,8 +33,7 @@ pub fn moving_joint_names(task: &Task) -> Vec<&str> {
 /// c, in chain order, at knot t_{k+1}; rad/s²), the layout of
 /// [`crate::input::SplineInput::new`].
 pub fn read_knots(path: &Path, task: &Task) -> Result<Vec<f64>, FileError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| FileError::whole_file(path, format!("cannot read knot file: {e}")))?;
+    let text = read_input(path, MAX_CSV_BYTES, "knot file")?;
     parse_knots(&text, path, task)
 }
 

@@ -7,6 +7,7 @@
 //! Writing refuses non-finite values: a failed computation must not be written as a number.
 
 use super::WriteError;
+use flex_multibody::file::limits::{read_input, MAX_CSV_BYTES};
 use flex_multibody::file::FileError;
 use std::path::{Path, PathBuf};
 
@@ -159,8 +160,7 @@ impl Table {
 
     /// Reads the CSV file at `path` (see the module documentation).
     pub fn read(path: &Path) -> Result<Table, FileError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| FileError::whole_file(path, format!("cannot read: {e}")))?;
+        let text = read_input(path, MAX_CSV_BYTES, "CSV file")?;
         Table::parse(&text, path)
     }
 

@@ -75,6 +75,10 @@ pub fn header(desc: &ChainDesc) -> Vec<String> {
     h
 }
 
+/// The most rows a trajectory file is written with (`flex simulate --samples`): 100 000 rows of
+/// a two-joint model are about 25 MB of CSV, and each figure drawn from them a few MB.
+pub const MAX_SAMPLES: usize = 100_000;
+
 /// `samples` (≥ 2) times spaced uniformly over [0, `t_end`] s, the first 0 and the last exactly
 /// `t_end`: the rows of a trajectory file.
 pub fn sample_times(t_end: f64, samples: usize) -> Vec<f64> {

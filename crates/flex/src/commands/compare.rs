@@ -1,11 +1,12 @@
 //! `flex compare TASK --out DIR`: Polynomial, Constrained and Optimal for one task (thesis
 //! §4.3.2, tables 4.5 and 4.7, fig. 4.13).
 
+use crate::cancel::Cancel;
 use crate::commands::optimize::{
     draw_figures, initial_start, joint_knot_values, load_problem, run_optimizer, simulate_result,
 };
 use crate::error::{CliError, CliResult};
-use crate::output::{ensure_dir, write_atomic, write_json, write_knots, WriteTable};
+use crate::output::{write_atomic, write_json, write_knots, ResultDir, WriteTable};
 use crate::plot::trajectory::strain_energy_overlay;
 use crate::plot::Drawn;
 use crate::trajectory_out::{compute, failed, trajectory_table, Computed};
@@ -24,6 +25,9 @@ pub struct Args {
     /// trajectory (polynomial/, constrained/, optimal/) with its trajectory.csv.
     #[arg(long)]
     pub out: PathBuf,
+    /// Replace an existing --out that is not a flex result.
+    #[arg(long)]
+    pub force: bool,
     /// Interior knots of the optimised trajectories (default: the task's).
     #[arg(long)]
     pub knots: Option<usize>,
@@ -47,7 +51,6 @@ fn write_one(
     sim: &Computed,
     knots: Option<(&Problem, &flex_pmp::optimize::OptimizeResult)>,
 ) -> CliResult {
-    ensure_dir(dir)?;
     let figures = Drawn::from(draw_figures(dir, problem, sim)?);
     trajectory_table(problem, &sim.analysis)?.write(&dir.join("trajectory.csv"))?;
     if let Some((p, res)) = knots {
@@ -59,17 +62,17 @@ fn write_one(
 }
 
 /// Runs `flex compare`.
-pub fn run(args: Args) -> CliResult {
+pub fn run(args: Args, cancel: &Cancel) -> CliResult {
     let problem = load_problem(&args.task, args.knots, false)?;
     if args.max_iters == 0 {
         return Err(CliError::Input("--max-iters: must be at least 1".into()));
     }
-    ensure_dir(&args.out)?;
+    let out = ResultDir::create(&args.out, args.force, "compare")?;
     let mut rows = Vec::new();
     let t0 = Instant::now();
     let input = QuinticInput::new(&problem).map_err(|e| failed(&problem.task.path, e))?;
-    let sim = compute(&problem, &input, 1001)?;
-    write_one(&args.out.join("polynomial"), &problem, &sim, None)?;
+    let sim = compute(&problem, &input, 1001, cancel)?;
+    write_one(&out.subdir("polynomial")?, &problem, &sim, None)?;
     rows.push(Row {
         name: "Polynomial",
         costs: sim.analysis.costs,
@@ -87,18 +90,26 @@ pub fn run(args: Args) -> CliResult {
         s.mode = mode;
         s.bfgs.max_iters = args.max_iters;
         s.coarse_max_iters = args.max_iters;
-        let dir = args.out.join(sub);
-        ensure_dir(&dir)?;
+        let dir = out.subdir(sub)?;
         // The same initial guess as `flex optimize`'s default (`--init auto`).
         let start = initial_start(&problem, &s, "auto")?;
+        // The checkpoints go to the staging directory: `compare` has no --resume, and an
+        // interrupted comparison writes nothing.
         let r = run_optimizer(
             &problem,
             &s,
             start,
             &dir,
             &format!("{} {}", problem.task.name, name),
-        )?;
-        let sim = simulate_result(&problem, &r)?;
+            cancel,
+        )
+        .map_err(|e| match e {
+            CliError::Interrupted(_) => {
+                CliError::Interrupted("interrupted; nothing was written".into())
+            }
+            e => e,
+        })?;
+        let sim = simulate_result(&problem, &r, cancel)?;
         write_one(&dir, &problem, &sim, Some((&problem, &r)))?;
         rows.push(Row {
             name,
@@ -143,14 +154,11 @@ pub fn run(args: Args) -> CliResult {
         })).collect::<Vec<_>>(),
     });
     let runs: Vec<(&str, &_)> = rows.iter().map(|r| (r.name, &r.sim.analysis)).collect();
-    let figure = strain_energy_overlay(
-        &args.out.join("strain_energy.svg"),
-        &problem.task.name,
-        &runs,
-    )?;
-    write_json(&args.out.join("compare.json"), &json)?;
-    write_atomic(&args.out.join("compare.md"), md.as_bytes())?;
+    let figure = strain_energy_overlay(&out.join("strain_energy.svg"), &problem.task.name, &runs)?;
+    write_json(&out.join("compare.json"), &json)?;
+    write_atomic(&out.join("compare.md"), md.as_bytes())?;
     figure.place()?;
+    out.commit(cancel)?;
     eprint!("{md}");
     Ok(())
 }

@@ -9,9 +9,11 @@
 //! the path followed with the quintic's speed, at the task's interior knots: a knot file for
 //! `flex simulate --trajectory`).
 
+use crate::cancel::Cancel;
 use crate::error::{CliError, CliResult};
-use crate::output::{ensure_dir, write_knots, WriteTable};
+use crate::output::{write_knots, ResultDir, WriteTable};
 use crate::plot::coupling_map::{self as figure, Figure, OverlayPath, Scale};
+use crate::progress::Progress;
 use flex_coupling::{
     check_ends, plan, CouplingError, CouplingMap, MapSpec, Metric, PathTrajectory, PlanOptions,
     PlannedPath, Speed,
@@ -97,9 +99,12 @@ pub struct Args {
     /// planned_path.csv of this command) for both mapped joints.
     #[arg(long = "path")]
     pub paths: Vec<PathBuf>,
-    /// Output directory (created if needed).
+    /// Output directory (created if needed; replaced as a whole).
     #[arg(long)]
     pub out: PathBuf,
+    /// Replace an existing --out that is not a flex result.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// A model or a task, as the input file turned out to be.
@@ -352,7 +357,7 @@ fn plan_options(args: &Args) -> CliResult<PlanOptions> {
     })
 }
 
-pub fn run(args: Args) -> CliResult {
+pub fn run(args: Args, cancel: &Cancel) -> CliResult {
     let (desc, task) = load_model_or_task(&args.input)?;
     let input = Input { desc, task };
     let desc = &input.desc;
@@ -416,13 +421,17 @@ pub fn run(args: Args) -> CliResult {
     }
 
     let grid = spec.grid;
+    let out = ResultDir::create(&args.out, args.force, "coupling-map")?;
     let started = Instant::now();
-    let map = CouplingMap::compute(&Model::new(desc.clone()), spec)
-        .map_err(|e| CliError::Failed(format!("{}: {e}", args.input.display())))?;
+    let progress = Progress::new("Coupling Map");
+    let map =
+        CouplingMap::compute_watched(&Model::new(desc.clone()), spec, &cancel.watch(&progress))
+            .map_err(|e| CliError::Failed(format!("{}: {e}", args.input.display())))?;
+    drop(progress);
+    cancel.check()?;
     let map_seconds = started.elapsed().as_secs_f64();
 
-    ensure_dir(&args.out)?;
-    coupling_table(&map, names).write(&args.out.join("coupling.csv"))?;
+    coupling_table(&map, names).write(&out.join("coupling.csv"))?;
 
     let planned = match (plan_task, ends) {
         (Some(task), Some((s, g))) => {
@@ -432,7 +441,8 @@ pub fn run(args: Args) -> CliResult {
             };
             let path = plan(&map, s, g, &options)
                 .map_err(|e| CliError::Failed(format!("planner: {e}")))?;
-            write_plan(&args.out, &path, speed, task, names)?;
+            cancel.check()?;
+            write_plan(out.path(), &path, speed, task, names)?;
             eprintln!(
                 "planned path: length {:.2}°, {} corner(s), coupling cost {:.4e} (grid path {:.4e}) against {:.4e} along the straight line ({:.1} %)",
                 flex_coupling::plan::arc_length(&path.points).to_degrees(),
@@ -456,7 +466,8 @@ pub fn run(args: Args) -> CliResult {
         planned: planned.as_ref(),
         drawn: &drawn,
     };
-    figure::draw(&args.out.join("coupling_map.svg"), &figure)?;
+    figure::draw(&out.join("coupling_map.svg"), &figure)?;
+    out.commit(cancel)?;
     let at = map.max_lambda_point();
     eprintln!(
         "{}: {}×{} map of ({}, {}) in {:.3} s; max λ_max {:.6e} at ({:.2}°, {:.2}°); wrote {}",

@@ -2,8 +2,9 @@
 //! frequencies and damping from free-vibration records, and the fit of a model's free
 //! parameters to the measured first frequency (thesis §4.2.3).
 
+use crate::cancel::Cancel;
 use crate::error::{CliError, CliResult};
-use crate::output::{ensure_dir, write_atomic, write_json};
+use crate::output::{write_atomic, write_json, ResultDir};
 use crate::plot::experiment::slope_spectra;
 use flex_experiment::gauges::GaugeEstimator;
 use flex_experiment::identify::{analyse_record, identify, FreeParam};
@@ -22,9 +23,12 @@ pub struct Args {
     /// The model whose parameters are fitted (TOML).
     #[arg(long)]
     pub model: PathBuf,
-    /// Output directory (created if needed).
+    /// Output directory (created if needed; replaced as a whole).
     #[arg(long)]
     pub out: PathBuf,
+    /// Replace an existing --out that is not a flex result.
+    #[arg(long)]
+    pub force: bool,
     /// Free parameters, comma-separated: hinge.stiffness, hinge.inertia, hinge.radius, ei,
     /// mass_per_length, mass (prefix `<joint>.` when ambiguous).
     #[arg(long, value_delimiter = ',')]
@@ -40,7 +44,7 @@ pub struct Args {
     pub at: Option<Vec<f64>>,
 }
 
-pub fn run(args: Args) -> CliResult {
+pub fn run(args: Args, cancel: &Cancel) -> CliResult {
     let desc = load_model(&args.model)?;
     let names: Vec<&str> = args
         .free
@@ -105,15 +109,21 @@ pub fn run(args: Args) -> CliResult {
         args.gauges[0] * beam.length,
         args.gauges[1] * beam.length,
     )?;
+    let records = args
+        .data
+        .iter()
+        .map(|path| Ok((path, read_gauge_record(path)?)))
+        .collect::<CliResult<Vec<_>>>()?;
+    let out = ResultDir::create(&args.out, args.force, "identify")?;
     let mut analyses = Vec::new();
-    for path in &args.data {
-        let rec = read_gauge_record(path)?;
-        let a = analyse_record(&rec, &est).map_err(|e| prefix(path, e))?;
+    for (path, rec) in &records {
+        cancel.check()?;
+        let a = analyse_record(rec, &est).map_err(|e| prefix(path, e))?;
         analyses.push(a);
     }
+    cancel.check()?;
     let id = identify(&desc, &analyses, &free, &q_r)?;
 
-    ensure_dir(&args.out)?;
     let comment = format!(
         "Identified by `flex identify` from {} record(s) ({}); base model {}.\nFitted: {}.",
         args.data.len(),
@@ -130,7 +140,7 @@ pub fn run(args: Args) -> CliResult {
             .join(", ")
     );
     write_atomic(
-        &args.out.join("identified.toml"),
+        &out.join("identified.toml"),
         to_model_toml(&id.desc, &comment).as_bytes(),
     )?;
     let params: serde_json::Map<String, serde_json::Value> = id
@@ -163,7 +173,7 @@ pub fn run(args: Args) -> CliResult {
         "parameters": params,
         "records": records,
     });
-    write_json(&args.out.join("summary.json"), &summary)?;
+    write_json(&out.join("summary.json"), &summary)?;
     // Fig. 4.3: PSD of the tip slope, one curve per record, on a log scale.
     let spectra: Vec<(String, &_)> = args
         .data
@@ -176,7 +186,8 @@ pub fn run(args: Args) -> CliResult {
         })
         .zip(&analyses)
         .collect();
-    slope_spectra(&args.out.join("psd.svg"), &spectra)?;
+    slope_spectra(&out.join("psd.svg"), &spectra)?;
+    out.commit(cancel)?;
     println!(
         "measured first frequency {:.4} Hz, damping ratio {:.4}; model {:.4} → {:.4} Hz; {}",
         id.measured_frequencies_hz

@@ -1,5 +1,6 @@
 //! `flex modes MODEL [--at DEG,DEG,...] [--json]`: natural frequencies with the joints locked.
 
+use crate::cancel::Cancel;
 use crate::error::{CliError, CliResult};
 use flex_multibody::file::load_model;
 use flex_multibody::{GravityStiffness, Model};
@@ -24,7 +25,7 @@ pub struct Args {
 
 /// Runs `flex modes`: exit 2 ([`CliError::Input`]) for a broken model or a bad `--at`, exit 1
 /// ([`CliError::Failed`]) if the eigenproblem fails (e.g. the linearised arm buckles).
-pub fn run(args: Args) -> CliResult {
+pub fn run(args: Args, cancel: &Cancel) -> CliResult {
     let desc = load_model(&args.model)?;
     let m = desc.joints.len();
     let at = args.at.unwrap_or_else(|| vec![0.0; m]);
@@ -70,6 +71,7 @@ pub fn run(args: Args) -> CliResult {
     let modes = model
         .natural_modes(&mut ws, &q, gravity)
         .map_err(|e| CliError::Failed(format!("{}: {e}", args.model.display())))?;
+    cancel.check()?;
     if args.json {
         let out = serde_json::json!({ "frequencies_hz": modes.frequencies_hz });
         println!("{out}");

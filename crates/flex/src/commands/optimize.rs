@@ -2,8 +2,9 @@
 //! (thesis ch. 3), with progress on stderr, atomic checkpoints, `--resume`, result files and the
 //! figures of thesis §3.4.
 
+use crate::cancel::Cancel;
 use crate::error::{CliError, CliResult};
-use crate::output::{ensure_dir, write_json, write_knots, WriteTable};
+use crate::output::{write_json, write_knots, ResultDir, WriteTable};
 use crate::plot::{draw_to_temp, line_chart, Series};
 use crate::trajectory_out::{compute, failed, trajectory_table, Computed};
 use flex_pmp::bfgs;
@@ -16,8 +17,6 @@ use flex_pmp::spline::SplineBasis;
 use flex_pmp::task::load_task;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
 use std::time::Instant;
 
 /// The options of `flex optimize`.
@@ -25,9 +24,12 @@ use std::time::Instant;
 pub struct Args {
     /// Task file (TOML).
     pub task: PathBuf,
-    /// Output directory (created if needed).
+    /// Output directory (created if needed; replaced as a whole).
     #[arg(long)]
     pub out: PathBuf,
+    /// Replace an existing --out that is not a flex result.
+    #[arg(long)]
+    pub force: bool,
     /// Interior knots of the final solution (default: the task's `knots`).
     #[arg(long)]
     pub knots: Option<usize>,
@@ -153,7 +155,8 @@ fn settings(args: &Args, problem: &Problem) -> CliResult<Settings> {
 pub fn load_problem(task: &Path, knots: Option<usize>, constrained: bool) -> CliResult<Problem> {
     let mut task = load_task(task)?;
     if let Some(n) = knots {
-        task.knots = n;
+        task.knots =
+            flex_pmp::task::check_knots(n).map_err(|m| input_error(format!("--knots: {m}")))?;
     }
     if constrained && task.moving_joints().is_empty() {
         return Err(input_error(format!(
@@ -256,7 +259,7 @@ pub fn coupling_map_start(problem: &Problem, s: &Settings) -> CliResult<Start> {
 }
 
 /// Runs `flex optimize`.
-pub fn run(args: Args) -> CliResult {
+pub fn run(args: Args, cancel: &Cancel) -> CliResult {
     let problem = load_problem(&args.task, args.knots, args.constrained)?;
     let s = settings(&args, &problem)?;
     let start = match &args.resume {
@@ -270,12 +273,21 @@ pub fn run(args: Args) -> CliResult {
     } else {
         "polynomial"
     };
-    ensure_dir(&args.out)?;
+    let out = ResultDir::create(&args.out, args.force, "optimize")?;
     let started = Instant::now();
-    let result = run_optimizer(&problem, &s, start, &args.out, &problem.task.name)?;
+    let result = run_optimizer(
+        &problem,
+        &s,
+        start,
+        out.live_dir()?,
+        &problem.task.name,
+        cancel,
+    )?;
     let wall = started.elapsed().as_secs_f64();
-    let final_sim = simulate_result(&problem, &result)?;
-    write_results(&args.out, &problem, &s, &result, &final_sim, wall, init)?;
+    let final_sim = simulate_result(&problem, &result, cancel)?;
+    write_results(out.path(), &problem, &s, &result, &final_sim, wall, init)?;
+    out.carry_over(CHECKPOINT)?;
+    out.commit(cancel)?;
     let c = &result.cost;
     eprintln!(
         "{}: J {:.6e} (final {:.3e}, strain {:.3e}, inputs {:.3e}); {} iterations, {} evaluations, {:.1} s; {}",
@@ -293,22 +305,18 @@ pub fn run(args: Args) -> CliResult {
     Ok(())
 }
 
-/// Runs the optimiser with a progress bar, checkpoints into `dir`, and Ctrl-C handling: on an
-/// interrupt the checkpoint is written and the command fails with a message saying how to resume.
+/// Runs the optimiser with a progress bar, checkpoints into `dir`, and Ctrl-C handling through
+/// `cancel`: on an interrupt the checkpoint is written and the command fails
+/// ([`CliError::Interrupted`]) with a message saying how to resume.
 pub fn run_optimizer(
     problem: &Problem,
     s: &Settings,
     start: Option<Start>,
     dir: &Path,
     label: &str,
+    cancel: &Cancel,
 ) -> CliResult<OptimizeResult> {
-    let interrupted = Arc::new(AtomicBool::new(false));
-    {
-        let flag = interrupted.clone();
-        // A second handler cannot be installed (flex compare runs two optimisations): the
-        // first one's flag then stays in charge, which is what we want.
-        let _ = ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst));
-    }
+    cancel.check()?;
     let bar = ProgressBar::new_spinner();
     bar.set_style(
         ProgressStyle::with_template("{spinner} {elapsed_precise} {msg}")
@@ -334,7 +342,7 @@ pub fn run_optimizer(
         }
         bar.set_message(msg);
         bar.tick();
-        let stop = interrupted.load(Ordering::SeqCst);
+        let stop = cancel.is_set();
         if p.iteration % CHECKPOINT_EVERY == 0 || stop {
             let c = Checkpoint {
                 task: problem.task.name.clone(),
@@ -361,8 +369,8 @@ pub fn run_optimizer(
     if let Some(e) = checkpoint_error {
         return Err(e);
     }
-    if interrupted.load(Ordering::SeqCst) {
-        return Err(CliError::Failed(format!(
+    if cancel.is_set() {
+        return Err(CliError::Interrupted(format!(
             "interrupted; the checkpoint is in {} — continue with --resume {}",
             checkpoint_path.display(),
             dir.display()
@@ -372,19 +380,23 @@ pub fn run_optimizer(
 }
 
 /// Simulates the optimiser's final inputs for the output files.
-pub fn simulate_result(problem: &Problem, r: &OptimizeResult) -> CliResult<Computed> {
+pub fn simulate_result(
+    problem: &Problem,
+    r: &OptimizeResult,
+    cancel: &Cancel,
+) -> CliResult<Computed> {
     let basis = SplineBasis::new(problem.task.duration, r.knots)
         .map_err(|e| failed(&problem.task.path, e))?;
     match r.mode {
         Mode::Free => {
             let input = SplineInput::new(problem, basis, &r.values)
                 .map_err(|e| failed(&problem.task.path, e))?;
-            compute(problem, &input, 1001)
+            compute(problem, &input, 1001, cancel)
         }
         Mode::Line => {
             let input = LineInput::new(problem, basis, &r.values)
                 .map_err(|e| failed(&problem.task.path, e))?;
-            compute(problem, &input, 1001)
+            compute(problem, &input, 1001, cancel)
         }
     }
 }

@@ -5,15 +5,19 @@
 //! `flex run-experiment [TASK] --test pluck|strike|slap --out DIR [--plant PLANT.toml]`: a
 //! free-vibration test with the motors off (§4.2.3), written as `DIR/<test>.csv` (t, M1, M2).
 
+use crate::cancel::Cancel;
 use crate::error::{CliError, CliResult};
-use crate::output::{ensure_dir, write_json, WriteTable};
+use crate::output::{write_json, ResultDir, WriteTable};
 use crate::plot::experiment::{joint_rates, strain_energy};
+use crate::progress::Progress;
 use flex_experiment::controller::THESIS_SET_POINTS;
 use flex_experiment::emulated::EmulatedConfig;
 use flex_experiment::motion::{MotionExperiment, MotionOptions};
 use flex_experiment::plant_file::{ideal_plant, load_plant};
 use flex_experiment::trajectory::DesiredTrajectory;
-use flex_experiment::vibration::{vibration_test, Excitation};
+use flex_experiment::vibration::{
+    check_record_length as record_length, vibration_test_watched, Excitation,
+};
 use flex_pmp::formats::trajectory::read_joint_history;
 use flex_pmp::task::load_task;
 use std::path::{Path, PathBuf};
@@ -30,9 +34,12 @@ pub struct Args {
     /// Free-vibration test instead of a trajectory: pluck, strike or slap.
     #[arg(long)]
     pub test: Option<String>,
-    /// Output directory (created if needed).
+    /// Output directory (created if needed; replaced as a whole).
     #[arg(long)]
     pub out: PathBuf,
+    /// Replace an existing --out that is not a flex result.
+    #[arg(long)]
+    pub force: bool,
     /// Plant file (TOML, plants/*.toml); default: an ideal plant on the task's model.
     #[arg(long)]
     pub plant: Option<PathBuf>,
@@ -66,7 +73,7 @@ fn plant_config(
     }
 }
 
-pub fn run(args: Args) -> CliResult {
+pub fn run(args: Args, cancel: &Cancel) -> CliResult {
     if !(args.rate.is_finite() && args.rate > 0.0) {
         return Err(CliError::Input(format!(
             "--rate must be positive, got {}",
@@ -74,36 +81,47 @@ pub fn run(args: Args) -> CliResult {
         )));
     }
     match (&args.test, &args.trajectory) {
-        (Some(test), _) => run_test(&args, test),
-        (None, Some(traj)) => run_motion(&args, traj),
+        (Some(test), _) => run_test(&args, test, cancel),
+        (None, Some(traj)) => run_motion(&args, traj, cancel),
         (None, None) => Err(CliError::Input(
             "give --trajectory FILE.csv (with a TASK) or --test pluck|strike|slap".into(),
         )),
     }
 }
 
-fn run_test(args: &Args, test: &str) -> CliResult {
+fn run_test(args: &Args, test: &str, cancel: &Cancel) -> CliResult {
     let excitation: Excitation = test.parse()?;
+    check_record_length(args.duration, args.rate)?;
     let task = args.task.as_ref().map(|t| load_task(t)).transpose()?;
     let (config, _) = plant_config(args, task.as_ref().map(|t| &t.model))?;
     let q_r = match &task {
         Some(t) if t.start.len() == config.truth.joints.len() => t.start.clone(),
         _ => vec![0.0; config.truth.joints.len()],
     };
-    let rec = vibration_test(&config, &q_r, excitation, args.duration, args.rate)?;
-    ensure_dir(&args.out)?;
-    let path = args.out.join(format!("{test}.csv"));
-    rec.to_table().write(&path)?;
+    let out = ResultDir::create(&args.out, args.force, "run-experiment")?;
+    let progress = Progress::new(format!("{test} test"));
+    let rec = vibration_test_watched(
+        &config,
+        &q_r,
+        excitation,
+        args.duration,
+        args.rate,
+        &cancel.watch(&progress),
+    )?;
+    drop(progress);
+    let name = format!("{test}.csv");
+    rec.to_table().write(&out.join(&name))?;
+    out.commit(cancel)?;
     println!(
         "{}: {} samples at {} Hz",
-        path.display(),
+        args.out.join(name).display(),
         rec.t.len(),
         args.rate
     );
     Ok(())
 }
 
-fn run_motion(args: &Args, traj_path: &Path) -> CliResult {
+fn run_motion(args: &Args, traj_path: &Path, cancel: &Cancel) -> CliResult {
     let task_path = args
         .task
         .as_ref()
@@ -118,6 +136,7 @@ fn run_motion(args: &Args, traj_path: &Path) -> CliResult {
     let task = load_task(task_path)?;
     let (config, plant_name) = plant_config(args, Some(&task.model))?;
     let experiment = MotionExperiment::new(task, config)?;
+    experiment.check_options(&options)?;
     let names = experiment.joint_names();
     let name_refs: Vec<&str> = names.iter().map(String::as_str).collect();
     let history = read_joint_history(traj_path, &name_refs)?;
@@ -127,14 +146,19 @@ fn run_motion(args: &Args, traj_path: &Path) -> CliResult {
         .as_ref()
         .map(|e| history.t.iter().copied().zip(e.iter().copied()).collect());
     let desired = DesiredTrajectory::from_history(history);
+    experiment
+        .check_trajectory(&desired)
+        .map_err(|e| CliError::Input(format!("{}: {e}", traj_path.display())))?;
+    let out = ResultDir::create(&args.out, args.force, "run-experiment")?;
     let started = Instant::now();
-    let run = experiment.run(&desired, &options)?;
+    let progress = Progress::new(format!("running {}", experiment.problem().task.name));
+    let run = experiment.run_watched(&desired, &options, &cancel.watch(&progress))?;
+    drop(progress);
     let wall = started.elapsed().as_secs_f64();
     let analysis = &run.analysis;
     let task = &experiment.problem().task;
 
-    ensure_dir(&args.out)?;
-    run.log.to_table().write(&args.out.join("log.csv"))?;
+    run.log.to_table().write(&out.join("log.csv"))?;
     let (max_v, max_t) = analysis.peak_strain_energy();
     let summary = serde_json::json!({
         "task": task.name,
@@ -153,20 +177,21 @@ fn run_motion(args: &Args, traj_path: &Path) -> CliResult {
         "max_strain_energy_at_s": max_t,
         "cost": analysis.costs,
     });
-    write_json(&args.out.join("summary.json"), &summary)?;
+    write_json(&out.join("summary.json"), &summary)?;
     joint_rates(
-        &args.out.join("rates.svg"),
+        &out.join("rates.svg"),
         &task.name,
         &names,
         &desired,
         analysis,
     )?;
     strain_energy(
-        &args.out.join("strain_energy.svg"),
+        &out.join("strain_energy.svg"),
         &task.name,
         analysis,
         model_strain,
     )?;
+    out.commit(cancel)?;
     println!(
         "{}: max angle errors {:?} deg, strain cost {:.3e}, total {:.3e} ({wall:.2} s)",
         args.out.display(),
@@ -175,4 +200,11 @@ fn run_motion(args: &Args, traj_path: &Path) -> CliResult {
         analysis.costs.total
     );
     Ok(())
+}
+
+/// The vibration record's length × rate against its ceiling ([`record_length`]).
+fn check_record_length(duration: f64, rate: f64) -> CliResult {
+    record_length(duration, rate)
+        .map(|_| ())
+        .map_err(|e| CliError::Input(format!("--duration/--rate: {e}")))
 }

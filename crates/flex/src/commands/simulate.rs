@@ -2,11 +2,13 @@
 //! task's dynamics along the quintic of thesis eq. (4.1) or along a knot file's splines, and
 //! writes the trajectory, its costs and two figures.
 
+use crate::cancel::Cancel;
 use crate::error::{CliError, CliResult};
-use crate::output::{ensure_dir, write_json, WriteTable};
+use crate::output::{write_json, ResultDir, WriteTable};
 use crate::plot::trajectory::simulation_figures;
 use crate::trajectory_out::{compute, failed, trajectory_table, Computed};
 use flex_pmp::formats::knots::read_knots;
+use flex_pmp::formats::trajectory::MAX_SAMPLES;
 use flex_pmp::input::{QuinticInput, SplineInput};
 use flex_pmp::problem::Problem;
 use flex_pmp::spline::SplineBasis;
@@ -26,20 +28,29 @@ pub struct Args {
     /// (`t,<joint>,...` at the task's N interior knots, rad/s²).
     #[arg(long)]
     pub trajectory: String,
-    /// Output directory (created if needed).
+    /// Output directory (created if needed; replaced as a whole).
     #[arg(long)]
     pub out: PathBuf,
-    /// Rows of trajectory.csv, uniformly spaced over [0, T] (≥ 2).
+    /// Replace an existing --out that is not a flex result.
+    #[arg(long)]
+    pub force: bool,
+    /// Rows of trajectory.csv, uniformly spaced over [0, T] (2 to 100 000).
     #[arg(long, default_value_t = 1001)]
     pub samples: usize,
 }
 
 /// Runs `flex simulate`: exit 2 ([`CliError::Input`]) for a bad task, knot file or option, exit 1
 /// ([`CliError::Failed`]) if the integration fails; nothing is written unless everything worked.
-pub fn run(args: Args) -> CliResult {
+pub fn run(args: Args, cancel: &Cancel) -> CliResult {
     if args.samples < 2 {
         return Err(CliError::Input(format!(
             "--samples: need at least 2 rows (t = 0 and t = T), got {}",
+            args.samples
+        )));
+    }
+    if args.samples > MAX_SAMPLES {
+        return Err(CliError::Input(format!(
+            "--samples: at most {MAX_SAMPLES} rows, got {}",
             args.samples
         )));
     }
@@ -50,23 +61,25 @@ pub fn run(args: Args) -> CliResult {
     } else {
         Some(read_knots(Path::new(&args.trajectory), &task)?)
     };
+    let out = ResultDir::create(&args.out, args.force, "simulate")?;
     let problem = Problem::new(task).map_err(|e| failed(&args.task, e))?;
     let started = Instant::now();
     let result = match &knots {
         None => {
             let input = QuinticInput::new(&problem).map_err(|e| failed(&args.task, e))?;
-            compute(&problem, &input, args.samples)?
+            compute(&problem, &input, args.samples, cancel)?
         }
         Some(values) => {
             let basis = SplineBasis::new(problem.task.duration, problem.task.knots)
                 .map_err(|e| failed(&args.task, e))?;
             let input = SplineInput::new(&problem, basis, values)
                 .map_err(|e| CliError::Input(format!("{}: {e}", args.trajectory)))?;
-            compute(&problem, &input, args.samples)?
+            compute(&problem, &input, args.samples, cancel)?
         }
     };
     let wall = started.elapsed().as_secs_f64();
-    write_results(&args, &problem, &result)?;
+    write_results(&out, &args, &problem, &result)?;
+    out.commit(cancel)?;
     let c = &result.analysis.costs;
     eprintln!(
         "{} along {}: cost final {:.6e}, strain {:.6e}, inputs {:.6e}, total {:.6e}",
@@ -103,7 +116,7 @@ fn summary(problem: &Problem, trajectory: &str, result: &Computed) -> serde_json
     })
 }
 
-fn write_results(args: &Args, problem: &Problem, result: &Computed) -> CliResult {
+fn write_results(out: &ResultDir, args: &Args, problem: &Problem, result: &Computed) -> CliResult {
     let a = &result.analysis;
     let numbers = [
         a.costs.final_,
@@ -122,8 +135,7 @@ fn write_results(args: &Args, problem: &Problem, result: &Computed) -> CliResult
     let table = trajectory_table(problem, a)?;
     let json = summary(problem, &args.trajectory, result);
 
-    let dir = &args.out;
-    ensure_dir(dir)?;
+    let dir = out.path();
     let figures = simulation_figures(dir, problem, a, &args.trajectory)?;
     table.write(&dir.join("trajectory.csv"))?;
     write_json(&dir.join("summary.json"), &json)?;
