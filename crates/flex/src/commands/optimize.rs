@@ -274,6 +274,7 @@ pub fn run(args: Args, cancel: &Cancel) -> CliResult {
         "polynomial"
     };
     let out = ResultDir::create(&args.out, args.force, "optimize")?;
+    cancel.check()?;
     let started = Instant::now();
     let result = run_optimizer(
         &problem,
