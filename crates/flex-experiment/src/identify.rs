@@ -59,8 +59,12 @@ impl FreeParam {
         };
         if !(self.lo.is_finite() && self.hi.is_finite() && self.lo >= min && self.lo < self.hi) {
             return Err(input(format!(
-                "bounds of {name}: need {} ≤ lo < hi, got [{}, {}]",
-                if min == 0.0 { "0" } else { "0 <" },
+                "bounds of {name}: need {}, got [{}, {}]",
+                if min == 0.0 {
+                    "0 ≤ lo < hi"
+                } else {
+                    "0 < lo < hi (positive bounds)"
+                },
                 self.lo,
                 self.hi
             )));
@@ -112,6 +116,13 @@ pub struct RecordAnalysis {
 /// Analyses a record with the planning beam's estimator: the first two gauge columns are M₁
 /// and M₂ at the estimator's positions.
 pub fn analyse_record(rec: &GaugeRecord, est: &GaugeEstimator) -> Result<RecordAnalysis> {
+    // A record whose gauges never change holds no vibration: its "spectrum" is round-off, and
+    // its highest bin would pass for a natural frequency.
+    if rec.moments.iter().all(|m| m.iter().all(|&v| v == m[0])) {
+        return Err(input(
+            "the gauge readings are constant: this is not a free-vibration record",
+        ));
+    }
     let n = rec.t.len();
     let fs = 1.0 / rec.dt;
     let (mut defl, mut slope) = (Vec::with_capacity(n), Vec::with_capacity(n));

@@ -282,7 +282,11 @@ fn killed_runs_never_leave_a_truncated_figure() {
         ),
         (
             vec!["run-experiment", "tasks/testbed-task1.toml"],
-            vec!["run-experiment", "tasks/testbed-task1.toml", "--feedforward"],
+            vec![
+                "run-experiment",
+                "tasks/testbed-task1.toml",
+                "--feedforward",
+            ],
         ),
     ]
     .into_iter()
@@ -312,11 +316,12 @@ fn killed_runs_never_leave_a_truncated_figure() {
     })
     .collect();
     for (old_args, new_args) in &cases {
-            let new = reference(&refs(new_args), &out);
+        let new = reference(&refs(new_args), &out);
         let old = reference(&refs(old_args), &out);
         assert_ne!(old, new, "{}", old_args[0]);
         assert!(
-            new.keys().any(|k| k.extension().is_some_and(|e| e == "svg")),
+            new.keys()
+                .any(|k| k.extension().is_some_and(|e| e == "svg")),
             "{}: no figure",
             old_args[0]
         );

@@ -26,7 +26,10 @@ fn interrupted(args: &[&str], delay: Duration) -> (Option<i32>, String) {
         .unwrap();
     assert!(sent.success());
     let o = child.wait_with_output().unwrap();
-    (o.status.code(), String::from_utf8_lossy(&o.stderr).into_owned())
+    (
+        o.status.code(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
 }
 
 /// Everything in `dir`, hidden entries included.
@@ -70,7 +73,9 @@ fn ctrl_c_in_the_first_milliseconds_exits_130_and_writes_nothing() {
         if out.exists() {
             let inside = entries(&out);
             assert!(
-                inside.iter().all(|e| e == ".flex-result" || e == "checkpoint.json"),
+                inside
+                    .iter()
+                    .all(|e| e == ".flex-result" || e == "checkpoint.json"),
                 "after {ms} ms: {inside:?}"
             );
         }

@@ -61,10 +61,14 @@ pub fn read_input(path: &Path, max_bytes: u64, what: &str) -> Result<String, Fil
         )));
     }
     String::from_utf8(bytes).map_err(|e| {
-        fail(format!(
-            "cannot read {what}: not UTF-8 text (invalid byte at offset {})",
-            e.utf8_error().valid_up_to()
-        ))
+        let at = e.utf8_error().valid_up_to();
+        let line = 1 + e.as_bytes()[..at].iter().filter(|&&b| b == b'\n').count();
+        FileError {
+            line: Some(line),
+            ..fail(format!(
+                "{what} is not UTF-8 text (an invalid byte at offset {at})"
+            ))
+        }
     })
 }
 
@@ -105,9 +109,9 @@ mod tests {
         let e = read_input(&f, 10, "model file").unwrap_err();
         assert!(e.to_string().contains("ceiling of 10 bytes"), "{e}");
         assert_eq!(read_input(&f, 11, "model file").unwrap().len(), 11);
-        std::fs::write(&f, [0xff, 0xfe]).unwrap();
+        std::fs::write(&f, b"a\nb\n\xff\xfe").unwrap();
         let e = read_input(&f, 11, "model file").unwrap_err();
-        assert!(e.to_string().contains("not UTF-8"), "{e}");
+        assert!(e.to_string().contains(":3: model file is not UTF-8"), "{e}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

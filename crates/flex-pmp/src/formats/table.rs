@@ -201,11 +201,15 @@ impl Table {
             counted.0 = byte;
             counted.1
         };
+        // The csv crate's own errors (a malformed quote, bad UTF-8) know their line.
         let csv_error = |e: csv::Error| FileError {
             path: path.to_owned(),
-            line: None,
+            line: e.position().map(|p| p.line() as usize),
             key: String::new(),
-            message: e.to_string(),
+            message: match e.kind() {
+                csv::ErrorKind::Utf8 { err, .. } => format!("not UTF-8 text: {err}"),
+                _ => e.to_string(),
+            },
         };
         // A line of spaces reads as one empty field: it carries no row.
         let blank = |r: &csv::StringRecord| r.len() == 1 && r.get(0) == Some("");
