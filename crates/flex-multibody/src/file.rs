@@ -86,7 +86,12 @@ pub fn load_referenced_model(
         limits::read_input(&model_path, limits::MAX_TOML_BYTES, "model file").map_err(|e| {
             src.error(
                 key,
-                format!("model file {}: {}", model_path.display(), e.message),
+                // "cannot read model file: …" → "cannot read model file <path>: …".
+                e.message.replacen(
+                    "model file",
+                    &format!("model file {}", model_path.display()),
+                    1,
+                ),
             )
         })?;
     let model = parse_model(&text, &model_path)?;
