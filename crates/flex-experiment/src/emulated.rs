@@ -6,9 +6,10 @@
 //! piecewise constant (held between control ticks), so the right-hand side jumps at every tick:
 //! a variable-step method would restart 4000 times a second and gain nothing. The sub-step is
 //! chosen from the truth model's highest natural frequency ω_max so that ω_max·h ≤ 1, well
-//! inside RK4's stability interval (2√2 ≈ 2.83 on the imaginary axis). RK4 damps a mode at a
-//! ratio of about (ω h)⁵/144: at most 0.7 % for the stiffest mode, and below 1e-7 for the modes
-//! that carry the strain energy (ω h ≲ 0.1 at the testbed's 4000 Hz).
+//! inside RK4's stability interval (2√2 ≈ 2.83 on the imaginary axis), and for a trajectory run
+//! refined from the closed loop under the PD gains ([`EmulatedPlant::fit_step_to_loop`]). RK4
+//! damps a mode at a ratio of about (ω h)⁵/144: at most 0.7 % for the stiffest mode, and below
+//! 1e-7 for the modes that carry the strain energy (ω h ≲ 0.1 at the testbed's 4000 Hz).
 
 use crate::error::{input, Result};
 use crate::plant::{GaugeSite, Measurement, Plant};
@@ -463,5 +464,50 @@ impl Plant for EmulatedPlant {
         self.t = ticks * self.period;
         self.sense()?;
         Ok(&self.meas)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::controller::PdGains;
+    use crate::plant_file::ideal_plant;
+    use flex_multibody::file::parse_model;
+
+    /// One rigid rod (0.5 m, 2 kg) on a vertical axis: inertia m L²/3 about the joint.
+    fn rod() -> EmulatedPlant {
+        let desc = parse_model(
+            "name = \"rod\"\n[[joint]]\nname = \"j\"\naxis = [0, 0, 1]\n[joint.link]\ntype = \"rigid\"\nlength = 0.5\nmass = 2.0\n",
+            std::path::Path::new("rod.toml"),
+        )
+        .unwrap();
+        EmulatedPlant::new(ideal_plant(&desc), &[0.0], JointMode::Driven).unwrap()
+    }
+
+    /// Closed form: under K_p alone the rod's loop frequency is ω = √(K_p / I), so the RK4
+    /// sub-steps per period T are ⌈T ω⌉ (|λ| h ≤ 1); gains the step cannot follow within
+    /// MAX_SUBSTEPS are refused naming them.
+    #[test]
+    fn the_rk4_step_follows_the_closed_loop() {
+        let mut plant = rod();
+        assert_eq!(plant.substeps(), 1, "a rigid arm has no modes of its own");
+        let inertia = 2.0 * 0.5 * 0.5 / 3.0;
+        let period = plant.period;
+        // T ω = 7.5.
+        let kp = inertia * (7.5 / period).powi(2);
+        let gains = PdGains {
+            kp: vec![kp],
+            kd: vec![0.0],
+        };
+        plant
+            .fit_step_to_loop(&gains, &[vec![0.0], vec![1.0]])
+            .unwrap();
+        assert_eq!(plant.substeps(), 8);
+        let stiff = PdGains {
+            kp: vec![kp * 1e6],
+            kd: vec![0.0],
+        };
+        let e = rod().fit_step_to_loop(&stiff, &[vec![0.0]]).unwrap_err();
+        assert!(e.is_input() && e.to_string().contains("kp = ["), "{e}");
     }
 }

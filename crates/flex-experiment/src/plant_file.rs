@@ -20,6 +20,10 @@ pub const DEFAULT_CONTROL_RATE: f64 = 4000.0;
 /// truth model.
 pub const MAX_CONTROL_RATE: f64 = 100_000.0;
 
+/// Lowest control rate, Hz: a slower loop is no controller (and 1/rate of a rate near the
+/// smallest double is no period).
+pub const MIN_CONTROL_RATE: f64 = 1.0;
+
 /// Largest sensor noise (standard deviation) in each sensor's unit (`angle_noise` rad,
 /// `rate_noise` rad/s, `gauge_noise` N·m): far above any real sensor's, and low enough that
 /// the squares of the gauge readings (the strain-energy estimate) stay finite.
@@ -120,8 +124,11 @@ pub fn parse_plant(text: &str, path: &Path) -> Result<EmulatedConfig, FileError>
         Some(r) => {
             let k = root.key("control_rate");
             let r = src.positive(&k, r, "Hz")?;
-            if r > MAX_CONTROL_RATE {
-                return Err(src.error(&k, format!("at most {MAX_CONTROL_RATE} Hz, got {r} Hz")));
+            if !(MIN_CONTROL_RATE..=MAX_CONTROL_RATE).contains(&r) {
+                return Err(src.error(
+                    &k,
+                    format!("must lie in [{MIN_CONTROL_RATE}, {MAX_CONTROL_RATE}] Hz, got {r} Hz"),
+                ));
             }
             r
         }
@@ -322,6 +329,10 @@ mod tests {
             ("model = \"../models/testbed.toml\"\n[[gauge]]\nlink = \"shoulder\"\nposition = 0.5\n", "gauge[0].link"),
             ("model = \"../models/testbed.toml\"\n[sensors]\nrate_noise = -1.0\n", "sensors.rate_noise"),
             ("model = \"../models/testbed.toml\"\nbogus = 1\n", "bogus"),
+            ("model = \"../models/testbed.toml\"\ncontrol_rate = 1e9\n", "control_rate: must lie in [1, 100000] Hz"),
+            ("model = \"../models/testbed.toml\"\ncontrol_rate = 1e-320\n", "control_rate: must lie in"),
+            ("model = \"../models/testbed.toml\"\n[sensors]\ngauge_noise = 1e300\n", "sensors.gauge_noise: a noise"),
+            ("model = \"../models/testbed.toml\"\n[truth]\n\"elbow.elements\" = 1000\n", "truth.elbow.elements"),
             ("model = \"../models/testbed.toml\"\n[controller]\nkp = { shoulder = 1.0, elbow = 1.0 }\nkd = { shoulder = 1.0 }\n", "controller.kd.elbow"),
         ];
         for (text, key) in cases {

@@ -76,6 +76,11 @@ pub fn check_record_length(duration: f64, sample_rate: f64) -> Result<usize> {
         )));
     }
     let samples = (duration * sample_rate).round() + 1.0;
+    if samples < 2.0 {
+        return Err(input(format!(
+            "vibration test: {duration} s at {sample_rate} Hz is less than two samples"
+        )));
+    }
     if samples > MAX_RECORD_SAMPLES as f64 {
         return Err(input(format!(
             "vibration test: at most {MAX_RECORD_SAMPLES} samples (duration × rate), got {samples}"

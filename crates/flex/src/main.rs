@@ -50,19 +50,7 @@ fn main() -> ExitCode {
     let cancel = Cancel::install();
     // A panic is a bug: one line on stderr and exit 1, after the unwinding has removed any
     // staging directory (crate::output).
-    std::panic::set_hook(Box::new(|info| {
-        let what = info
-            .payload()
-            .downcast_ref::<&str>()
-            .map(|s| (*s).to_owned())
-            .or_else(|| info.payload().downcast_ref::<String>().cloned())
-            .unwrap_or_else(|| "unknown panic".to_owned());
-        let at = info
-            .location()
-            .map(|l| format!(" at {}:{}", l.file(), l.line()))
-            .unwrap_or_default();
-        eprintln!("error: internal error (a bug in flex): {what}{at}");
-    }));
+    std::panic::set_hook(Box::new(|info| eprintln!("{}", panic_line(info))));
     // Every option value may be a negative number (`--tol -1` is the value -1, not a flag), so
     // that a wrong sign gets the option's own message.
     let command = Cli::command().mut_subcommands(|sub| {
@@ -78,8 +66,7 @@ fn main() -> ExitCode {
         Ok(cli) => cli,
         Err(e) => e.exit(),
     };
-    let Ok(result) = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run(cli, &cancel)))
-    else {
+    let Some(result) = without_panics(|| run(cli, &cancel)) else {
         // The panic hook has printed its line.
         return ExitCode::FAILURE;
     };
@@ -98,6 +85,30 @@ fn main() -> ExitCode {
     }
 }
 
+/// The one line a panic prints: what and where.
+fn panic_line(info: &std::panic::PanicHookInfo) -> String {
+    let payload = info.payload();
+    let what = payload
+        .downcast_ref::<&str>()
+        .map(|s| (*s).to_owned())
+        .or_else(|| payload.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "unknown panic".to_owned());
+    let at = info
+        .location()
+        .map(|l| format!(" at {}:{}", l.file(), l.line()))
+        .unwrap_or_default();
+    format!(
+        "error: internal error (a bug in flex): {}{at}",
+        what.replace('\n', " ")
+    )
+}
+
+/// Runs `f`, catching a panic: None after one (the files of a result being written are
+/// removed as the panic unwinds).
+fn without_panics(f: impl FnOnce() -> CliResult) -> Option<CliResult> {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)).ok()
+}
+
 fn run(cli: Cli, cancel: &Cancel) -> CliResult {
     match cli.command {
         Command::RunExperiment(args) => commands::run_experiment::run(args, cancel),
@@ -107,5 +118,29 @@ fn run(cli: Cli, cancel: &Cancel) -> CliResult {
         Command::Optimize(args) => commands::optimize::run(args, cancel),
         Command::Compare(args) => commands::compare::run(args, cancel),
         Command::CouplingMap(args) => commands::coupling_map::run(args, cancel),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A panic inside a command is caught (main then exits 1), and the result directory it was
+    /// writing is removed as it unwinds: no staging directory, no lock file, no `--out`.
+    #[test]
+    fn a_panic_is_caught_and_leaves_nothing_behind() {
+        let dir = std::env::temp_dir().join(format!("flex-panic-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let out = dir.join("run");
+        let caught = without_panics(|| {
+            let r = output::ResultDir::create(&out, false, "test")?;
+            output::write_file(&r.join("half.csv"), b"t\n")?;
+            panic!("deliberate");
+        });
+        assert!(caught.is_none());
+        assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 0);
+        assert!(matches!(without_panics(|| Ok(())), Some(Ok(()))));
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -253,7 +253,7 @@ fn counts_times_and_rates_have_ceilings() {
             "--out",
             s(&out),
         ],
-        &["fast.toml:", "control_rate", "at most 100000 Hz"],
+        &["fast.toml:", "control_rate", "[1, 100000] Hz"],
         Some(&out),
     );
     let task = edited(
