@@ -167,8 +167,9 @@ pub fn run_trajectory_watched(
             record(&mut log, controller, meas);
             let row = log.rows.last().expect("a row was just recorded");
             let far = (0..m).find(|&j| {
+                // NaN counts as diverged.
                 let e = (row.q[j] - row.q_cmd[j]).abs();
-                !(e <= DIVERGENCE_ANGLE)
+                e.is_nan() || e > DIVERGENCE_ANGLE
             });
             if let Some(j) = far {
                 return Err(diverged(

@@ -199,10 +199,10 @@ fn quintic_csv() -> String {
     let d = DesiredTrajectory::quintic(&task.start, &task.goal, task.duration, 41);
     let mut text = String::from("t,q_shoulder,q_elbow,qd_shoulder,qd_elbow,u_shoulder,u_elbow\n");
     let u = d.u.as_ref().unwrap();
-    for k in 0..d.t.len() {
+    for (k, t) in d.t.iter().enumerate() {
         text.push_str(&format!(
-            "{},{},{},{},{},{},{}\n",
-            d.t[k], d.q[0][k], d.q[1][k], d.qd[0][k], d.qd[1][k], u[0][k], u[1][k]
+            "{t},{},{},{},{},{},{}\n",
+            d.q[0][k], d.q[1][k], d.qd[0][k], d.qd[1][k], u[0][k], u[1][k]
         ));
     }
     text

@@ -132,7 +132,7 @@ impl<I: JointInput> OdeSystem for StateOde<'_, I> {
     fn rhs(&mut self, t: f64, y: &[f64], ydot: &mut [f64]) -> Result<(), CallbackError> {
         if let Some(watch) = self.watch {
             self.calls += 1;
-            if self.calls % WATCH_EVERY == 0 && !watch(t / self.problem.task.duration) {
+            if self.calls.is_multiple_of(WATCH_EVERY) && !watch(t / self.problem.task.duration) {
                 return Err(CallbackError::Fatal("stopped by the caller".into()));
             }
         }

@@ -76,7 +76,9 @@ fn main() -> ExitCode {
             // A computation stopped by an interrupt fails in its own words: it was the interrupt.
             let e = match e {
                 CliError::Interrupted(_) => e,
-                _ if cancel.is_set() => CliError::Interrupted(format!("interrupted ({e})")),
+                _ if cancel.is_set() => {
+                    CliError::Interrupted("interrupted; nothing was written".into())
+                }
                 _ => e,
             };
             eprintln!("error: {e}");

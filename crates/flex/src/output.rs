@@ -223,7 +223,14 @@ fn remove_stale_staging(parent: &Path, name: &str) -> CliResult {
     let entries = fs::read_dir(parent)
         .map_err(|e| CliError::Input(format!("{}: cannot read: {e}", parent.display())))?;
     for entry in entries.flatten() {
-        if entry.file_name().to_string_lossy().starts_with(&prefix) {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        // `<prefix><pid>` or `<prefix><pid>.old`, nothing else (another --out may be named
+        // like a staging directory).
+        let is_staging = name.strip_prefix(&prefix).is_some_and(|rest| {
+            let pid = rest.strip_suffix(".old").unwrap_or(rest);
+            !pid.is_empty() && pid.bytes().all(|b| b.is_ascii_digit())
+        });
+        if is_staging {
             let path = entry.path();
             let removed = if path.is_dir() {
                 fs::remove_dir_all(&path)

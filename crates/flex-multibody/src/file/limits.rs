@@ -1,8 +1,9 @@
 //! Ceilings on what an input may ask for, checked before anything is allocated for it: the
 //! sizes of a model, and the size and kind of every input file. Each is generous for the arms
 //! this toolkit is meant for (the thesis's have two or three joints and one or two elements per
-//! beam) and keeps one computation within seconds and megabytes; docs/results-and-limits.md
-//! lists them with the reasons.
+//! beam) and keeps every allocation within megabytes; docs/results-and-limits.md lists them with
+//! the reasons. (Time is another matter: a beam's highest mode grows as the square of its
+//! elements, and the integrator's steps with it, within its `max_steps`.)
 
 use super::source::{KeyPath, Source};
 use super::FileError;
@@ -18,7 +19,7 @@ pub const MAX_ELEMENTS: usize = 50;
 
 /// Most elastic coordinates of a whole model (two per element, one per hinge). The dense
 /// eigenproblem of the modes and the dense Jacobians of the integrator grow as its square and
-/// cube: 200 coordinates take about a second for `flex modes`.
+/// cube: `flex modes` takes 0.4 s for 99 coordinates.
 pub const MAX_ELASTIC_COORDINATES: usize = 200;
 
 /// Most attachments of one link.
