@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 mod common;
-use common::{flex, root, stderr, temp_dir};
+use common::{flex, root, simulate_quintic, stderr, temp_dir};
 
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
@@ -13,16 +13,7 @@ fn s(p: &Path) -> &str {
 /// The quintic of `task` simulated by `flex simulate` into `dir/name`: its trajectory.csv.
 fn simulated(task: &str, dir: &Path, name: &str) -> PathBuf {
     let out = dir.join(name);
-    let o = flex(&[
-        "simulate",
-        task,
-        "--trajectory",
-        "polynomial",
-        "--samples",
-        "201",
-        "--out",
-        s(&out),
-    ]);
+    let o = simulate_quintic(task, 201, &out);
     assert!(o.status.success(), "{}", stderr(&o));
     out.join("trajectory.csv")
 }

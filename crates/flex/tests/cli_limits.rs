@@ -8,7 +8,7 @@ use std::process::Output;
 use std::time::{Duration, Instant};
 
 mod common;
-use common::{flex, stderr, temp_dir};
+use common::{flex, simulate_quintic, stderr, temp_dir};
 
 /// A scratch copy of the project's models/, tasks/, plants/ and data/, so that edited copies
 /// of a file resolve their relative paths as the originals do.
@@ -152,16 +152,7 @@ fn special_files_are_refused() {
 fn counts_times_and_rates_have_ceilings() {
     let dir = project_copy("limits-counts");
     let out = dir.join("x");
-    let o = flex(&[
-        "simulate",
-        "tasks/testbed-task1.toml",
-        "--trajectory",
-        "polynomial",
-        "--samples",
-        "101",
-        "--out",
-        s(&dir.join("sim")),
-    ]);
+    let o = simulate_quintic("tasks/testbed-task1.toml", 101, &dir.join("sim"));
     assert!(o.status.success(), "{}", stderr(&o));
     let traj = dir.join("sim/trajectory.csv");
     refused(
@@ -292,16 +283,7 @@ fn absurd_sensor_noise_is_the_plant_files_error() {
         "noisy.toml",
         &[("gauge_noise = 0.003", "gauge_noise = 1e300")],
     );
-    let o = flex(&[
-        "simulate",
-        "tasks/testbed-task1.toml",
-        "--trajectory",
-        "polynomial",
-        "--samples",
-        "101",
-        "--out",
-        s(&dir.join("sim")),
-    ]);
+    let o = simulate_quintic("tasks/testbed-task1.toml", 101, &dir.join("sim"));
     assert!(o.status.success());
     refused(
         &[

@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 mod common;
-use common::{flex, root, stderr, temp_dir};
+use common::{entries, flex, root, simulate_quintic, stderr, temp_dir};
 
 /// Every file under `dir` (relative path → bytes), without the lines that hold a wall time
 /// (`"wall_s"` of a summary), the one thing that differs between two identical runs.
@@ -37,16 +37,6 @@ fn tree(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
         walk(dir, dir, &mut out);
     }
     out
-}
-
-/// Names in `dir`, sorted.
-fn names(dir: &Path) -> Vec<String> {
-    let mut v: Vec<String> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    v.sort();
-    v
 }
 
 /// Copies the tree `from` to `to` (replacing `to`).
@@ -173,7 +163,7 @@ fn kill_everywhere(
             let o = flex(new_args);
             assert!(o.status.success(), "{}", stderr(&o));
             assert_eq!(
-                names(parent),
+                entries(parent),
                 [out.file_name().unwrap().to_string_lossy().into_owned()],
                 "{syscall} #{when}: left beside --out"
             );
@@ -257,16 +247,7 @@ fn killed_runs_never_leave_a_truncated_figure() {
     let parent = scratch.join("runs");
     std::fs::create_dir_all(&parent).unwrap();
     let sim = scratch.join("sim");
-    let o = flex(&[
-        "simulate",
-        "tasks/testbed-task1.toml",
-        "--trajectory",
-        "polynomial",
-        "--samples",
-        "101",
-        "--out",
-        sim.to_str().unwrap(),
-    ]);
+    let o = simulate_quintic("tasks/testbed-task1.toml", 101, &sim);
     assert!(o.status.success(), "{}", stderr(&o));
     let traj = sim.join("trajectory.csv");
     let out = parent.join("r");
@@ -369,7 +350,7 @@ fn a_run_replaces_the_whole_result_directory() {
     let o = simulate_into(&out, "tasks/testbed-task1.toml", &[]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert_eq!(
-        names(&out),
+        entries(&out),
         [
             ".flex-result",
             "joints.svg",
@@ -378,7 +359,7 @@ fn a_run_replaces_the_whole_result_directory() {
             "trajectory.csv"
         ]
     );
-    assert_eq!(names(&scratch), ["opt"]);
+    assert_eq!(entries(&scratch), ["opt"]);
     std::fs::remove_dir_all(&scratch).unwrap();
 }
 
@@ -397,8 +378,8 @@ fn a_foreign_directory_is_replaced_only_with_force() {
         "{}",
         stderr(&o)
     );
-    assert_eq!(names(&out), ["thesis.tex"]);
-    assert_eq!(names(&scratch), ["mine"]);
+    assert_eq!(entries(&out), ["thesis.tex"]);
+    assert_eq!(entries(&scratch), ["mine"]);
     let o = simulate_into(&out, "tasks/testbed-task1.toml", &["--force"]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(out.join(".flex-result").exists() && !out.join("thesis.tex").exists());
@@ -443,7 +424,7 @@ fn an_unwritable_out_fails_before_computing() {
     assert!(stderr(&o).contains("not writable"), "{}", stderr(&o));
     assert!(!stderr(&o).contains("along polynomial"), "{}", stderr(&o));
     assert_eq!(tree(&out), before);
-    assert_eq!(names(&scratch), ["locked"]);
+    assert_eq!(entries(&scratch), ["locked"]);
     std::fs::remove_dir_all(&scratch).unwrap();
 }
 
@@ -469,7 +450,7 @@ fn a_second_run_into_the_same_out_exits_2() {
         .spawn()
         .unwrap();
     let started = std::time::Instant::now();
-    while !names(&scratch).iter().any(|n| n.contains("flex-staging")) {
+    while !entries(&scratch).iter().any(|n| n.contains("flex-staging")) {
         assert!(
             started.elapsed().as_secs() < 60,
             "the first run never started writing"
@@ -488,9 +469,9 @@ fn a_second_run_into_the_same_out_exits_2() {
     assert_eq!(status.code(), Some(130));
     // Nothing of the interrupted optimisation but its checkpoint directory (`--resume`).
     assert!(
-        names(&scratch).iter().all(|n| !n.starts_with('.')),
+        entries(&scratch).iter().all(|n| !n.starts_with('.')),
         "{:?}",
-        names(&scratch)
+        entries(&scratch)
     );
     let o = simulate_into(&out, "tasks/testbed-task1.toml", &[]);
     assert!(o.status.success(), "{}", stderr(&o));

@@ -1,17 +1,30 @@
 //! Ctrl-C (SIGINT) at any moment of a run: the run stops, exits 130, and leaves `--out` as it
 //! was, or (if it had finished) complete; never a partial result.
 
-use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 mod common;
-use common::{root, temp_dir};
+use common::{entries, root, simulate_quintic, temp_dir};
 
-/// Starts `flex args`, sends SIGINT after `delay`, and returns its exit code (None: killed by
-/// a signal) and stderr.
+/// Whether process `pid` catches SIGINT (bit 2 of SigCgt in /proc/PID/status): its handler
+/// is installed. False once the process has ended.
+fn catches_sigint(pid: u32) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/status"))
+        .ok()
+        .and_then(|status| {
+            let line = status.lines().find(|l| l.starts_with("SigCgt:"))?;
+            u64::from_str_radix(line["SigCgt:".len()..].trim(), 16).ok()
+        })
+        .is_some_and(|mask| mask & (1 << (2 - 1)) != 0)
+}
+
+/// Starts `flex args`, sends SIGINT `delay` after its start (or, if later, as soon as it catches
+/// SIGINT: the moments before `main` runs belong to the system's loader, and on a loaded machine
+/// they can outlast a short delay), and returns its exit code (None: killed by a signal) and
+/// stderr.
 fn interrupted(args: &[&str], delay: Duration) -> (Option<i32>, String) {
-    let child = Command::new(env!("CARGO_BIN_EXE_flex"))
+    let mut child = Command::new(env!("CARGO_BIN_EXE_flex"))
         .args(args)
         .current_dir(root())
         .stdout(Stdio::null())
@@ -19,6 +32,13 @@ fn interrupted(args: &[&str], delay: Duration) -> (Option<i32>, String) {
         .spawn()
         .unwrap();
     let started = Instant::now();
+    while !catches_sigint(child.id()) && child.try_wait().unwrap().is_none() {
+        assert!(
+            started.elapsed() < Duration::from_secs(10),
+            "flex never installed its SIGINT handler"
+        );
+        std::thread::sleep(Duration::from_micros(200));
+    }
     std::thread::sleep(delay.saturating_sub(started.elapsed()));
     let sent = Command::new("kill")
         .args(["-INT", &child.id().to_string()])
@@ -32,21 +52,11 @@ fn interrupted(args: &[&str], delay: Duration) -> (Option<i32>, String) {
     )
 }
 
-/// Everything in `dir`, hidden entries included.
-fn entries(dir: &Path) -> Vec<String> {
-    let mut v: Vec<String> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    v.sort();
-    v
-}
-
 /// Reproduces: Ctrl-C in the first ~50 ms of `flex optimize tasks/remspatial.toml` was not
 /// caught (the handler was installed only when the optimiser started). Now the handler is the
 /// first thing `main` installs: interrupted 20 ms to 1 s after its start, the run exits 130
-/// every time and writes nothing — no `--out`, no staging directory, no lock file. (The few
-/// milliseconds before `main` runs are the system's: there SIGINT still ends the process.)
+/// every time and writes nothing — no `--out`, no staging directory, no lock file. (The
+/// moments before `main` runs are the system's: [`interrupted`] waits for the handler.)
 #[test]
 fn ctrl_c_in_the_first_milliseconds_exits_130_and_writes_nothing() {
     let scratch = temp_dir("sigint-early");
@@ -91,14 +101,7 @@ fn ctrl_c_in_the_first_milliseconds_exits_130_and_writes_nothing() {
 fn every_command_stops_cleanly_on_ctrl_c() {
     let scratch = temp_dir("sigint-all");
     let sim = scratch.join("sim");
-    let o = common::flex(&[
-        "simulate",
-        "tasks/testbed-task1.toml",
-        "--trajectory",
-        "polynomial",
-        "--out",
-        sim.to_str().unwrap(),
-    ]);
+    let o = simulate_quintic("tasks/testbed-task1.toml", 1001, &sim);
     assert!(o.status.success());
     let traj = sim.join("trajectory.csv");
     let traj = traj.to_str().unwrap();
@@ -164,10 +167,10 @@ fn every_command_stops_cleanly_on_ctrl_c() {
             "compare.json",
         ),
     ];
-    for (args, file) in &commands {
+    for (i, (args, file)) in commands.iter().enumerate() {
         let mut stopped = 0;
         for ms in [30, 150, 600] {
-            let out = scratch.join(format!("{}-{ms}", args[0]));
+            let out = scratch.join(format!("{}-{i}-{ms}", args[0]));
             let mut full = args.clone();
             full.extend(["--out", out.to_str().unwrap()]);
             let (code, err) = interrupted(&full, Duration::from_millis(ms));

@@ -37,3 +37,27 @@ pub fn temp_dir(tag: &str) -> PathBuf {
     std::fs::create_dir_all(&d).unwrap();
     d
 }
+
+/// The names in `dir` (hidden ones included), sorted.
+pub fn entries(dir: &std::path::Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    v
+}
+
+/// `flex simulate TASK --trajectory polynomial --samples N --out OUT` (the quintic of eq. 4.1).
+pub fn simulate_quintic(task: &str, samples: usize, out: &std::path::Path) -> Output {
+    flex(&[
+        "simulate",
+        task,
+        "--trajectory",
+        "polynomial",
+        "--samples",
+        &samples.to_string(),
+        "--out",
+        out.to_str().unwrap(),
+    ])
+}
