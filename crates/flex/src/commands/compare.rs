@@ -36,9 +36,9 @@ pub struct Args {
     /// Interior knots of the optimised trajectories (default: the task's).
     #[arg(long)]
     pub knots: Option<usize>,
-    /// Iteration limit of each knot level.
-    #[arg(long, default_value_t = 300)]
-    pub max_iters: usize,
+    /// Iteration limit of each knot level (default: 200 for Newton levels, 300 for BFGS).
+    #[arg(long)]
+    pub max_iters: Option<usize>,
     /// Also evaluate every trajectory on models with a parameter changed by −X, −X/2, 0, +X/2
     /// and +X per cent, e.g. `elbow.hinge.stiffness=±20%` (`+-` for `±`; parameters as
     /// `flex identify --free` names them). Repeat for several parameters, one table each.
@@ -99,7 +99,7 @@ fn baseline_row(
 /// Runs `flex compare`.
 pub fn run(args: Args, cancel: &Cancel) -> CliResult {
     let problem = load_problem(&args.task, args.knots, false)?;
-    if args.max_iters == 0 {
+    if args.max_iters == Some(0) {
         return Err(CliError::Input("--max-iters: must be at least 1".into()));
     }
     let sweeps = args
@@ -147,11 +147,14 @@ pub fn run(args: Args, cancel: &Cancel) -> CliResult {
         let t0 = Instant::now();
         let mut s = Settings::for_problem(&problem);
         s.mode = mode;
-        s.bfgs.max_iters = args.max_iters;
-        s.coarse_max_iters = args.max_iters;
+        if let Some(n) = args.max_iters {
+            s.bfgs.max_iters = n;
+            s.coarse_max_iters = n;
+            s.newton.max_iters = n;
+        }
         let dir = out.subdir(sub)?;
-        // The same initial guess as `flex optimize`'s default (`--init auto`).
-        let start = initial_start(&problem, &s, "auto")?;
+        // The same initial guesses as `flex optimize`'s default (`--init family`).
+        let start = initial_start(&problem, &s, "family")?;
         // The checkpoints go to the staging directory: `compare` has no --resume, and an
         // interrupted comparison writes nothing.
         let r = run_optimizer(

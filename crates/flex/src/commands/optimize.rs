@@ -10,10 +10,12 @@ use crate::trajectory_out::{compute, failed, trajectory_table, Computed};
 use flex_pmp::bfgs;
 use flex_pmp::input::{LineInput, SplineInput};
 use flex_pmp::optimize::{
-    optimize, polynomial_start_on_plateau, GradientKind, Mode, OptimizeResult, Settings, Start,
+    optimize, polynomial_start_on_plateau, GradientKind, Method, Mode, OptimizeResult, Settings,
+    Start,
 };
 use flex_pmp::problem::Problem;
 use flex_pmp::spline::SplineBasis;
+use flex_pmp::starts::StartSettings;
 use flex_pmp::task::load_task;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
@@ -39,9 +41,22 @@ pub struct Args {
     /// `exact` (∫ ∂H/∂u φ_k dt) or `thesis` (Δt ∂H/∂u(t_k), eq. 3.24).
     #[arg(long, default_value = "exact", value_parser = ["exact", "thesis"])]
     pub gradient: String,
-    /// Iteration limit of each knot level (MAXITERS).
-    #[arg(long, default_value_t = 300)]
-    pub max_iters: usize,
+    /// The local method of the knot levels: `newton` (trust-region Newton with the exact
+    /// Hessian on levels of at most 256 unknowns, BFGS above) or `bfgs` (preconditioned BFGS on
+    /// every level, the thesis's method).
+    #[arg(long, default_value = "newton", value_parser = ["newton", "bfgs"])]
+    pub method: String,
+    /// Iteration limit of each knot level (default: 200 for Newton levels, 300 for BFGS).
+    #[arg(long)]
+    pub max_iters: Option<usize>,
+    /// Stop the last Newton level when a Newton step would lower J by less than this fraction
+    /// of J (at a positive-definite exact Hessian).
+    #[arg(long, default_value_t = flex_pmp::optimize::FINAL_DECREASE_TOL)]
+    pub decrease_tol: f64,
+    /// Threads for the first level's starts (default: one per core; the result does not depend
+    /// on it).
+    #[arg(long)]
+    pub threads: Option<usize>,
     /// Stop the last level when J falls by less than this fraction per iteration, on average
     /// over the last `--tol-window` iterations (the default: 0.1 % over 50).
     #[arg(long, default_value_t = flex_pmp::optimize::FINAL_TOL)]
@@ -69,13 +84,15 @@ pub struct Args {
     /// Continue from the checkpoint in this directory (written by an earlier run).
     #[arg(long)]
     pub resume: Option<PathBuf>,
-    /// Initial guess: `polynomial` (the quintic's accelerations, the symmetry broken by a small
-    /// elbow perturbation), `coupling-map` (the least-coupling path of the first two moving
+    /// Initial guess: `family` (the first level runs from the quintic, the Coupling Map's
+    /// least-coupling path and bumps of ±90° and ±180° on every moving joint, and the best
+    /// continues), `polynomial` (the quintic's accelerations, the symmetry broken by a small
+    /// perturbation), `coupling-map` (the least-coupling path of the first two moving
     /// joints' Coupling Map, with the quintic's speed along it, at rest at its corners), or
     /// `auto`: the Coupling Map for a symmetric task (a moving joint ends where it starts, so
     /// the straight line is a stationary point of J) with two or more moving joints in free
     /// mode, the polynomial otherwise.
-    #[arg(long, default_value = "auto", value_parser = ["auto", "polynomial", "coupling-map"])]
+    #[arg(long, default_value = "family", value_parser = ["family", "auto", "polynomial", "coupling-map"])]
     pub init: String,
 }
 
@@ -117,8 +134,17 @@ fn settings(args: &Args, problem: &Problem) -> CliResult<Settings> {
             )));
         }
     }
-    if args.max_iters == 0 {
+    if args.max_iters == Some(0) {
         return Err(input_error("--max-iters: must be at least 1".into()));
+    }
+    if !(args.decrease_tol.is_finite() && args.decrease_tol >= 0.0) {
+        return Err(input_error(format!(
+            "--decrease-tol: must be a finite number ≥ 0, got {}",
+            args.decrease_tol
+        )));
+    }
+    if args.threads == Some(0) {
+        return Err(input_error("--threads: need at least 1".into()));
     }
     if args.lbfgs == Some(0) {
         return Err(input_error(
@@ -136,8 +162,14 @@ fn settings(args: &Args, problem: &Problem) -> CliResult<Settings> {
     } else {
         GradientKind::Exact
     };
+    s.method = if args.method == "bfgs" {
+        Method::Bfgs
+    } else {
+        Method::Newton
+    };
+    let bfgs_iters = args.max_iters.unwrap_or(300);
     s.bfgs = bfgs::Settings {
-        max_iters: args.max_iters,
+        max_iters: bfgs_iters,
         tol: args.tol,
         tol_window: args.tol_window,
         gtol: args.gtol,
@@ -147,7 +179,15 @@ fn settings(args: &Args, problem: &Problem) -> CliResult<Settings> {
     };
     s.refine = !args.no_refine;
     s.transfer_hessian = args.transfer_hessian;
-    s.coarse_max_iters = args.max_iters;
+    s.coarse_max_iters = bfgs_iters;
+    if let Some(n) = args.max_iters {
+        s.newton.max_iters = n;
+    }
+    s.newton.decrease_tol = args.decrease_tol;
+    s.threads = args.threads;
+    if args.init != "family" {
+        s.starts = StartSettings::polynomial_only();
+    }
     Ok(s)
 }
 
@@ -270,10 +310,12 @@ pub fn run(args: Args, cancel: &Cancel) -> CliResult {
         Some(dir) => Some(read_checkpoint(dir, &problem, &s)?),
         None => initial_start(&problem, &s, &args.init)?,
     };
-    let init = if start.is_some() && args.resume.is_none() {
-        "coupling-map"
-    } else if args.resume.is_some() {
+    let init = if args.resume.is_some() {
         "checkpoint"
+    } else if start.is_some() {
+        "coupling-map"
+    } else if args.init == "family" {
+        "family"
     } else {
         "polynomial"
     };
@@ -332,8 +374,13 @@ pub fn run_optimizer(
     let checkpoint_path = dir.join(CHECKPOINT);
     let mut checkpoint_error: Option<CliError> = None;
     let result = optimize(problem, s, start, |p| {
+        let start = if p.level == 0 && p.starts > 1 {
+            format!(" start {}/{}", p.start + 1, p.starts)
+        } else {
+            String::new()
+        };
         let msg = format!(
-            "{label}: level {}/{} ({} knots) iteration {} J {:.6e} |∇J| {:.2e} evaluations {}",
+            "{label}: level {}/{} ({} knots){start} iteration {} J {:.6e} |∇J| {:.2e} evaluations {}",
             p.level + 1,
             p.levels,
             p.knots,
@@ -454,13 +501,27 @@ fn write_results(
         "converged": r.converged,
         "gradient_norm": r.gradient_norm,
         "knots": r.knots,
+        "method": if s.method == Method::Bfgs { "bfgs" } else { "newton" },
+        "stop": r.stop,
+        "starts": r.starts.iter().map(|st| serde_json::json!({
+            "start": st.kind.label(),
+            "initial_total": st.initial_cost,
+            "total": st.cost.total,
+            "strain": st.cost.strain,
+            "iterations": st.iterations,
+            "stop": st.stop,
+        })).collect::<Vec<_>>(),
+        "chosen_start": r.starts.get(r.chosen_start).map(|st| st.kind.label()),
         "levels": r.levels.iter().map(|l| serde_json::json!({
             "knots": l.knots,
+            "method": l.method,
             "total": l.cost.total,
             "strain": l.cost.strain,
             "iterations": l.iterations,
             "evaluations": l.evaluations,
-            "stop": format!("{:?}", l.stop),
+            "stop": l.stop,
+            "gradient_norm": l.gradient_norm,
+            "predicted_decrease": l.predicted_decrease,
         })).collect::<Vec<_>>(),
         "max_strain_energy": sim.analysis.max_strain_energy,
         "energy_check_max_rel_error": sim.analysis.energy_check_max_rel_error,
