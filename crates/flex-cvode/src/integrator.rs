@@ -49,6 +49,8 @@ pub struct Integrator {
     /// much (plus a margin), since repeated solves of one problem take similar step counts and
     /// growing by doubling would copy the whole record about log2(points) times.
     points_hint: usize,
+    /// A solution handed back by [`Integrator::recycle`], whose storage the next solve reuses.
+    spare: Option<Solution>,
 }
 
 // SAFETY: every SUNDIALS object here is serial, owned by this Integrator alone and used only
@@ -107,6 +109,7 @@ impl Integrator {
             errors: Box::new(ErrorSink::default()),
             first_rhs: vec![0.0; dim],
             points_hint: 0,
+            spare: None,
         };
         // On any early return `it` is dropped, freeing whatever was allocated so far.
         unsafe { it.configure(n)? };
@@ -215,6 +218,13 @@ impl Integrator {
     /// The dimension this integrator was built for.
     pub fn dim(&self) -> usize {
         self.dim
+    }
+
+    /// Hands back a solution no longer needed, so that the next [`Integrator::solve`] records
+    /// into its storage instead of allocating (for large systems, such as a batch of forward
+    /// sensitivities, fresh pages cost more than the stores themselves).
+    pub fn recycle(&mut self, solution: Solution) {
+        self.spare = Some(solution);
     }
 
     /// The options this integrator was built with.
@@ -328,7 +338,13 @@ impl Integrator {
         // A 1/8 margin covers the step-count changes between an optimiser's iterations; beyond
         // it the Vecs double once.
         let hint = self.points_hint + self.points_hint / 8;
-        let mut solution = Solution::with_capacity(n, hint);
+        let mut solution = match self.spare.take() {
+            Some(mut s) => {
+                s.reset(n, hint);
+                s
+            }
+            None => Solution::with_capacity(n, hint),
+        };
         let mut steps = 0usize;
         let mut t_reached = t0;
         loop {

@@ -95,6 +95,20 @@ impl Solution {
         }
     }
 
+    /// Empties the solution for a new solve of dimension `dim` with room for `points` points,
+    /// keeping its allocations where they suffice.
+    pub(crate) fn reset(&mut self, dim: usize, points: usize) {
+        self.dim = dim;
+        self.times.clear();
+        self.points.clear();
+        self.has_second.clear();
+        self.times.reserve(points);
+        self.points.reserve(points * 3 * dim);
+        self.has_second.reserve(points);
+        self.stats = Stats::default();
+        self.hint.store(0, Ordering::Relaxed);
+    }
+
     pub(crate) fn push(&mut self, t: f64, y: &[f64], ydot: &[f64], yddot: Option<&[f64]>) {
         self.times.push(t);
         self.points.extend_from_slice(y);

@@ -171,6 +171,11 @@ pub struct Settings {
     pub tol_window: usize,
     /// Stop when ‖∇J‖ ≤ `gtol·‖∇J(x₀)‖` (relative gradient reduction).
     pub gtol: f64,
+    /// Stop when the quasi-Newton step's predicted decrease ½ gᵀHg (H the current inverse-
+    /// Hessian approximation, once it is more than the start's scaled identity or
+    /// preconditioner) falls below `decrease_tol·|J|`: the Newton-decrement test of
+    /// [`crate::trust_region`] with BFGS's curvature; 0: off.
+    pub decrease_tol: f64,
     /// `None`: dense BFGS; `Some(k)`: L-BFGS keeping k correction pairs.
     pub memory: Option<usize>,
     /// Size (max-norm, units of x) of the first step and of the step after a restart.
@@ -187,6 +192,7 @@ impl Default for Settings {
             tol: 1e-6,
             tol_window: TOL_WINDOW,
             gtol: 1e-6,
+            decrease_tol: 0.0,
             memory: None,
             initial_step: 0.1,
             precondition: true,
@@ -201,6 +207,8 @@ pub enum Stop {
     FunctionTolerance,
     /// The gradient norm fell below `gtol` relative to its start.
     GradientTolerance,
+    /// The predicted decrease ½ gᵀHg fell below `decrease_tol` relative to J.
+    DecreaseTolerance,
     /// `max_iters` iterations were done.
     MaxIterations,
     /// A line search failed right after a restart along −∇J.
@@ -212,7 +220,10 @@ pub enum Stop {
 impl Stop {
     /// Whether the stop is a convergence test being met.
     pub fn converged(self) -> bool {
-        matches!(self, Stop::FunctionTolerance | Stop::GradientTolerance)
+        matches!(
+            self,
+            Stop::FunctionTolerance | Stop::GradientTolerance | Stop::DecreaseTolerance
+        )
     }
 }
 
@@ -665,6 +676,7 @@ pub fn minimize_from<O: Objective>(
         return Err("the initial point gives a non-finite cost or gradient".into());
     }
     let mut evaluations = 1;
+    let h0_given = h0.is_some();
     let g0 = norm(&g).max(1e-300);
     let pre = if settings.precondition {
         obj.known_curvature()
@@ -681,6 +693,8 @@ pub fn minimize_from<O: Objective>(
         }
         hinv.start_from(h);
     }
+    // A given start matrix is curvature already (a coarser level's exact or updated one).
+    let mut curvature_known = h0_given;
     let mut d = vec![0.0; n];
     let mut iterations = 0;
     let mut restarted = false;
@@ -698,8 +712,16 @@ pub fn minimize_from<O: Objective>(
         let mut slope = dot(&g, &d);
         if slope.is_nan() || slope >= 0.0 {
             hinv.reset();
+            curvature_known = false;
             hinv.direction(&g, &mut d);
             slope = dot(&g, &d);
+        }
+        curvature_known |= !hinv.is_fresh();
+        if settings.decrease_tol > 0.0
+            && curvature_known
+            && -0.5 * slope <= settings.decrease_tol * f.abs()
+        {
+            break Stop::DecreaseTolerance;
         }
         let alpha0 = if hinv.is_fresh() {
             settings.initial_step / max_abs(&d).max(1e-300)
@@ -850,6 +872,7 @@ mod tests {
                 tol: 0.0,
                 // Far enough above the round-off floor of J's line searches (|g|² ~ ε|J|).
                 gtol: 1e-7,
+                decrease_tol: 0.0,
                 memory,
                 initial_step: 1.0,
                 precondition: true,
@@ -888,6 +911,7 @@ mod tests {
             max_iters: 5,
             tol: 0.0,
             gtol: 1e-10,
+            decrease_tol: 0.0,
             memory: None,
             initial_step: 1.0,
             precondition: true,
@@ -918,6 +942,7 @@ mod tests {
             max_iters: 100,
             tol: 0.0,
             gtol: 1e-12,
+            decrease_tol: 0.0,
             memory: None,
             initial_step: 1.0,
             precondition: true,
@@ -1031,6 +1056,7 @@ mod tests {
             max_iters: 2000,
             tol: 0.0,
             gtol: 1e-4,
+            decrease_tol: 0.0,
             memory: None,
             initial_step: 1.0,
             precondition: true,
@@ -1069,6 +1095,7 @@ mod tests {
                 // J's round-off (~|x|²‖A‖ε) stays below the decrease still needed at this
                 // gradient (~(gtol·|g₀|)²/λ_min) only for gtol ≳ 1e-5.
                 gtol: 1e-4,
+                decrease_tol: 0.0,
                 memory,
                 initial_step: 1.0,
                 precondition: true,
@@ -1149,6 +1176,7 @@ mod tests {
                 max_iters: 500,
                 tol: 0.0,
                 gtol: 1e-10,
+                decrease_tol: 0.0,
                 memory,
                 initial_step: 5.0,
                 precondition: true,
@@ -1232,6 +1260,7 @@ mod tests {
                 max_iters: 500,
                 tol,
                 gtol: 0.0,
+                decrease_tol: 0.0,
                 memory: None,
                 initial_step: 0.1,
                 precondition: true,

@@ -116,6 +116,18 @@ impl<'a> Evaluator<'a> {
         })
     }
 
+    /// Integrates the costate at `factor` times the state's tolerances instead of the default
+    /// 100 ([`costate_options`]): 1 for gradients as accurate as J, where an optimiser converges.
+    pub fn set_costate_tolerance_factor(&mut self, factor: f64) -> Result<(), OptimizeError> {
+        let mut o = costate_options(self.problem);
+        let s = &self.problem.task.integrator;
+        o.rtol = s.rtol * factor;
+        o.atol = flex_cvode::AbsTol::Scalar(s.atol * factor);
+        self.costate_integrator =
+            Integrator::new(self.problem.model.n_state(), o).map_err(SimError::from)?;
+        Ok(())
+    }
+
     /// The knot grid.
     pub fn basis(&self) -> &SplineBasis {
         &self.basis
@@ -221,18 +233,21 @@ impl<'a> Evaluator<'a> {
         }
         let (_, fwd, _) = self.cached.as_ref().expect("costs_at caches the solution");
         let (integ, dirs, inputs) = self.sens.as_mut().expect("made above");
-        let sens = sensitivities(self.problem, &self.param, dirs, fwd, integ)?;
-        let bwd = if exact {
+        if let Some((_, old, _)) = self.last_derivatives.take() {
+            integ.recycle(old);
+        }
+        let (problem, param) = (self.problem, &self.param);
+        let costate_integrator = &mut self.costate_integrator;
+        // The sensitivities and the costate both only read the forward solution: two threads.
+        let (sens, bwd) = rayon::join(
+            || sensitivities(problem, param, dirs, fwd, integ),
+            || exact.then(|| costate(problem, param, fwd, costate_integrator)),
+        );
+        let sens = sens?;
+        let bwd = bwd.transpose()?;
+        if exact {
             self.gradients += 1;
-            Some(costate(
-                self.problem,
-                &self.param,
-                fwd,
-                &mut self.costate_integrator,
-            )?)
-        } else {
-            None
-        };
+        }
         let d = derivatives(
             self.problem,
             &self.param,

@@ -31,6 +31,11 @@ pub const NEWTON_MAX_ITERS: usize = 200;
 /// default rtol 1e-8), a first-order condition in the Hessian's norm.
 pub const FINAL_DECREASE_TOL: f64 = 1e-9;
 
+/// A last level solved by BFGS stops when its quasi-Newton step would lower J by less than
+/// 1e-8 of J: BFGS's curvature is an estimate (from the exact Hessian of the last Newton level,
+/// prolonged, and its updates), so the test is a decade looser than Newton's.
+pub const FINAL_BFGS_DECREASE_TOL: f64 = 1e-8;
+
 /// Coarse Newton levels stop at a predicted decrease of 1e-6 of J: the next level moves the
 /// minimum by per cent, so the last digits of a coarse minimum are wasted work.
 pub const COARSE_DECREASE_TOL: f64 = 1e-6;
@@ -94,6 +99,9 @@ pub struct Settings {
     /// The predicted relative decrease at which a coarse Newton level stops
     /// ([`trust_region::Settings::decrease_tol`]).
     pub coarse_decrease_tol: f64,
+    /// The predicted relative decrease ½gᵀHg/J (H: BFGS's inverse-Hessian approximation) at
+    /// which the last level stops when it is a BFGS level ([`bfgs::Settings::decrease_tol`]).
+    pub bfgs_decrease_tol: f64,
     /// Levels with more unknowns than this use BFGS under [`Method::Newton`]: the exact
     /// Hessian's sensitivities cost one n-vector per unknown, its quadrature K² per node.
     pub newton_max_unknowns: usize,
@@ -142,6 +150,7 @@ impl Settings {
                 ..trust_region::Settings::default()
             },
             coarse_decrease_tol: COARSE_DECREASE_TOL,
+            bfgs_decrease_tol: FINAL_BFGS_DECREASE_TOL,
             newton_max_unknowns: NEWTON_MAX_UNKNOWNS,
             starts: StartSettings::default(),
             threads: None,
@@ -325,6 +334,7 @@ impl From<Stop> for LevelStop {
         match s {
             Stop::FunctionTolerance => LevelStop::FunctionTolerance,
             Stop::GradientTolerance => LevelStop::GradientTolerance,
+            Stop::DecreaseTolerance => LevelStop::Converged,
             Stop::MaxIterations => LevelStop::MaxIterations,
             Stop::LineSearchFailed => LevelStop::LineSearchFailed,
             Stop::Interrupted => LevelStop::Interrupted,
@@ -460,6 +470,11 @@ fn run_level(
 ) -> Result<LevelOutcome, OptimizeError> {
     use std::sync::atomic::Ordering::Relaxed;
     let mut ev = Evaluator::new(problem, knots, settings.mode, settings.gradient)?;
+    if ctx.last {
+        // The last level ends on a first-order condition: the gradient as accurate as J
+        // (the costate at the state's tolerances rather than 100× looser).
+        ev.set_costate_tolerance_factor(1.0)?;
+    }
     let unknowns = knots * crate::input::KnotInput::channels_of(problem, settings.mode);
     let newton = settings.method == Method::Newton
         && unknowns <= settings.newton_max_unknowns
@@ -539,7 +554,9 @@ fn run_level(
         })
     } else {
         let mut ls = settings.bfgs.clone();
-        if !ctx.last {
+        if ctx.last {
+            ls.decrease_tol = settings.bfgs_decrease_tol;
+        } else {
             ls.max_iters = ls.max_iters.min(settings.coarse_max_iters);
             if let Some(t) = settings.coarse_tol {
                 ls.tol = t;
@@ -554,6 +571,15 @@ fn run_level(
         .map_err(OptimizeError::Bfgs)?;
         let cost = ev.costs_at(&out.x)?;
         let gnorm = out.gradient.iter().map(|g| g * g).sum::<f64>().sqrt();
+        // ½ gᵀHg/J with BFGS's final inverse-Hessian approximation.
+        let predicted_decrease = out.inverse_hessian.as_ref().map(|h| {
+            let n = out.gradient.len();
+            let g = &out.gradient;
+            let ghg: f64 = (0..n)
+                .map(|i| g[i] * (0..n).map(|j| h[i * n + j] * g[j]).sum::<f64>())
+                .sum();
+            0.5 * ghg / cost.total.abs().max(f64::MIN_POSITIVE)
+        });
         Ok(LevelOutcome {
             result: LevelResult {
                 knots,
@@ -563,7 +589,7 @@ fn run_level(
                 evaluations: ev.evaluations,
                 stop: out.stop.into(),
                 gradient_norm: gnorm,
-                predicted_decrease: None,
+                predicted_decrease,
             },
             x: out.x,
             initial_cost,
@@ -868,6 +894,7 @@ mod tests {
             method: Method::Bfgs,
             newton: trust_region::Settings::default(),
             coarse_decrease_tol: COARSE_DECREASE_TOL,
+            bfgs_decrease_tol: 0.0,
             newton_max_unknowns: NEWTON_MAX_UNKNOWNS,
             starts: StartSettings::polynomial_only(),
             threads: None,

@@ -39,7 +39,6 @@ pub struct UnitDirections {
     weights: Vec<f64>,
     channels: usize,
     joints: usize,
-    phi: std::cell::RefCell<Vec<f64>>,
 }
 
 impl UnitDirections {
@@ -61,7 +60,6 @@ impl UnitDirections {
             }
         }
         Ok(UnitDirections {
-            phi: std::cell::RefCell::new(vec![0.0; cardinals.len()]),
             cardinals,
             weights,
             channels,
@@ -74,10 +72,15 @@ impl UnitDirections {
         self.cardinals.len() * self.channels
     }
 
-    /// δu_k(t) for every k into `out[k·m + j]` (m joints; rad/s² per unit of U_k).
-    pub fn eval(&self, t: f64, out: &mut [f64]) {
+    /// The number of knots N (the cardinal splines).
+    pub fn knots(&self) -> usize {
+        self.cardinals.len()
+    }
+
+    /// δu_k(t) for every k into `out[k·m + j]` (m joints; rad/s² per unit of U_k); `phi` is
+    /// scratch of length [`UnitDirections::knots`].
+    pub fn eval(&self, t: f64, phi: &mut [f64], out: &mut [f64]) {
         let (ch, m) = (self.channels, self.joints);
-        let mut phi = self.phi.borrow_mut();
         for (p, s) in phi.iter_mut().zip(&self.cardinals) {
             *p = s.eval(t).u;
         }
@@ -106,6 +109,7 @@ pub struct SensitivityOde<'a, I: JointInput> {
     fx: DMatrix<f64>,
     fu: DMatrix<f64>,
     du: Vec<f64>,
+    phi: Vec<f64>,
 }
 
 impl<'a, I: JointInput> SensitivityOde<'a, I> {
@@ -130,6 +134,7 @@ impl<'a, I: JointInput> SensitivityOde<'a, I> {
             fx: DMatrix::zeros(n, n),
             fu: DMatrix::zeros(n, m),
             du: vec![0.0; m * directions.count()],
+            phi: vec![0.0; directions.knots()],
         }
     }
 
@@ -157,7 +162,7 @@ impl<I: JointInput> OdeSystem for SensitivityOde<'_, I> {
 
     fn rhs(&mut self, t: f64, y: &[f64], ydot: &mut [f64]) -> Result<(), CallbackError> {
         self.linearise(t)?;
-        self.directions.eval(t, &mut self.du);
+        self.directions.eval(t, &mut self.phi, &mut self.du);
         let (n, m) = (self.fx.nrows(), self.fu.ncols());
         let nc = n / 2;
         for (k, (s, sd)) in y.chunks_exact(n).zip(ydot.chunks_exact_mut(n)).enumerate() {
@@ -329,10 +334,11 @@ pub fn inputs_hessian(
     let m = problem.model.n_rigid();
     let kk = directions.count();
     let mut du = vec![0.0; m * kk];
+    let mut phi = vec![0.0; directions.knots()];
     // Rows √w δu_k(t)ᵀ for every node and joint: the Hessian is r·AᵀA.
     let mut a = DMatrix::<f64>::zeros(nodes.len() * m, kk);
     for (i, &(t, wt)) in nodes.iter().enumerate() {
-        directions.eval(t, &mut du);
+        directions.eval(t, &mut phi, &mut du);
         let sw = wt.sqrt();
         for k in 0..kk {
             for j in 0..m {
@@ -345,29 +351,29 @@ pub fn inputs_hessian(
     h
 }
 
-/// Assembles [`Derivatives`] by quadrature at `nodes` (t, weight; s) along the forward
-/// solution, the sensitivities and, for the exact Hessian, the costate `backward`; `inputs` is
-/// [`inputs_hessian`] on the same nodes and `values` the knot values U (the Inputs gradient is
-/// exactly `inputs`·U). The nodes must integrate the piecewise-cubic inputs' products exactly
-/// (Gauss nodes within the knot intervals, as [`SplineBasis::composite_nodes`] gives) and
-/// resolve the arm's oscillations.
-///
-/// The integrals are formed as matrix products: with Q = V Λ Vᵀ (Q is only semi-definite: the
-/// hinges carry no strain), the rows √(w_t λ_a) v_aᵀ S_e(t) of all nodes make a matrix A whose
-/// AᵀA is ∫ S_eᵀ Q S_e dt; the second-order term is Zᵀ Y with the stacked z_k(t) in Z and
+/// Node chunks of [`derivatives`]' quadrature, processed in parallel.
+const DERIVATIVE_CHUNKS: usize = 8;
+
+/// One chunk's share of [`derivatives`]' integrals.
+struct NodeTerms {
+    g_res: Vec<f64>,
+    gauss_newton: DMatrix<f64>,
+    second: Option<DMatrix<f64>>,
+}
+
+/// The integrals of [`derivatives`] over the nodes `nodes`: with Q = V Λ Vᵀ (Q is only
+/// semi-definite: the hinges carry no strain), the rows √(w_t λ_a) v_aᵀ S_e(t) make a matrix A
+/// whose AᵀA is ∫ S_eᵀ Q S_e dt; the second-order term is Zᵀ Y with the stacked z_k(t) in Z and
 /// w_t W(t) z_k(t) in Y.
-#[allow(clippy::too_many_arguments)]
-pub fn derivatives<I: JointInput>(
+fn node_terms<I: JointInput>(
     problem: &Problem,
     input: &I,
     forward: &Solution,
     sens: &Solution,
     backward: Option<&Solution>,
     nodes: &[(f64, f64)],
-    inputs: &DMatrix<f64>,
-    values: &[f64],
     directions: &UnitDirections,
-) -> Result<Derivatives, SimError> {
+) -> Result<NodeTerms, SimError> {
     let model = &problem.model;
     let (n, m) = (model.n_state(), model.n_rigid());
     let kk = directions.count();
@@ -399,6 +405,7 @@ pub fn derivatives<I: JointInput>(
     let (mut x, mut p, mut u) = (vec![0.0; n], vec![0.0; n], vec![0.0; m]);
     let mut sv = vec![0.0; n * kk];
     let mut du = vec![0.0; m * kk];
+    let mut phi = vec![0.0; directions.knots()];
     let mut w = DMatrix::<f64>::zeros(nz, nz);
     let mut wz = vec![0.0; nz];
     for (i, &(t, wt)) in nodes.iter().enumerate() {
@@ -419,7 +426,7 @@ pub fn derivatives<I: JointInput>(
         if let Some(bwd) = backward {
             bwd.eval(t, &mut p);
             input.accel(t, &mut u);
-            directions.eval(t, &mut du);
+            directions.eval(t, &mut phi, &mut du);
             model.hamiltonian_hessian(&mut ws, &x, &u, &p, &mut w)?;
             for k in 0..kk {
                 for r in 0..n {
@@ -441,15 +448,65 @@ pub fn derivatives<I: JointInput>(
             }
         }
     }
-    let mut gn = a.transpose() * &a;
+    Ok(NodeTerms {
+        g_res,
+        gauss_newton: a.transpose() * &a,
+        second: backward.map(|_| z.transpose() * y),
+    })
+}
+
+/// Assembles [`Derivatives`] by quadrature at `nodes` (t, weight; s) along the forward
+/// solution, the sensitivities and, for the exact Hessian, the costate `backward`; `inputs` is
+/// [`inputs_hessian`] on the same nodes and `values` the knot values U (the Inputs gradient is
+/// exactly `inputs`·U). The nodes must integrate the piecewise-cubic inputs' products exactly
+/// (Gauss nodes within the knot intervals, as [`SplineBasis::composite_nodes`] gives) and
+/// resolve the arm's oscillations.
+///
+/// The integrals are formed as matrix products: with Q = V Λ Vᵀ (Q is only semi-definite: the
+/// hinges carry no strain), the rows √(w_t λ_a) v_aᵀ S_e(t) of all nodes make a matrix A whose
+/// AᵀA is ∫ S_eᵀ Q S_e dt; the second-order term is Zᵀ Y with the stacked z_k(t) in Z and
+/// w_t W(t) z_k(t) in Y.
+#[allow(clippy::too_many_arguments)]
+pub fn derivatives<I: JointInput + Sync>(
+    problem: &Problem,
+    input: &I,
+    forward: &Solution,
+    sens: &Solution,
+    backward: Option<&Solution>,
+    nodes: &[(f64, f64)],
+    inputs: &DMatrix<f64>,
+    values: &[f64],
+    directions: &UnitDirections,
+) -> Result<Derivatives, SimError> {
+    use rayon::prelude::*;
+    let n = problem.model.n_state();
+    let kk = directions.count();
+    // A fixed partition of the nodes (not one per thread), summed in order: the same bits for
+    // any number of threads.
+    let chunk = nodes.len().div_ceil(DERIVATIVE_CHUNKS).max(1);
+    let parts = nodes
+        .par_chunks(chunk)
+        .map(|c| node_terms(problem, input, forward, sens, backward, c, directions))
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut g_res = vec![0.0; kk];
+    let mut gn = DMatrix::<f64>::zeros(kk, kk);
+    let mut second = backward.map(|_| DMatrix::<f64>::zeros(kk, kk));
+    for p in parts {
+        for (g, pg) in g_res.iter_mut().zip(&p.g_res) {
+            *g += pg;
+        }
+        gn += p.gauss_newton;
+        if let (Some(s), Some(ps)) = (&mut second, p.second) {
+            *s += ps;
+        }
+    }
     // The final-state terms.
     let st = sens.final_state();
     add_final_residual(problem, st, forward.final_state(), &mut g_res);
     let sm = DMatrix::from_column_slice(n, kk, st);
     gn += sm.transpose() * (&problem.p * &sm);
     let mut hessian = &gn + inputs;
-    if backward.is_some() {
-        let second = z.transpose() * y;
+    if let Some(second) = second {
         hessian += (&second + second.transpose()) * 0.5;
     }
     let uv = nalgebra::DVector::from_column_slice(values);

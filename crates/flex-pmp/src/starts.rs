@@ -20,7 +20,8 @@ pub struct StartSettings {
     /// The Coupling Map's least-coupling path, for free mode with two or more moving joints.
     pub coupling_map: bool,
     /// Swing amplitudes (rad, > 0) of the bump starts; each is tried with both signs on every
-    /// moving joint. Empty: no bump starts.
+    /// moving joint that ends where it starts (on every moving joint if none does). Empty: no
+    /// bump starts.
     pub amplitudes: Vec<f64>,
 }
 
@@ -125,7 +126,20 @@ pub fn family(
     let basis = SplineBasis::new(problem.task.duration, knots)?;
     let m = problem.moving.len();
     let names: Vec<&str> = problem.model.joint_names().collect();
-    for (c, &j) in problem.moving.iter().enumerate() {
+    // A joint that returns to where it started is free to swing on the way (its quintic does
+    // not move it at all); a joint that travels already swings. On the benchmark tasks the
+    // better optima swing the returning joint (the elbow) by 90–270°.
+    let task = &problem.task;
+    let returning: Vec<usize> = (0..m)
+        .filter(|&c| task.start[problem.moving[c]] == task.goal[problem.moving[c]])
+        .collect();
+    let swung: Vec<usize> = if returning.is_empty() {
+        (0..m).collect()
+    } else {
+        returning
+    };
+    for &c in &swung {
+        let j = problem.moving[c];
         for &a in &settings.amplitudes {
             for sign in [1.0, -1.0] {
                 let mut values = base.clone();
@@ -199,15 +213,12 @@ mod tests {
         let problem = Problem::new(crate::task::load_task(&path).unwrap()).unwrap();
         let f = family(&problem, 7, Mode::Free, &StartSettings::default()).unwrap();
         let labels: Vec<String> = f.iter().map(|g| g.kind.label()).collect();
+        // The elbow returns to 0°, the shoulder travels: bumps on the elbow alone.
         assert_eq!(
             labels,
             [
                 "polynomial",
                 "coupling-map",
-                "shoulder+90",
-                "shoulder-90",
-                "shoulder+180",
-                "shoulder-180",
                 "elbow+90",
                 "elbow-90",
                 "elbow+180",
@@ -215,7 +226,7 @@ mod tests {
             ]
         );
         // A bump changes only its own channel.
-        let (poly, bump) = (&f[0].values, &f[6].values);
+        let (poly, bump) = (&f[0].values, &f[2].values);
         for k in 0..7 {
             assert_eq!(poly[2 * k], bump[2 * k]);
         }

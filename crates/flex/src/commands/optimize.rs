@@ -511,18 +511,24 @@ fn write_results(
             "iterations": st.iterations,
             "stop": st.stop,
         })).collect::<Vec<_>>(),
-        "chosen_start": r.starts.get(r.chosen_start).map(|st| st.kind.label()),
-        "levels": r.levels.iter().map(|l| serde_json::json!({
-            "knots": l.knots,
-            "method": l.method,
-            "total": l.cost.total,
-            "strain": l.cost.strain,
-            "iterations": l.iterations,
-            "evaluations": l.evaluations,
-            "stop": l.stop,
-            "gradient_norm": l.gradient_norm,
-            "predicted_decrease": l.predicted_decrease,
-        })).collect::<Vec<_>>(),
+        "chosen_start": r.starts.get(r.chosen_start).map_or_else(|| "given".into(), |st| st.kind.label()),
+        "levels": r.levels.iter().map(|l| {
+            let mut v = serde_json::json!({
+                "knots": l.knots,
+                "method": l.method,
+                "total": l.cost.total,
+                "strain": l.cost.strain,
+                "iterations": l.iterations,
+                "evaluations": l.evaluations,
+                "stop": l.stop,
+                "gradient_norm": l.gradient_norm,
+            });
+            // Only where defined (a Newton level ending at a positive-definite Hessian).
+            if let Some(d) = l.predicted_decrease {
+                v["predicted_decrease"] = d.into();
+            }
+            v
+        }).collect::<Vec<_>>(),
         "max_strain_energy": sim.analysis.max_strain_energy,
         "energy_check_max_rel_error": sim.analysis.energy_check_max_rel_error,
     });
