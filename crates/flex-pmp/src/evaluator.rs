@@ -255,6 +255,7 @@ impl<'a> Evaluator<'a> {
             &sens,
             bwd.as_ref(),
             &self.hessian_nodes,
+            &self.nodes,
             inputs,
             x,
             dirs,
@@ -281,7 +282,7 @@ impl<'a> Evaluator<'a> {
         }
         let k = d.gradient.len();
         let g_trial =
-            crate::sensitivity::residual_gradient(self.problem, sens, fwd, k, &self.hessian_nodes);
+            crate::sensitivity::residual_gradient(self.problem, sens, fwd, k, &self.nodes);
         let sv = nalgebra::DVector::from_column_slice(s);
         let gs = &d.gauss_newton * &sv;
         let e = nalgebra::DVector::from_iterator(

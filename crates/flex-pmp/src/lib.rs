@@ -27,6 +27,7 @@
 
 pub mod bfgs;
 pub mod costate;
+pub mod driver;
 pub mod evaluator;
 pub mod formats;
 pub mod input;

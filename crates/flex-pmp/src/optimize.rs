@@ -31,10 +31,23 @@ pub const NEWTON_MAX_ITERS: usize = 200;
 /// default rtol 1e-8), a first-order condition in the Hessian's norm.
 pub const FINAL_DECREASE_TOL: f64 = 1e-9;
 
-/// A last level solved by BFGS stops when its quasi-Newton step would lower J by less than
-/// 1e-8 of J: BFGS's curvature is an estimate (from the exact Hessian of the last Newton level,
-/// prolonged, and its updates), so the test is a decade looser than Newton's.
-pub const FINAL_BFGS_DECREASE_TOL: f64 = 1e-8;
+/// A last level solved by BFGS has converged when its quasi-Newton model predicts that J
+/// cannot fall by more than 1e-6 of J, ½gᵀHg ≤ 1e-6·J (H: the last Newton level's exact
+/// Hessian, prolonged, and BFGS's updates). Looser than Newton's test because H is an
+/// estimate: at the benchmark tasks' ends the gradient lies mostly along the final joint
+/// state's stiff directions (curvature ~40 against ~1e-10 along the valley), where a step of
+/// 1e-4 already raises J by 7 %, so BFGS's line searches end at J's noise with a predicted
+/// decrease of 4e-8–5e-7 while the exact decrement there is ~1e-9.
+pub const FINAL_BFGS_DECREASE_TOL: f64 = 1e-6;
+
+/// The screening rounds of the starts (accepted steps each): after 30 steps a start from the
+/// quintic or a swing has left its first, large vibration behind (J within a few times its
+/// level's minimum on the testbed and REMSPATIAL), so the better half by J is worth pursuing;
+/// after 30 more, the better two.
+pub const SCREENING_ROUNDS: [usize; 2] = [30, 30];
+
+/// The starts that finish the first level after the screening.
+pub const SCREENING_KEEP: usize = 2;
 
 /// Coarse Newton levels stop at a predicted decrease of 1e-6 of J: the next level moves the
 /// minimum by per cent, so the last digits of a coarse minimum are wasted work.
@@ -107,6 +120,13 @@ pub struct Settings {
     pub newton_max_unknowns: usize,
     /// The initial guesses of the first level (when no start is given).
     pub starts: StartSettings,
+    /// Successive halving of the starts on the first level: every start runs the first
+    /// round's iterations, the better half (by J; ties to the earlier start) the second's,
+    /// and so on, halving down to [`Settings::screening_keep`]; those finish the level. Empty:
+    /// every start runs to the level's end.
+    pub screening: Vec<usize>,
+    /// The starts that survive the last screening round (≥ 1).
+    pub screening_keep: usize,
     /// Threads for the starts (one start per thread; results do not depend on the count);
     /// `None`: rayon's default, one per core.
     pub threads: Option<usize>,
@@ -153,6 +173,8 @@ impl Settings {
             bfgs_decrease_tol: FINAL_BFGS_DECREASE_TOL,
             newton_max_unknowns: NEWTON_MAX_UNKNOWNS,
             starts: StartSettings::default(),
+            screening: SCREENING_ROUNDS.to_vec(),
+            screening_keep: SCREENING_KEEP,
             threads: None,
         }
     }
@@ -317,6 +339,8 @@ pub enum LevelStop {
     RadiusCollapsed,
     /// The callback asked to stop.
     Interrupted,
+    /// A start the first level's screening dropped (others were better after a round).
+    Screened,
 }
 
 impl LevelStop {
@@ -354,7 +378,7 @@ impl From<trust_region::Stop> for LevelStop {
 }
 
 /// One refinement level's result.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct LevelResult {
     pub knots: usize,
     pub method: Method,
@@ -371,7 +395,7 @@ pub struct LevelResult {
 }
 
 /// One start of the first level and where it went.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct StartResult {
     pub kind: StartKind,
     /// J at the start and at the end of the first level.
@@ -422,29 +446,39 @@ struct LevelOutcome {
     stopped: bool,
 }
 
-/// Counters shared by the starts' threads, and the stop request.
+/// Counters shared by the starts' threads, the observer, and the stop request.
 struct Shared<'c> {
     iterations: std::sync::atomic::AtomicUsize,
     evaluations: std::sync::atomic::AtomicUsize,
     stop: std::sync::atomic::AtomicBool,
     #[allow(clippy::type_complexity)]
-    callback: std::sync::Mutex<&'c mut (dyn FnMut(&Progress) -> bool + Send)>,
+    callback: std::sync::Mutex<&'c mut (dyn FnMut(Event) -> bool + Send)>,
 }
 
 impl Shared<'_> {
-    fn report(&self, p: &Progress) -> bool {
+    /// Tells the observer `e`; its `false` stops the run.
+    fn event(&self, e: Event) -> bool {
         use std::sync::atomic::Ordering::Relaxed;
-        if self.stop.load(Relaxed) {
-            return false;
-        }
         let go = {
             let mut cb = self.callback.lock().unwrap_or_else(|e| e.into_inner());
-            (*cb)(p)
+            (*cb)(e)
         };
         if !go {
             self.stop.store(true, Relaxed);
         }
         go
+    }
+
+    /// Reports an iteration; `false` once the run is to stop.
+    fn report(&self, p: &Progress) -> bool {
+        if self.stopped() {
+            return false;
+        }
+        self.event(Event::Iteration(p))
+    }
+
+    fn stopped(&self) -> bool {
+        self.stop.load(std::sync::atomic::Ordering::Relaxed)
     }
 }
 
@@ -456,6 +490,9 @@ struct LevelContext {
     start: usize,
     starts: usize,
     last: bool,
+    /// Iterations this level (this start) had done before this call: a screened start runs
+    /// its first level in rounds.
+    first_iteration: usize,
 }
 
 /// Runs one level from `x` with the level's local method.
@@ -497,7 +534,7 @@ fn run_level(
             levels: ctx.levels,
             start: ctx.start,
             starts: ctx.starts,
-            iteration,
+            iteration: ctx.first_iteration + iteration,
             total_iterations: shared.iterations.load(Relaxed),
             evaluations: shared.evaluations.load(Relaxed),
             value,
@@ -580,6 +617,16 @@ fn run_level(
                 .sum();
             0.5 * ghg / cost.total.abs().max(f64::MIN_POSITIVE)
         });
+        let mut stop = LevelStop::from(out.stop);
+        // A line search that failed at J's noise where the model predicts no worthwhile
+        // decrease has found the minimum to J's accuracy.
+        if ctx.last
+            && stop == LevelStop::LineSearchFailed
+            && settings.bfgs_decrease_tol > 0.0
+            && predicted_decrease.is_some_and(|d| d <= settings.bfgs_decrease_tol)
+        {
+            stop = LevelStop::Converged;
+        }
         Ok(LevelOutcome {
             result: LevelResult {
                 knots,
@@ -587,7 +634,7 @@ fn run_level(
                 cost,
                 iterations: out.iterations,
                 evaluations: ev.evaluations,
-                stop: out.stop.into(),
+                stop,
                 gradient_norm: gnorm,
                 predicted_decrease,
             },
@@ -599,6 +646,78 @@ fn run_level(
     }
 }
 
+/// How a run of [`optimize_run`] begins.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Plan {
+    /// A new run: from the family of [`Settings::starts`], or from the one start given.
+    Fresh(Option<Start>),
+    /// A run resumed where an interrupted one stopped ([`crate::driver`]'s checkpoints).
+    Resume(Resume),
+}
+
+/// Where an interrupted run was: its counters and the state of its first level or of the
+/// level it was on.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Resume {
+    /// Iterations and simulations done before the interruption (all starts).
+    pub iterations: usize,
+    pub evaluations: usize,
+    pub state: ResumeState,
+}
+
+/// The resumable state of a run.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(tag = "phase", rename_all = "snake_case")]
+pub enum ResumeState {
+    /// On the first level of a run from its family of starts: the starts that had finished
+    /// (the others run again from their initial guesses).
+    Starts { finished: Vec<FinishedStart> },
+    /// On level `level` (of [`Settings::levels`], from a single start or after the starts): its
+    /// knot values when interrupted, the iterations it had done (its budget continues), and the
+    /// record of what came before.
+    Level {
+        level: usize,
+        knots: usize,
+        values: Vec<f64>,
+        iterations: usize,
+        starts: Vec<StartResult>,
+        chosen_start: usize,
+        levels: Vec<LevelResult>,
+    },
+}
+
+/// A start that finished its first level (or was dropped by the screening): its index in the
+/// family, where it ended, its J after each screening round, and the records of it.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct FinishedStart {
+    pub index: usize,
+    pub values: Vec<f64>,
+    pub start: StartResult,
+    pub level: LevelResult,
+    pub round_costs: Vec<f64>,
+}
+
+/// What [`optimize_run`] tells its observer.
+#[derive(Debug, Clone, Copy)]
+pub enum Event<'a> {
+    /// After every iteration (from the starts' threads, one at a time).
+    Iteration(&'a Progress<'a>),
+    /// A start finished the first level.
+    StartFinished(&'a FinishedStart),
+    /// The first level's starts are done: the records of all of them and the index of the one
+    /// that continues.
+    StartsChosen {
+        starts: &'a [StartResult],
+        chosen: usize,
+    },
+    /// A level finished (for the chosen start: its first level and every later one).
+    LevelFinished {
+        level: usize,
+        values: &'a [f64],
+        result: &'a LevelResult,
+    },
+}
+
 /// Minimises J for `problem`: on the first refinement level the local method runs from every
 /// initial guess of [`Settings::starts`] ([`crate::starts::family`]; from `start` alone when
 /// one is given), in parallel, and the best (lowest J, the earlier start on a tie) continues;
@@ -606,169 +725,186 @@ fn run_level(
 /// choice depends only on the starts' costs, so the result is the same for any thread count.
 /// `callback` sees every iteration (from the starts' threads, one at a time) and may stop the
 /// run by returning `false`; the result then holds the best point so far with
-/// `converged = false`.
+/// `converged = false`. [`crate::driver::Driver`] adds checkpoints, resume and cancellation.
 pub fn optimize(
     problem: &Problem,
     settings: &Settings,
     start: Option<Start>,
     mut callback: impl FnMut(&Progress) -> bool + Send,
 ) -> Result<OptimizeResult, OptimizeError> {
+    optimize_run(problem, settings, Plan::Fresh(start), &mut |e| match e {
+        Event::Iteration(p) => callback(p),
+        _ => true,
+    })
+}
+
+/// [`optimize`] from a [`Plan`] (a fresh run or a resumed one), telling `observer` every
+/// [`Event`]; `observer` may stop the run by returning `false`.
+pub fn optimize_run(
+    problem: &Problem,
+    settings: &Settings,
+    plan: Plan,
+    observer: &mut (dyn FnMut(Event) -> bool + Send),
+) -> Result<OptimizeResult, OptimizeError> {
     let mut levels = settings.levels();
-    let guesses: Vec<InitialGuess> = match start {
-        Some(s) => {
-            levels.retain(|&n| n >= s.knots);
-            if levels.first() != Some(&s.knots) {
-                levels.insert(0, s.knots);
-            }
-            vec![InitialGuess {
-                kind: StartKind::Given,
-                values: s.values,
-            }]
-        }
-        None => {
-            let mut starts = settings.starts.clone();
-            // The thesis's method from the quintic on a mirror-symmetric task keeps the strict
-            // tolerance on its coarse levels (see `Settings::coarse_tol`); the Coupling Map's
-            // path is the start that leaves the plateau.
-            if settings.method == Method::Bfgs
-                && starts == StartSettings::polynomial_only()
-                && settings.coarse_tol.is_some()
-                && polynomial_start_on_plateau(problem, settings.mode, levels[0])?
-            {
-                starts.coupling_map = false;
-            }
-            crate::starts::family(problem, levels[0], settings.mode, &starts)?
-        }
-    };
-    let on_plateau = settings.method == Method::Bfgs
-        && guesses.len() == 1
-        && guesses[0].kind == StartKind::Polynomial
-        && settings.coarse_tol.is_some()
-        && polynomial_start_on_plateau(problem, settings.mode, levels[0])?;
-    let mut level_settings = settings.clone();
-    if on_plateau {
-        level_settings.coarse_tol = None;
-        level_settings.coarse_tol_window = None;
+    if settings.method == Method::Newton {
+        // Between the last Newton level and the task's knots the BFGS levels gain nothing (on
+        // the benchmark tasks J changes by < 1e-5 from 127 knots to the task's 400–500 with
+        // BFGS at 255, whose first steps start from a guessed curvature): straight to the
+        // last level.
+        let ch = crate::input::KnotInput::channels_of(problem, settings.mode);
+        let last = *levels.last().expect("at least one level");
+        levels.retain(|&n| n == last || n * ch <= settings.newton_max_unknowns);
     }
-    let settings = &level_settings;
-    let cb: &mut (dyn FnMut(&Progress) -> bool + Send) = &mut callback;
+    let (offset_iters, offset_evals) = match &plan {
+        Plan::Resume(r) => (r.iterations, r.evaluations),
+        Plan::Fresh(_) => (0, 0),
+    };
     let shared = Shared {
-        iterations: 0.into(),
-        evaluations: 0.into(),
+        iterations: offset_iters.into(),
+        evaluations: offset_evals.into(),
         stop: false.into(),
-        callback: std::sync::Mutex::new(cb),
+        callback: std::sync::Mutex::new(observer),
     };
-    let nlevels = levels.len();
-    let nstarts = guesses.len();
-    let first = levels[0];
-    let run_start = |i: usize| {
-        run_level(
-            problem,
-            settings,
-            first,
-            &guesses[i].values,
-            None,
-            LevelContext {
-                level: 0,
-                levels: nlevels,
-                start: i,
-                starts: nstarts,
-                last: nlevels == 1,
-            },
-            &shared,
-        )
-    };
-    let outcomes: Vec<Result<LevelOutcome, OptimizeError>> = if nstarts == 1 {
-        vec![run_start(0)]
-    } else {
-        use rayon::prelude::*;
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(settings.threads.unwrap_or(0))
-            .build()
-            .map_err(|e| OptimizeError::Bfgs(format!("thread pool: {e}")))?;
-        pool.install(|| (0..nstarts).into_par_iter().map(run_start).collect())
-    };
-    // A start whose simulation failed is dropped; if all failed, the first error is the run's.
-    let mut first_error = None;
-    let mut firsts: Vec<Option<LevelOutcome>> = Vec::with_capacity(nstarts);
-    for o in outcomes {
-        match o {
-            Ok(o) => firsts.push(Some(o)),
-            Err(e) => {
-                first_error.get_or_insert(e);
-                firsts.push(None);
+    // The state the later levels continue from: (first level index to run, its knots, its
+    // values, iterations already done there, an inverse Hessian, the records so far).
+    let (mut li0, x0, mut done, starts, chosen_index, mut results, hinv0, stopped0, current0);
+    let mut on_plateau = false;
+    match plan {
+        Plan::Resume(Resume {
+            state:
+                ResumeState::Level {
+                    level,
+                    knots,
+                    values,
+                    iterations,
+                    starts: st,
+                    chosen_start,
+                    levels: lv,
+                },
+            ..
+        }) => {
+            // A run that began from a given start at other knots had that level first.
+            li0 = level;
+            if levels.get(level) != Some(&knots) {
+                levels.retain(|&n| n >= knots);
+                if levels.first() != Some(&knots) {
+                    levels.insert(0, knots);
+                }
+                li0 = 0;
             }
+            // The level continues from its own values at its own knots.
+            current0 = knots;
+            x0 = values;
+            done = iterations;
+            starts = st;
+            chosen_index = chosen_start;
+            results = lv;
+            hinv0 = None;
+            stopped0 = false;
+        }
+        plan => {
+            let (guesses, finished): (Vec<InitialGuess>, Vec<FinishedStart>) = match plan {
+                Plan::Fresh(Some(s)) => {
+                    levels.retain(|&n| n >= s.knots);
+                    if levels.first() != Some(&s.knots) {
+                        levels.insert(0, s.knots);
+                    }
+                    let g = vec![InitialGuess {
+                        kind: StartKind::Given,
+                        values: s.values,
+                    }];
+                    (g, Vec::new())
+                }
+                Plan::Fresh(None) => (start_family(problem, settings, levels[0])?, Vec::new()),
+                Plan::Resume(Resume {
+                    state: ResumeState::Starts { finished },
+                    ..
+                }) => (start_family(problem, settings, levels[0])?, finished),
+                Plan::Resume(_) => unreachable!("handled above"),
+            };
+            on_plateau = settings.method == Method::Bfgs
+                && guesses.len() == 1
+                && guesses[0].kind == StartKind::Polynomial
+                && settings.coarse_tol.is_some()
+                && polynomial_start_on_plateau(problem, settings.mode, levels[0])?;
+            let first_settings = plateau_settings(settings, on_plateau);
+            let phase = first_level(
+                problem,
+                &first_settings,
+                &levels,
+                guesses,
+                finished,
+                &shared,
+            )?;
+            li0 = 1;
+            current0 = levels[0];
+            x0 = phase.best.x;
+            done = 0;
+            starts = phase.starts;
+            chosen_index = phase.chosen;
+            hinv0 = phase.best.inverse_hessian;
+            stopped0 = phase.best.stopped || shared.stopped();
+            results = vec![phase.best.result];
         }
     }
-    let chosen = (0..nstarts)
-        .filter(|&i| firsts[i].is_some())
-        .min_by(|&a, &b| {
-            let (ca, cb) = (
-                firsts[a]
-                    .as_ref()
-                    .map_or(f64::INFINITY, |o| o.result.cost.total),
-                firsts[b]
-                    .as_ref()
-                    .map_or(f64::INFINITY, |o| o.result.cost.total),
-            );
-            ca.total_cmp(&cb).then(a.cmp(&b))
-        });
-    let Some(chosen) = chosen else {
-        return Err(first_error.expect("no start succeeded, so one failed"));
-    };
-    let starts: Vec<StartResult> = guesses
-        .iter()
-        .zip(&firsts)
-        .filter_map(|(g, o)| {
-            o.as_ref().map(|o| StartResult {
-                kind: g.kind.clone(),
-                initial_cost: o.initial_cost,
-                cost: o.result.cost,
-                iterations: o.result.iterations,
-                stop: o.result.stop,
-            })
-        })
-        .collect();
-    let chosen_index = starts.len() - firsts[chosen..].iter().filter(|o| o.is_some()).count();
-    let best = firsts[chosen].take().expect("chosen among the successful");
-    let mut stopped = best.stopped || shared.stop.load(std::sync::atomic::Ordering::Relaxed);
-    let mut x = best.x;
-    let mut hinv = best.inverse_hessian;
-    let mut results = vec![best.result];
-    let mut current = first;
+    let settings = &plateau_settings(settings, on_plateau);
+    let nlevels = levels.len();
+    let nstarts = starts.len().max(1);
     let channels = crate::input::KnotInput::channels_of(problem, settings.mode);
-    for (li, &knots) in levels.iter().enumerate().skip(1) {
-        if stopped {
-            break;
+    let mut stopped = stopped0;
+    let mut x = x0;
+    let mut hinv = hinv0;
+    let mut current = current0;
+    while li0 < nlevels && !stopped {
+        let knots = levels[li0];
+        if knots != current {
+            let from_newton = results.last().is_some_and(|r| r.method == Method::Newton);
+            hinv = match hinv.take() {
+                Some(h) if settings.transfer_hessian || from_newton => {
+                    transfer_inverse_hessian(problem, current, &h, channels, knots)?
+                }
+                _ => None,
+            };
+            x = prolong(problem, current, &x, channels, knots)?;
+            current = knots;
         }
-        let from_newton = results.last().is_some_and(|r| r.method == Method::Newton);
-        hinv = match hinv.take() {
-            Some(h) if settings.transfer_hessian || from_newton => {
-                transfer_inverse_hessian(problem, current, &h, channels, knots)?
-            }
-            _ => None,
-        };
-        x = prolong(problem, current, &x, channels, knots)?;
-        current = knots;
+        let mut level_settings = settings.clone();
+        let budget = |n: usize| n.saturating_sub(done).max(1);
+        level_settings.newton.max_iters = budget(level_settings.newton.max_iters);
+        level_settings.bfgs.max_iters = budget(level_settings.bfgs.max_iters);
+        level_settings.coarse_max_iters = budget(level_settings.coarse_max_iters);
         let out = run_level(
             problem,
-            settings,
+            &level_settings,
             knots,
             &x,
             hinv.take(),
             LevelContext {
-                level: li,
+                level: li0,
                 levels: nlevels,
                 start: chosen_index,
                 starts: nstarts,
-                last: li + 1 == nlevels,
+                last: li0 + 1 == nlevels,
+                first_iteration: 0,
             },
             &shared,
         )?;
+        let mut result = out.result;
+        result.iterations += done;
+        done = 0;
         stopped = out.stopped;
         x = out.x;
         hinv = out.inverse_hessian;
-        results.push(out.result);
+        if !stopped {
+            shared.event(Event::LevelFinished {
+                level: li0,
+                values: &x,
+                result: &result,
+            });
+        }
+        results.push(result);
+        li0 += 1;
     }
     let last = results.last().expect("at least one level ran").clone();
     let stop = if stopped {
@@ -791,6 +927,327 @@ pub fn optimize(
         evaluations: shared
             .evaluations
             .load(std::sync::atomic::Ordering::Relaxed),
+    })
+}
+
+/// The settings with the coarse levels' tolerance switched off where the thesis's method
+/// starts from the quintic on a mirror-symmetric task (see [`Settings::coarse_tol`]).
+fn plateau_settings(settings: &Settings, on_plateau: bool) -> Settings {
+    let mut s = settings.clone();
+    if on_plateau {
+        s.coarse_tol = None;
+        s.coarse_tol_window = None;
+    }
+    s
+}
+
+/// The family of initial guesses of a fresh run at `knots` knots.
+fn start_family(
+    problem: &Problem,
+    settings: &Settings,
+    knots: usize,
+) -> Result<Vec<InitialGuess>, OptimizeError> {
+    let mut starts = settings.starts.clone();
+    // The thesis's method from the quintic on a mirror-symmetric task keeps the strict
+    // tolerance on its coarse levels (see `Settings::coarse_tol`); the Coupling Map's path is
+    // the start that leaves the plateau.
+    if settings.method == Method::Bfgs
+        && starts == StartSettings::polynomial_only()
+        && settings.coarse_tol.is_some()
+        && polynomial_start_on_plateau(problem, settings.mode, knots)?
+    {
+        starts.coupling_map = false;
+    }
+    crate::starts::family(problem, knots, settings.mode, &starts)
+}
+
+/// The first level's outcome: the records of every start, the chosen one's index, and its
+/// level outcome.
+struct FirstLevel {
+    starts: Vec<StartResult>,
+    chosen: usize,
+    best: LevelOutcome,
+}
+
+/// Runs the first level from every guess not already `finished` (in parallel), screening
+/// them in rounds ([`Settings::screening`]), and chooses the best.
+fn first_level(
+    problem: &Problem,
+    settings: &Settings,
+    levels: &[usize],
+    guesses: Vec<InitialGuess>,
+    finished: Vec<FinishedStart>,
+    shared: &Shared,
+) -> Result<FirstLevel, OptimizeError> {
+    use rayon::prelude::*;
+    let nlevels = levels.len();
+    let nstarts = guesses.len();
+    let first = levels[0];
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(settings.threads.unwrap_or(0))
+        .build()
+        .map_err(|e| OptimizeError::Bfgs(format!("thread pool: {e}")))?;
+    /// A start in the race: where it is, its J after each round it ran, and how it ended.
+    struct Runner {
+        x: Vec<f64>,
+        initial_cost: Option<f64>,
+        iterations: usize,
+        evaluations: usize,
+        round_costs: Vec<f64>,
+        outcome: Option<LevelOutcome>,
+        /// Finished: converged, stopped by the level's test, or dropped by the screening.
+        done: bool,
+        dropped: bool,
+    }
+    let mut runners: Vec<Runner> = guesses
+        .iter()
+        .map(|g| Runner {
+            x: g.values.clone(),
+            initial_cost: None,
+            iterations: 0,
+            evaluations: 0,
+            round_costs: Vec::new(),
+            outcome: None,
+            done: false,
+            dropped: false,
+        })
+        .collect();
+    // Starts a resumed run had finished (or dropped) need not run again.
+    let mut records: Vec<Option<FinishedStart>> = (0..nstarts).map(|_| None).collect();
+    for f in finished {
+        if f.index < nstarts && f.values.len() == guesses[f.index].values.len() {
+            let r = &mut runners[f.index];
+            r.x = f.values.clone();
+            r.round_costs = f.round_costs.clone();
+            r.done = true;
+            r.dropped = f.start.stop == LevelStop::Screened;
+            let i = f.index;
+            records[i] = Some(f);
+        }
+    }
+    // The record of a start that has finished (or was dropped), as a checkpoint keeps it.
+    let record = |i: usize, r: &Runner| -> Option<FinishedStart> {
+        let o = r.outcome.as_ref()?;
+        let stop = if r.dropped {
+            LevelStop::Screened
+        } else {
+            o.result.stop
+        };
+        let mut level = o.result.clone();
+        level.iterations = r.iterations;
+        level.evaluations = r.evaluations;
+        level.stop = stop;
+        Some(FinishedStart {
+            index: i,
+            start: StartResult {
+                kind: guesses[i].kind.clone(),
+                initial_cost: r.initial_cost.unwrap_or(o.initial_cost),
+                cost: o.result.cost,
+                iterations: r.iterations,
+                stop,
+            },
+            values: o.x.clone(),
+            level,
+            round_costs: r.round_costs.clone(),
+        })
+    };
+    let mut emitted = vec![false; nstarts];
+    // Round budgets: the screening rounds, then the rest of the level.
+    let screening = if nstarts > settings.screening_keep.max(1) {
+        settings.screening.clone()
+    } else {
+        Vec::new()
+    };
+    let rounds = screening.len() + 1;
+    let kept_after = |round: usize, alive: usize| -> usize {
+        let keep = settings.screening_keep.max(1);
+        if round + 1 == rounds - 1 {
+            keep.min(alive)
+        } else {
+            alive.div_ceil(2).max(keep).min(alive)
+        }
+    };
+    for round in 0..rounds {
+        let budget = screening.get(round).copied();
+        let active: Vec<usize> = (0..nstarts)
+            .filter(|&i| !runners[i].done && !runners[i].dropped)
+            .collect();
+        let step = |i: usize| -> Result<(usize, LevelOutcome), OptimizeError> {
+            let r = &runners[i];
+            let mut st = settings.clone();
+            // The level's own iteration limit for its method, less what the start has done.
+            let unknowns = first * crate::input::KnotInput::channels_of(problem, st.mode);
+            let total = if st.method == Method::Newton
+                && unknowns <= st.newton_max_unknowns
+                && st.gradient == GradientKind::Exact
+            {
+                st.newton.max_iters
+            } else if nlevels == 1 {
+                st.bfgs.max_iters
+            } else {
+                st.bfgs.max_iters.min(st.coarse_max_iters)
+            };
+            let remaining = total.saturating_sub(r.iterations).max(1);
+            let b = budget.map_or(remaining, |b| b.min(remaining));
+            st.newton.max_iters = b;
+            st.bfgs.max_iters = b;
+            st.coarse_max_iters = b;
+            let o = run_level(
+                problem,
+                &st,
+                first,
+                &r.x,
+                None,
+                LevelContext {
+                    level: 0,
+                    levels: nlevels,
+                    start: i,
+                    starts: nstarts,
+                    last: nlevels == 1,
+                    first_iteration: r.iterations,
+                },
+                shared,
+            )?;
+            Ok((i, o))
+        };
+        let outcomes: Vec<Result<(usize, LevelOutcome), OptimizeError>> = if active.len() == 1 {
+            vec![step(active[0])]
+        } else {
+            pool.install(|| active.par_iter().map(|&i| step(i)).collect())
+        };
+        let mut first_error = None;
+        for o in outcomes {
+            match o {
+                Ok((i, o)) => {
+                    let r = &mut runners[i];
+                    r.initial_cost.get_or_insert(o.initial_cost);
+                    r.iterations += o.result.iterations;
+                    r.evaluations += o.result.evaluations;
+                    r.x = o.x.clone();
+                    r.round_costs.push(o.result.cost.total);
+                    // A start that stopped before its round's budget has met the level's test.
+                    let hit_budget = o.result.stop == LevelStop::MaxIterations;
+                    r.done = o.stopped || budget.is_none() || !hit_budget;
+                    r.outcome = Some(o);
+                }
+                Err(e) => {
+                    first_error.get_or_insert(e);
+                }
+            }
+        }
+        // A start whose simulation failed is out of the race.
+        for &i in &active {
+            if runners[i].outcome.is_none() {
+                runners[i].dropped = true;
+            }
+        }
+        if shared.stopped() {
+            break;
+        }
+        if let Some(b) = budget {
+            let _ = b;
+            // Rank everything still in the race by its latest J; keep the better part.
+            let mut alive: Vec<usize> = (0..nstarts).filter(|&i| !runners[i].dropped).collect();
+            // J after this round (a start that finished earlier: its final J), so that a
+            // resumed run, which knows the recorded starts' J per round, decides the same.
+            let cost_at = |i: usize| {
+                let rc = &runners[i].round_costs;
+                rc.get(round)
+                    .or(rc.last())
+                    .copied()
+                    .unwrap_or(f64::INFINITY)
+            };
+            alive.sort_by(|&a, &b| cost_at(a).total_cmp(&cost_at(b)).then(a.cmp(&b)));
+            let keep = kept_after(round, alive.len());
+            for &i in &alive[keep..] {
+                runners[i].dropped = true;
+            }
+        }
+        // Tell the observer (a checkpoint) of every start that is now out of the race or done.
+        if !shared.stopped() {
+            for i in 0..nstarts {
+                let r = &runners[i];
+                if !emitted[i] && records[i].is_none() && (r.done || r.dropped) {
+                    if let Some(f) = record(i, r) {
+                        shared.event(Event::StartFinished(&f));
+                        emitted[i] = true;
+                    }
+                }
+            }
+        }
+        if (0..nstarts).all(|i| runners[i].done || runners[i].dropped) {
+            break;
+        }
+        if let Some(e) = first_error {
+            if (0..nstarts).all(|i| runners[i].dropped) {
+                return Err(e);
+            }
+        }
+    }
+    // The records of every start; the best of those that finished the level continues.
+    let mut starts = Vec::with_capacity(nstarts);
+    let mut finished_runs: Vec<(usize, FinishedStart)> = Vec::new();
+    for (i, r) in runners.into_iter().enumerate() {
+        if let Some(f) = records[i].take() {
+            starts.push(f.start.clone());
+            if f.start.stop != LevelStop::Screened {
+                finished_runs.push((i, f));
+            }
+            continue;
+        }
+        let Some(f) = record(i, &r) else {
+            continue;
+        };
+        let stopped = r.outcome.as_ref().is_some_and(|o| o.stopped);
+        if !stopped && !emitted[i] {
+            shared.event(Event::StartFinished(&f));
+        }
+        starts.push(f.start.clone());
+        // An interrupted start is still a candidate (the result says the run stopped).
+        if f.start.stop != LevelStop::Screened {
+            finished_runs.push((i, f));
+        }
+    }
+    let best = finished_runs
+        .iter()
+        .enumerate()
+        .min_by(|(_, a), (_, b)| {
+            a.1.start
+                .cost
+                .total
+                .total_cmp(&b.1.start.cost.total)
+                .then(a.0.cmp(&b.0))
+        })
+        .map(|(k, _)| k);
+    let Some(best) = best else {
+        return Err(OptimizeError::Bfgs(
+            "no start finished the first level (all failed or the run was stopped first)".into(),
+        ));
+    };
+    let (chosen_index, f) = finished_runs.swap_remove(best);
+    let chosen = starts
+        .iter()
+        .position(|s| s == &f.start)
+        .unwrap_or(chosen_index.min(starts.len().saturating_sub(1)));
+    shared.event(Event::StartsChosen {
+        starts: &starts,
+        chosen,
+    });
+    shared.event(Event::LevelFinished {
+        level: 0,
+        values: &f.values,
+        result: &f.level,
+    });
+    Ok(FirstLevel {
+        starts,
+        chosen,
+        best: LevelOutcome {
+            x: f.values,
+            result: f.level,
+            initial_cost: f.start.initial_cost,
+            inverse_hessian: None,
+            stopped: shared.stopped(),
+        },
     })
 }
 
@@ -897,6 +1354,8 @@ mod tests {
             bfgs_decrease_tol: 0.0,
             newton_max_unknowns: NEWTON_MAX_UNKNOWNS,
             starts: StartSettings::polynomial_only(),
+            screening: Vec::new(),
+            screening_keep: 1,
             threads: None,
         }
     }

@@ -356,7 +356,6 @@ const DERIVATIVE_CHUNKS: usize = 8;
 
 /// One chunk's share of [`derivatives`]' integrals.
 struct NodeTerms {
-    g_res: Vec<f64>,
     gauss_newton: DMatrix<f64>,
     second: Option<DMatrix<f64>>,
 }
@@ -392,7 +391,6 @@ fn node_terms<I: JointInput>(
     let nq = qdirs.len();
     let nn = nodes.len();
     let mut ws = problem.workspace();
-    let mut g_res = vec![0.0; kk];
     let mut a = DMatrix::<f64>::zeros(nn * nq, kk);
     let nz = n + m;
     let (mut z, mut y) = match backward {
@@ -411,16 +409,12 @@ fn node_terms<I: JointInput>(
     for (i, &(t, wt)) in nodes.iter().enumerate() {
         forward.eval(t, &mut x);
         sens.eval(t, &mut sv);
-        let xe = &x[el.clone()];
         for (qi, (lam, v)) in qdirs.iter().enumerate() {
-            // (Q x_e) projected: λ_a (v_aᵀ x_e) (v_aᵀ S_e,k) is the integrand of J_rᵀr.
-            let vx: f64 = v.iter().zip(xe).map(|(a, b)| a * b).sum();
             let scale = (wt * lam).sqrt();
             for k in 0..kk {
                 let sk = &sv[k * n + el.start..k * n + el.end];
                 let vs: f64 = v.iter().zip(sk).map(|(a, b)| a * b).sum();
                 a[(i * nq + qi, k)] = scale * vs;
-                g_res[k] += wt * lam * vx * vs;
             }
         }
         if let Some(bwd) = backward {
@@ -449,7 +443,6 @@ fn node_terms<I: JointInput>(
         }
     }
     Ok(NodeTerms {
-        g_res,
         gauss_newton: a.transpose() * &a,
         second: backward.map(|_| z.transpose() * y),
     })
@@ -474,6 +467,7 @@ pub fn derivatives<I: JointInput + Sync>(
     sens: &Solution,
     backward: Option<&Solution>,
     nodes: &[(f64, f64)],
+    gradient_nodes: &[(f64, f64)],
     inputs: &DMatrix<f64>,
     values: &[f64],
     directions: &UnitDirections,
@@ -488,21 +482,20 @@ pub fn derivatives<I: JointInput + Sync>(
         .par_chunks(chunk)
         .map(|c| node_terms(problem, input, forward, sens, backward, c, directions))
         .collect::<Result<Vec<_>, _>>()?;
-    let mut g_res = vec![0.0; kk];
     let mut gn = DMatrix::<f64>::zeros(kk, kk);
     let mut second = backward.map(|_| DMatrix::<f64>::zeros(kk, kk));
     for p in parts {
-        for (g, pg) in g_res.iter_mut().zip(&p.g_res) {
-            *g += pg;
-        }
         gn += p.gauss_newton;
         if let (Some(s), Some(ps)) = (&mut second, p.second) {
             *s += ps;
         }
     }
+    // The residuals' gradient on the finer gradient nodes: near a minimum it is the small
+    // difference of J_rᵀr and the Inputs gradient, each much larger, so it needs the accuracy
+    // of the costate's projection (three panels per period) rather than the Hessian's.
+    let g_res = residual_gradient(problem, sens, forward, kk, gradient_nodes);
     // The final-state terms.
     let st = sens.final_state();
-    add_final_residual(problem, st, forward.final_state(), &mut g_res);
     let sm = DMatrix::from_column_slice(n, kk, st);
     gn += sm.transpose() * (&problem.p * &sm);
     let mut hessian = &gn + inputs;

@@ -157,10 +157,11 @@ pub fn run(args: Args, cancel: &Cancel) -> CliResult {
         let start = initial_start(&problem, &s, "family")?;
         // The checkpoints go to the staging directory: `compare` has no --resume, and an
         // interrupted comparison writes nothing.
-        let r = run_optimizer(
+        let (r, _) = run_optimizer(
             &problem,
             &s,
             start,
+            None,
             &dir,
             &format!("{} {}", problem.task.name, name),
             cancel,

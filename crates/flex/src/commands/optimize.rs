@@ -8,10 +8,11 @@ use crate::output::{write_json, write_knots, ResultDir, WriteTable};
 use crate::plot::{draw_to_temp, line_chart, Series};
 use crate::trajectory_out::{compute, failed, trajectory_table, Computed};
 use flex_pmp::bfgs;
+use flex_pmp::driver::{Checkpoint, Control, Driver};
 use flex_pmp::input::{LineInput, SplineInput};
+use flex_pmp::optimize::Progress;
 use flex_pmp::optimize::{
-    optimize, polynomial_start_on_plateau, GradientKind, Method, Mode, OptimizeResult, Settings,
-    Start,
+    polynomial_start_on_plateau, GradientKind, Method, Mode, OptimizeResult, Settings, Start,
 };
 use flex_pmp::problem::Problem;
 use flex_pmp::spline::SplineBasis;
@@ -94,19 +95,6 @@ pub struct Args {
     /// mode, the polynomial otherwise.
     #[arg(long, default_value = "family", value_parser = ["family", "auto", "polynomial", "coupling-map"])]
     pub init: String,
-}
-
-/// What the checkpoint holds: enough to restart the optimisation where it was.
-#[derive(serde::Serialize, serde::Deserialize)]
-struct Checkpoint {
-    task: String,
-    mode: Mode,
-    gradient: GradientKind,
-    final_knots: usize,
-    knots: usize,
-    values: Vec<f64>,
-    total_iterations: usize,
-    value: f64,
 }
 
 const CHECKPOINT: &str = "checkpoint.json";
@@ -211,44 +199,6 @@ pub fn load_problem(task: &Path, knots: Option<usize>, constrained: bool) -> Cli
     Ok(problem)
 }
 
-fn read_checkpoint(dir: &Path, problem: &Problem, s: &Settings) -> CliResult<Start> {
-    let path = dir.join(CHECKPOINT);
-    let text = std::fs::read_to_string(&path)
-        .map_err(|e| input_error(format!("{}: cannot read checkpoint: {e}", path.display())))?;
-    let c: Checkpoint = serde_json::from_str(&text)
-        .map_err(|e| input_error(format!("{}: not a flex checkpoint: {e}", path.display())))?;
-    let channels = if s.mode == Mode::Line {
-        1
-    } else {
-        problem.moving.len()
-    };
-    if c.task != problem.task.name || c.mode != s.mode || c.final_knots != s.knots {
-        return Err(input_error(format!(
-            "{}: checkpoint is for task `{}` ({:?}, {} knots), not `{}` ({:?}, {} knots)",
-            path.display(),
-            c.task,
-            c.mode,
-            c.final_knots,
-            problem.task.name,
-            s.mode,
-            s.knots
-        )));
-    }
-    if c.values.len() != c.knots * channels
-        || c.values.iter().any(|v| !v.is_finite())
-        || c.knots == 0
-    {
-        return Err(input_error(format!(
-            "{}: checkpoint values are damaged",
-            path.display()
-        )));
-    }
-    Ok(Start {
-        knots: c.knots,
-        values: c.values,
-    })
-}
-
 /// Whether `--init auto` starts `problem` from the Coupling Map: free mode, at least two moving
 /// joints, and the task mirror-symmetric in one of them ([`flex_pmp::optimize::symmetric_joints`]: the straight line
 /// is a stationary point of J). The polynomial, with its small symmetry-breaking perturbation,
@@ -307,7 +257,7 @@ pub fn run(args: Args, cancel: &Cancel) -> CliResult {
     let problem = load_problem(&args.task, args.knots, args.constrained)?;
     let s = settings(&args, &problem)?;
     let start = match &args.resume {
-        Some(dir) => Some(read_checkpoint(dir, &problem, &s)?),
+        Some(_) => None,
         None => initial_start(&problem, &s, &args.init)?,
     };
     let init = if args.resume.is_some() {
@@ -322,15 +272,26 @@ pub fn run(args: Args, cancel: &Cancel) -> CliResult {
     let out = ResultDir::create(&args.out, args.force, "optimize")?;
     cancel.check()?;
     let started = Instant::now();
-    let result = run_optimizer(
+    let resume = match &args.resume {
+        Some(dir) => {
+            let path = dir.join(CHECKPOINT);
+            Some((
+                Checkpoint::read(&path).map_err(|e| input_error(e.to_string()))?,
+                path,
+            ))
+        }
+        None => None,
+    };
+    let (result, elapsed) = run_optimizer(
         &problem,
         &s,
         start,
+        resume,
         out.live_dir()?,
         &problem.task.name,
         cancel,
     )?;
-    let wall = started.elapsed().as_secs_f64();
+    let wall = elapsed.max(started.elapsed().as_secs_f64());
     let final_sim = simulate_result(&problem, &result, cancel)?;
     write_results(out.path(), &problem, &s, &result, &final_sim, wall, init)?;
     out.carry_over(CHECKPOINT)?;
@@ -352,17 +313,21 @@ pub fn run(args: Args, cancel: &Cancel) -> CliResult {
     Ok(())
 }
 
-/// Runs the optimiser with a progress bar, checkpoints into `dir`, and Ctrl-C handling through
-/// `cancel`: on an interrupt the checkpoint is written and the command fails
-/// ([`CliError::Interrupted`]) with a message saying how to resume.
+/// Runs the optimiser ([`flex_pmp::driver::Driver`]) with a progress bar, checkpoints into
+/// `dir`, and Ctrl-C handling through `cancel`: on an interrupt the checkpoint is written and
+/// the command fails ([`CliError::Interrupted`]) with a message saying how to resume. With
+/// `resume`, continues the run that wrote that checkpoint (exit 2 if it was another task,
+/// model or set of options). Returns the result and the run's wall time (s, the resumed run's
+/// included).
 pub fn run_optimizer(
     problem: &Problem,
     s: &Settings,
     start: Option<Start>,
+    resume: Option<(Checkpoint, PathBuf)>,
     dir: &Path,
     label: &str,
     cancel: &Cancel,
-) -> CliResult<OptimizeResult> {
+) -> CliResult<(OptimizeResult, f64)> {
     cancel.check()?;
     let bar = ProgressBar::new_spinner();
     bar.set_style(
@@ -372,8 +337,13 @@ pub fn run_optimizer(
     let hidden = bar.is_hidden();
     let started = Instant::now();
     let checkpoint_path = dir.join(CHECKPOINT);
-    let mut checkpoint_error: Option<CliError> = None;
-    let result = optimize(problem, s, start, |p| {
+    let driver = match resume {
+        Some((c, path)) => {
+            Driver::resume(problem, s.clone(), c, &path).map_err(|e| input_error(e.to_string()))?
+        }
+        None => Driver::new(problem, s.clone(), start),
+    };
+    let progress = |p: &Progress| {
         let start = if p.level == 0 && p.starts > 1 {
             format!(" start {}/{}", p.start + 1, p.starts)
         } else {
@@ -394,41 +364,23 @@ pub fn run_optimizer(
         }
         bar.set_message(msg);
         bar.tick();
-        let stop = cancel.is_set();
-        if p.iteration % CHECKPOINT_EVERY == 0 || stop {
-            let c = Checkpoint {
-                task: problem.task.name.clone(),
-                mode: s.mode,
-                gradient: s.gradient,
-                final_knots: s.knots,
-                knots: p.knots,
-                values: p.x.to_vec(),
-                total_iterations: p.total_iterations,
-                value: p.value,
-            };
-            if let Err(e) = serde_json::to_value(&c)
-                .map_err(|e| CliError::Failed(e.to_string()))
-                .and_then(|v| write_json(&checkpoint_path, &v))
-            {
-                checkpoint_error = Some(e);
-                return false;
-            }
-        }
-        !stop
-    })
-    .map_err(|e| failed(&problem.task.path, e))?;
+        Control::Continue
+    };
+    let outcome = driver
+        .observe(progress)
+        .checkpoint(&checkpoint_path, CHECKPOINT_EVERY)
+        .cancel(cancel.flag().clone())
+        .run()
+        .map_err(|e| failed(&problem.task.path, e))?;
     bar.finish_and_clear();
-    if let Some(e) = checkpoint_error {
-        return Err(e);
-    }
-    if cancel.is_set() {
+    if cancel.is_set() || outcome.interrupted {
         return Err(CliError::Interrupted(format!(
             "interrupted; the checkpoint is in {} — continue with --resume {}",
             checkpoint_path.display(),
             dir.display()
         )));
     }
-    Ok(result)
+    Ok((outcome.result, outcome.elapsed_s))
 }
 
 /// Simulates the optimiser's final inputs for the output files.
