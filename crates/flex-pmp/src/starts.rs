@@ -236,3 +236,94 @@ mod tests {
         assert_eq!(line.len(), 1);
     }
 }
+
+/// How a run chooses its start: `flex optimize --init`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StartChoice {
+    /// The family of [`StartSettings`], screened on the first level (the default).
+    Family,
+    /// The quintic alone.
+    Polynomial,
+    /// The Coupling Map's least-coupling path alone.
+    CouplingMap,
+    /// The Coupling Map's path for a task mirror-symmetric in a joint (free mode, two or more
+    /// moving joints: the straight line is then a stationary point of J,
+    /// [`crate::optimize::symmetric_joints`]), the quintic otherwise — the thesis-method
+    /// default before the family.
+    Auto,
+}
+
+impl StartChoice {
+    /// The choice named `family`, `polynomial`, `coupling-map` or `auto`.
+    pub fn parse(name: &str) -> Option<StartChoice> {
+        Some(match name {
+            "family" => StartChoice::Family,
+            "polynomial" => StartChoice::Polynomial,
+            "coupling-map" => StartChoice::CouplingMap,
+            "auto" => StartChoice::Auto,
+            _ => return None,
+        })
+    }
+}
+
+/// A start that cannot be made.
+#[derive(Debug, thiserror::Error)]
+pub enum StartError {
+    /// The Coupling Map's path was asked for where there is none.
+    #[error("{0}")]
+    NotApplicable(String),
+    #[error("{0}")]
+    Optimize(#[from] OptimizeError),
+    #[error("coupling-map initial guess: {0}")]
+    CouplingMap(#[from] flex_coupling::CouplingError),
+}
+
+/// What `choice` makes of `settings`: the settings' family of starts (only the quintic unless
+/// [`StartChoice::Family`]) and, for a single given start, that start at the first level.
+pub fn apply_choice(
+    problem: &Problem,
+    settings: &mut crate::optimize::Settings,
+    choice: StartChoice,
+) -> Result<Option<crate::optimize::Start>, StartError> {
+    if choice != StartChoice::Family {
+        settings.starts = StartSettings::polynomial_only();
+    }
+    let coupling = match choice {
+        StartChoice::Family | StartChoice::Polynomial => false,
+        StartChoice::CouplingMap => true,
+        StartChoice::Auto => {
+            problem.moving.len() >= 2
+                && crate::optimize::polynomial_start_on_plateau(
+                    problem,
+                    settings.mode,
+                    settings.levels()[0],
+                )?
+        }
+    };
+    if !coupling {
+        return Ok(None);
+    }
+    if settings.mode == Mode::Line {
+        return Err(StartError::NotApplicable(
+            "the constrained mode has no path to plan on the Coupling Map".into(),
+        ));
+    }
+    if problem.moving.len() < 2 {
+        return Err(StartError::NotApplicable(format!(
+            "{} moves fewer than two joints: no Coupling Map to plan on",
+            problem.task.path.display()
+        )));
+    }
+    let task = &problem.task;
+    let knots = settings.levels()[0];
+    let basis = SplineBasis::new(task.duration, knots).map_err(OptimizeError::from)?;
+    let values = flex_coupling::least_coupling_start(
+        &problem.model,
+        &task.start,
+        &task.goal,
+        &problem.moving,
+        task.duration,
+        &basis.interior_knot_times(),
+    )?;
+    Ok(Some(crate::optimize::Start { knots, values }))
+}

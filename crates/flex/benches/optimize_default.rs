@@ -1,55 +1,26 @@
-//! Optimisation speed as `flex optimize TASK` runs it by default (issue 4's target: each
-//! benchmark task under 10 s on one core): the start `--init auto` picks (the Coupling Map's
-//! least-coupling path for a task mirror-symmetric in a joint, else the quintic), refinement
-//! 15 → 31 → … → N knots, the preconditioned dense BFGS, the exact gradient. The wall time
-//! includes choosing and computing the start; it excludes loading the task and writing files.
+//! Optimisation speed and reproducibility as `flex optimize TASK` runs it by default: the
+//! family of starts screened on the first level, trust-region Newton with the exact Hessian on
+//! the levels up to 256 unknowns, BFGS on the task's knots — the same
+//! [`flex_pmp::driver::Driver`] the command runs. The wall time excludes loading the task and
+//! writing files.
 //!
-//! The BFGS path of these nonconvex problems depends on round-off: a change of the code that
-//! only reorders floating-point sums moves the iteration count of the same task by tens of
-//! per cent. So each task is run `--repeats K` times (default 5), repeat r > 0 with every
-//! initial knot value multiplied by 1 + ε·ξ (ε = `--jitter`, default 1e-12; ξ ∈ [−1, 1] from a
-//! fixed sequence): a round-off-sized change whose spread is the honest uncertainty of one run.
+//! Where J's minima lie depends on the task to round-off, so each task is run `--repeats K`
+//! times (default 5), repeat r > 0 with every moving joint's goal angle multiplied by
+//! 1 + ε·ξ (ε = `--jitter`, default 1e-12; ξ ∈ [−1, 1] from a fixed Weyl sequence): a
+//! round-off-sized change of the task, whose spread of J is the honest uncertainty of a run.
 //!
-//! Run: `cargo bench -p flex --bench optimize_default [-- --task PATH ... --repeats K
-//! --jitter EPS --coarse-tol T --coarse-window W --tol T --window W]`; without `--task`:
-//! remspatial, testbed-task1, testbed-task2. `--coarse-tol` and `--coarse-window` set the coarse
-//! levels' function tolerance and its window (`flex_pmp::optimize::Settings`), `--tol` and
-//! `--window` the last level's. Results are in
-//! docs/performance.md.
+//! Run: `cargo bench -p flex --bench optimize_default [-- --task PATH ... --repeats K --jitter
+//! EPS --threads T --method newton|bfgs --init family|auto|polynomial|coupling-map]`; without
+//! `--task`: testbed-task1, testbed-task2, remspatial. `--threads 1` measures one core.
+//! Results are in docs/performance.md.
 
-use flex_pmp::optimize::{
-    initial_guess, optimize, polynomial_start_on_plateau, Mode, Settings, Start,
-};
+use flex_pmp::driver::Driver;
+use flex_pmp::optimize::{Method, Settings};
 use flex_pmp::problem::Problem;
-use flex_pmp::spline::SplineBasis;
+use flex_pmp::starts::{apply_choice, StartChoice};
 use flex_pmp::task::load_task;
 use std::path::PathBuf;
 use std::time::Instant;
-
-/// The start `flex optimize --init auto` uses (crates/flex/src/commands/optimize.rs), and its
-/// name.
-fn auto_start(problem: &Problem, s: &Settings) -> (Start, &'static str) {
-    let knots = s.levels()[0];
-    let symmetric = problem.moving.len() >= 2
-        && polynomial_start_on_plateau(problem, Mode::Free, knots).expect("symmetry test");
-    if symmetric {
-        let task = &problem.task;
-        let basis = SplineBasis::new(task.duration, knots).expect("basis");
-        let values = flex_coupling::least_coupling_start(
-            &problem.model,
-            &task.start,
-            &task.goal,
-            &problem.moving,
-            task.duration,
-            &basis.interior_knot_times(),
-        )
-        .expect("coupling-map start");
-        (Start { knots, values }, "coupling-map")
-    } else {
-        let values = initial_guess(problem, knots, Mode::Free).expect("initial guess");
-        (Start { knots, values }, "polynomial")
-    }
-}
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
@@ -66,7 +37,7 @@ fn main() {
         .map(|p| if p.exists() { p } else { root.join(p) })
         .collect();
     if tasks.is_empty() {
-        tasks = ["remspatial", "testbed-task1", "testbed-task2"]
+        tasks = ["testbed-task1", "testbed-task2", "remspatial"]
             .iter()
             .map(|t| root.join(format!("tasks/{t}.toml")))
             .collect();
@@ -77,42 +48,51 @@ fn main() {
     let jitter: f64 = values("--jitter")
         .first()
         .map_or(1e-12, |v| v.parse().expect("--jitter EPS"));
+    let threads: Option<usize> = values("--threads")
+        .first()
+        .map(|v| v.parse().expect("--threads T"));
+    let init = values("--init").first().map_or(StartChoice::Family, |v| {
+        StartChoice::parse(v).expect("--init family|auto|polynomial|coupling-map")
+    });
+    let bfgs = values("--method").first().is_some_and(|m| m == "bfgs");
 
-    println!("| task | init | repeat | wall (s) | iterations | forward solves | J total | strain | converged |");
+    println!("| task | repeat | wall (s) | iterations | forward solves | J total | strain | chosen start | converged |");
     println!("|---|---|---|---|---|---|---|---|---|");
     let mut summary = Vec::new();
     for path in &tasks {
-        let problem =
-            Problem::new(load_task(path).unwrap_or_else(|e| panic!("{e}"))).expect("problem");
-        let mut s = Settings::for_problem(&problem);
-        if let Some(v) = values("--coarse-tol").first() {
-            s.coarse_tol = Some(v.parse().expect("--coarse-tol T"));
-        }
-        if let Some(v) = values("--coarse-window").first() {
-            s.coarse_tol_window = Some(v.parse().expect("--coarse-window W"));
-        }
-        if let Some(v) = values("--tol").first() {
-            s.bfgs.tol = v.parse().expect("--tol T");
-        }
-        if let Some(v) = values("--window").first() {
-            s.bfgs.tol_window = v.parse().expect("--window W");
-        }
+        let task = load_task(path).unwrap_or_else(|e| panic!("{e}"));
         let mut walls = Vec::new();
+        let mut costs = Vec::new();
         for r in 0..repeats {
-            let t0 = Instant::now();
-            let (mut start, init) = auto_start(&problem, &s);
+            let mut t = task.clone();
             // A fixed, deterministic sequence in [−1, 1] (Weyl sequence of the golden ratio);
-            // repeat 0 is the unperturbed start.
-            for (k, v) in start.values.iter_mut().enumerate().filter(|_| r > 0) {
-                let xi =
-                    2.0 * ((k as f64 + 1.0) * (r as f64) * 0.618_033_988_749_895).fract() - 1.0;
-                *v *= 1.0 + jitter * xi;
+            // repeat 0 is the task itself.
+            if r > 0 {
+                for j in t.moving_joints() {
+                    let xi =
+                        2.0 * ((j as f64 + 1.0) * (r as f64) * 0.618_033_988_749_895).fract() - 1.0;
+                    t.goal[j] *= 1.0 + jitter * xi;
+                }
             }
-            let res = optimize(&problem, &s, Some(start), |_| true).expect("optimize");
+            let problem = Problem::new(t).expect("problem");
+            let t0 = Instant::now();
+            let mut s = Settings::for_problem(&problem);
+            if bfgs {
+                s.method = Method::Bfgs;
+            }
+            s.threads = threads;
+            let start = apply_choice(&problem, &mut s, init).expect("start");
+            let run = Driver::new(&problem, s, start).run().expect("optimize");
+            let res = run.result;
             let wall = t0.elapsed().as_secs_f64();
             walls.push(wall);
+            costs.push(res.cost.total);
+            let chosen = res
+                .starts
+                .get(res.chosen_start)
+                .map_or("given".to_string(), |s| s.kind.label());
             println!(
-                "| {} | {init} | {r} | {wall:.1} | {} | {} | {:.4e} | {:.3e} | {} |",
+                "| {} | {r} | {wall:.1} | {} | {} | {:.5e} | {:.3e} | {chosen} | {} |",
                 problem.task.name,
                 res.iterations,
                 res.evaluations,
@@ -122,17 +102,21 @@ fn main() {
             );
         }
         walls.sort_by(|a, b| a.total_cmp(b));
-        summary.push((problem.task.name.clone(), walls));
+        costs.sort_by(|a, b| a.total_cmp(b));
+        summary.push((task.name.clone(), walls, costs));
     }
     println!();
-    println!("| task | median wall (s) | fastest | slowest |");
-    println!("|---|---|---|---|");
-    for (name, w) in summary {
+    println!("| task | median wall (s) | fastest | slowest | J lowest | J highest | spread |");
+    println!("|---|---|---|---|---|---|---|");
+    for (name, w, c) in summary {
         println!(
-            "| {name} | {:.1} | {:.1} | {:.1} |",
+            "| {name} | {:.1} | {:.1} | {:.1} | {:.5e} | {:.5e} | {:.2} % |",
             w[w.len() / 2],
             w[0],
-            w[w.len() - 1]
+            w[w.len() - 1],
+            c[0],
+            c[c.len() - 1],
+            100.0 * (c[c.len() - 1] / c[0] - 1.0)
         );
     }
 }

@@ -154,7 +154,7 @@ pub fn run(args: Args, cancel: &Cancel) -> CliResult {
         }
         let dir = out.subdir(sub)?;
         // The same initial guesses as `flex optimize`'s default (`--init family`).
-        let start = initial_start(&problem, &s, "family")?;
+        let start = initial_start(&problem, &mut s, "family")?;
         // The checkpoints go to the staging directory: `compare` has no --resume, and an
         // interrupted comparison writes nothing.
         let (r, _) = run_optimizer(

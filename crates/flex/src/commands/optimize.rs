@@ -11,12 +11,10 @@ use flex_pmp::bfgs;
 use flex_pmp::driver::{Checkpoint, Control, Driver};
 use flex_pmp::input::{LineInput, SplineInput};
 use flex_pmp::optimize::Progress;
-use flex_pmp::optimize::{
-    polynomial_start_on_plateau, GradientKind, Method, Mode, OptimizeResult, Settings, Start,
-};
+use flex_pmp::optimize::{GradientKind, Method, Mode, OptimizeResult, Settings, Start};
 use flex_pmp::problem::Problem;
 use flex_pmp::spline::SplineBasis;
-use flex_pmp::starts::StartSettings;
+use flex_pmp::starts::{apply_choice, StartChoice, StartError, StartSettings};
 use flex_pmp::task::load_task;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
@@ -174,6 +172,7 @@ fn settings(args: &Args, problem: &Problem) -> CliResult<Settings> {
     s.newton.decrease_tol = args.decrease_tol;
     s.threads = args.threads;
     if args.init != "family" {
+        // The same narrowing `initial_start` makes, so that a resumed run's options match.
         s.starts = StartSettings::polynomial_only();
     }
     Ok(s)
@@ -199,66 +198,25 @@ pub fn load_problem(task: &Path, knots: Option<usize>, constrained: bool) -> Cli
     Ok(problem)
 }
 
-/// Whether `--init auto` starts `problem` from the Coupling Map: free mode, at least two moving
-/// joints, and the task mirror-symmetric in one of them ([`flex_pmp::optimize::symmetric_joints`]: the straight line
-/// is a stationary point of J). The polynomial, with its small symmetry-breaking perturbation,
-/// then starts on the plateau around that point, which BFGS leaves slowly and at a
-/// path-dependent cost, while the least-coupling path starts off it (REMSPATIAL: J 3.0e-7 in
-/// 13–15 s against 4e-7–2e-6 in 15–18 s, docs/performance.md).
-pub fn auto_uses_coupling_map(problem: &Problem, s: &Settings) -> CliResult<bool> {
-    // The Coupling Map start needs two moving joints.
-    if problem.moving.len() < 2 {
-        return Ok(false);
-    }
-    polynomial_start_on_plateau(problem, s.mode, s.levels()[0])
-        .map_err(|e| failed(&problem.task.path, e))
-}
-
-/// The initial guess `--init` asks for: None for the polynomial (the optimiser's own).
-pub fn initial_start(problem: &Problem, s: &Settings, init: &str) -> CliResult<Option<Start>> {
-    match init {
-        "coupling-map" => Ok(Some(coupling_map_start(problem, s)?)),
-        "auto" if auto_uses_coupling_map(problem, s)? => Ok(Some(coupling_map_start(problem, s)?)),
-        _ => Ok(None),
-    }
-}
-
-/// The optimiser's first level started on the Coupling Map's least-coupling path
-/// ([`flex_coupling::least_coupling_start`], issue 5's planner).
-pub fn coupling_map_start(problem: &Problem, s: &Settings) -> CliResult<Start> {
-    if s.mode == Mode::Line {
-        return Err(input_error(
-            "--init coupling-map: the constrained mode has no path to plan".into(),
-        ));
-    }
-    if problem.moving.len() < 2 {
-        return Err(input_error(format!(
-            "--init coupling-map: {} moves fewer than two joints",
-            problem.task.path.display()
-        )));
-    }
-    let task = &problem.task;
-    let knots = s.levels()[0];
-    let basis = SplineBasis::new(task.duration, knots).map_err(|e| failed(&task.path, e))?;
-    let values = flex_coupling::least_coupling_start(
-        &problem.model,
-        &task.start,
-        &task.goal,
-        &problem.moving,
-        task.duration,
-        &basis.interior_knot_times(),
-    )
-    .map_err(|e| failed(&task.path, format!("coupling-map initial guess: {e}")))?;
-    Ok(Start { knots, values })
+/// The start `--init` asks for ([`flex_pmp::starts::apply_choice`]): None for the family or
+/// the polynomial (the optimiser makes those), the Coupling Map's path otherwise; `s`'s family
+/// is narrowed to the quintic unless `init` is `family`.
+pub fn initial_start(problem: &Problem, s: &mut Settings, init: &str) -> CliResult<Option<Start>> {
+    let choice = StartChoice::parse(init)
+        .ok_or_else(|| input_error(format!("--init: unknown start `{init}`")))?;
+    apply_choice(problem, s, choice).map_err(|e| match e {
+        StartError::NotApplicable(m) => input_error(format!("--init {init}: {m}")),
+        e => failed(&problem.task.path, e),
+    })
 }
 
 /// Runs `flex optimize`.
 pub fn run(args: Args, cancel: &Cancel) -> CliResult {
     let problem = load_problem(&args.task, args.knots, args.constrained)?;
-    let s = settings(&args, &problem)?;
+    let mut s = settings(&args, &problem)?;
     let start = match &args.resume {
         Some(_) => None,
-        None => initial_start(&problem, &s, &args.init)?,
+        None => initial_start(&problem, &mut s, &args.init)?,
     };
     let init = if args.resume.is_some() {
         "checkpoint"
