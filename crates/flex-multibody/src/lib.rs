@@ -44,6 +44,7 @@ mod model;
 mod modes;
 pub mod params;
 mod reduction;
+mod torque;
 mod workspace;
 
 pub use dynamics::DynamicsError;

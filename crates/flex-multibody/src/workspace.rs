@@ -31,6 +31,10 @@ pub struct Workspace {
     hess: HessianScratch,
     /// Scratch of the static-equilibrium Newton iteration (`equilibrium`).
     pub(crate) eq: crate::equilibrium::Scratch,
+    /// The joint torques on dual numbers ([`Model::inverse_dynamics_jacobian`]).
+    pub(crate) tau_ad: Vec<Dual64>,
+    /// Hyper-dual scratch of [`Model::inverse_dynamics_hessian`], made at its first call.
+    pub(crate) hyper: Option<Box<crate::torque::HyperScratch>>,
 }
 
 /// Unit directions and the columns they give, for [`Model::hamiltonian_hessian`].
@@ -65,6 +69,20 @@ impl Energy {
     }
 }
 
+impl Workspace {
+    /// The dual-number state, input, torque and kinematic scratch, borrowed together.
+    pub(crate) fn dual_parts(
+        &mut self,
+    ) -> (
+        &mut [Dual64],
+        &mut [Dual64],
+        &mut [Dual64],
+        &mut Data<Dual64>,
+    ) {
+        (&mut self.xd, &mut self.ud, &mut self.tau_ad, &mut self.ad)
+    }
+}
+
 fn all_finite(v: &[f64]) -> bool {
     v.iter().all(|x| x.is_finite())
 }
@@ -94,6 +112,8 @@ impl Model {
                 col_u: vec![0.0; self.n_rigid()],
             },
             eq: crate::equilibrium::Scratch::new(self),
+            tau_ad: vec![Dual64::from(0.0); self.n_rigid()],
+            hyper: None,
         }
     }
 

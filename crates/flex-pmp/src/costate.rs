@@ -2,8 +2,10 @@
 //!
 //! ṗ = −∂H/∂x = −Q x − (∂f/∂x)ᵀ p,  p(T) = P x_e,
 //!
-//! with H = ½ xᵀQx + ½ uᵀRu + pᵀ f(x, u). The state is read from the forward solution's dense
-//! output; the Newton iteration gets the exact costate Jacobian −(∂f/∂x)ᵀ.
+//! with H = ½ xᵀQx + ½ uᵀRu + pᵀ f(x, u), plus the running costs of
+//! [`crate::terms::PathTerm`]s in H (their ∂L/∂x in ṗ, their ∂L/∂u in ∂H/∂u). The state is
+//! read from the forward solution's dense output; the Newton iteration gets the exact costate
+//! Jacobian −(∂f/∂x)ᵀ.
 
 use crate::input::JointInput;
 use crate::problem::Problem;
@@ -22,6 +24,8 @@ pub struct CostateOde<'a, I: JointInput> {
     u: Vec<f64>,
     xdot: Vec<f64>,
     qx: Vec<f64>,
+    /// Scratch for the running costs' ∂L/∂u, not used here.
+    gu: Vec<f64>,
     fx: DMatrix<f64>,
 }
 
@@ -38,6 +42,7 @@ impl<'a, I: JointInput> CostateOde<'a, I> {
             u: vec![0.0; m],
             xdot: vec![0.0; n],
             qx: vec![0.0; n],
+            gu: vec![0.0; m],
             fx: DMatrix::zeros(n, n),
         }
     }
@@ -74,6 +79,18 @@ impl<I: JointInput> OdeSystem for CostateOde<'_, I> {
             )
             .map_err(|e| CallbackError::Fatal(e.to_string()))?;
         self.problem.strain_rate_gradient(&self.x, &mut self.qx);
+        // The other running costs' −∂L/∂x (their ∂L/∂u goes to the Hamiltonian).
+        for term in self.problem.path_terms() {
+            term.gradient(
+                &self.problem.model,
+                &mut self.ws,
+                &self.x,
+                &self.u,
+                &mut self.qx,
+                &mut self.gu,
+            )
+            .map_err(|e| CallbackError::Fatal(e.to_string()))?;
+        }
         for (pd, q) in pdot.iter_mut().zip(&self.qx) {
             *pd = -(*pd + q);
         }
@@ -121,6 +138,8 @@ pub struct Hamiltonian<'a, I: JointInput> {
     x: Vec<f64>,
     p: Vec<f64>,
     u: Vec<f64>,
+    /// Scratch for the running costs' ∂L/∂x, not used here.
+    gx: Vec<f64>,
 }
 
 impl<'a, I: JointInput> Hamiltonian<'a, I> {
@@ -141,6 +160,7 @@ impl<'a, I: JointInput> Hamiltonian<'a, I> {
             x: vec![0.0; n],
             p: vec![0.0; n],
             u: vec![0.0; m],
+            gx: vec![0.0; n],
         }
     }
 
@@ -155,6 +175,17 @@ impl<'a, I: JointInput> Hamiltonian<'a, I> {
             .input_jacobian_transpose_product(&mut self.ws, &self.x, &self.p, out)?;
         for (o, u) in out.iter_mut().zip(&self.u) {
             *o += self.problem.r_weight * u;
+        }
+        // The other running costs' ∂L/∂u.
+        for term in self.problem.path_terms() {
+            term.gradient(
+                &self.problem.model,
+                &mut self.ws,
+                &self.x,
+                &self.u,
+                &mut self.gx,
+                out,
+            )?;
         }
         Ok(())
     }

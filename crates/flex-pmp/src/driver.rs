@@ -3,17 +3,20 @@
 //! examples and the Python bindings (after argmin's `Executor` with its observers and
 //! checkpoints).
 //!
-//! A [`Driver`] wraps [`crate::optimize::optimize_run`]: every iteration goes to its
+//! A [`Driver`] wraps [`crate::optimize::optimize_run`] (through [`crate::limits::enforce`],
+//! which runs it in stages for a task with limits): every iteration goes to its
 //! [`Observer`]s, a checkpoint ([`Checkpoint`]) is written every few iterations and when the
 //! run stops early, and a shared flag (a Ctrl-C handler's) stops the run at its next
 //! iteration. A checkpoint holds the run's counters and where it was (the first level's
 //! finished starts, or the level, knot values and iterations of the level it was on), and a
 //! [`Fingerprint`] of the task, the model and the options: it resumes only the run it was
-//! written by, with its budgets and counters continued.
+//! written by, with its budgets and counters continued (and, under limits, the stage's
+//! penalty weight).
 
+use crate::limits::{enforce, Enforced, LimitReport};
 use crate::optimize::{
-    optimize_run, Event, FinishedStart, LevelResult, OptimizeError, OptimizeResult, Plan, Progress,
-    Resume, ResumeState, Settings, Start, StartResult,
+    Event, FinishedStart, LevelResult, OptimizeError, OptimizeResult, Plan, Progress, Resume,
+    ResumeState, Settings, Start, StartResult,
 };
 use crate::problem::Problem;
 use std::path::{Path, PathBuf};
@@ -83,11 +86,19 @@ impl Fingerprint {
             .unwrap_or_else(|_| format!("{:?}", problem.task.model).into_bytes());
         let mut options = settings.clone();
         options.threads = None;
-        // The task's knots and the options that change J (also the knot count, in settings).
+        // The task's knots and the options that change J (also the knot count, in settings),
+        // and the objective's options that need not come from the task file (`--robust`).
+        let mut text = format!("{options:?}");
+        if let Some(r) = &problem.task.robust {
+            text.push_str(&format!(" robust {:?}", r.specs));
+        }
+        if !problem.task.limits.is_empty() {
+            text.push_str(&format!(" limits {:?}", problem.task.limits));
+        }
         Fingerprint {
             task: fnv1a(&task),
             model: fnv1a(&model),
-            options: fnv1a(format!("{options:?}").as_bytes()),
+            options: fnv1a(text.as_bytes()),
         }
     }
 
@@ -118,6 +129,10 @@ pub struct Checkpoint {
     /// J at the last iteration seen.
     pub value: f64,
     pub resume: Resume,
+    /// The limits' penalty weight μ of the stage the run was on ([`crate::limits::enforce`];
+    /// absent for a task without limits).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub limit_weight: Option<f64>,
 }
 
 /// The format version this build writes and reads.
@@ -173,6 +188,10 @@ impl Checkpoint {
     }
 }
 
+/// The last iteration: level, knots, values, iterations at that level, J, run counters, and
+/// the number of starts.
+type LastIteration = (usize, usize, Vec<f64>, usize, f64, usize, usize, usize);
+
 /// The record a checkpointing run keeps of where it is.
 #[derive(Default)]
 struct Tracker {
@@ -181,7 +200,9 @@ struct Tracker {
     levels: Vec<LevelResult>,
     /// The last iteration: level, knots, values, iterations at that level, J, run counters,
     /// and the number of starts.
-    last: Option<(usize, usize, Vec<f64>, usize, f64, usize, usize, usize)>,
+    last: Option<LastIteration>,
+    /// The penalty weight of the current stage.
+    weight: Option<f64>,
 }
 
 impl Tracker {
@@ -234,12 +255,17 @@ pub struct Driver<'a> {
     checkpoint: Option<(PathBuf, usize)>,
     cancel: Option<Arc<AtomicBool>>,
     elapsed_before: f64,
+    weight: Option<f64>,
 }
 
 /// What a driven run returns.
 #[derive(Debug, Clone)]
 pub struct RunOutcome {
     pub result: OptimizeResult,
+    /// The task's limits on the result (None without limits, or when interrupted).
+    pub limits: Option<LimitReport>,
+    /// The limits' penalty weight of every stage ([`crate::limits::enforce`]).
+    pub weights: Vec<f64>,
     /// Stopped by the cancellation flag or an observer before it finished.
     pub interrupted: bool,
     /// Wall time of the run, s, including that of the run it resumed.
@@ -257,6 +283,7 @@ impl<'a> Driver<'a> {
             checkpoint: None,
             cancel: None,
             elapsed_before: 0.0,
+            weight: None,
         }
     }
 
@@ -278,6 +305,7 @@ impl<'a> Driver<'a> {
         let mut d = Driver::new(problem, settings, None);
         d.plan = Plan::Resume(checkpoint.resume);
         d.elapsed_before = checkpoint.elapsed_s;
+        d.weight = checkpoint.limit_weight;
         Ok(d)
     }
 
@@ -311,6 +339,7 @@ impl<'a> Driver<'a> {
             checkpoint,
             cancel,
             elapsed_before,
+            weight,
         } = self;
         let started = Instant::now();
         let fingerprint = checkpoint
@@ -344,6 +373,7 @@ impl<'a> Driver<'a> {
                         elapsed_s: elapsed_before + started.elapsed().as_secs_f64(),
                         value,
                         resume,
+                        limit_weight: tracker.weight,
                     };
                     if let Err(e) = c.write(path) {
                         write_error.get_or_insert(e);
@@ -352,8 +382,12 @@ impl<'a> Driver<'a> {
             }
         };
         let every = checkpoint.as_ref().map_or(usize::MAX, |(_, k)| *k);
-        let result = optimize_run(problem, &settings, plan, &mut |e| {
+        let enforced = enforce(problem, &settings, plan, weight, &mut |e| {
             match e {
+                Event::Stage { weight } => {
+                    tracker.weight = Some(weight);
+                    true
+                }
                 Event::Iteration(p) => {
                     tracker.last = Some((
                         p.level,
@@ -418,7 +452,14 @@ impl<'a> Driver<'a> {
         if let Some(e) = write_error {
             return Err(e);
         }
+        let Enforced {
+            result,
+            report,
+            weights,
+        } = enforced;
         Ok(RunOutcome {
+            limits: report,
+            weights,
             interrupted: interrupted || result.stop == crate::optimize::LevelStop::Interrupted,
             result,
             elapsed_s: elapsed_before + started.elapsed().as_secs_f64(),

@@ -12,6 +12,7 @@ use crate::sensitivity::{
 };
 use crate::simulate::{costs, integrator_options, simulate, SimError};
 use crate::spline::{SplineBasis, SplineError};
+use crate::terms::{KnotTerm, Term};
 use flex_cvode::{Integrator, Solution};
 use flex_multibody::GravityStiffness;
 use nalgebra::DMatrix;
@@ -38,11 +39,14 @@ pub enum OptimizeError {
     Sim(#[from] SimError),
     #[error("{0}")]
     Bfgs(String),
+    #[error("{0}")]
+    Infeasible(#[from] crate::limits::Infeasible),
 }
 
-/// J(U) and ∂J/∂U for one knot grid: a forward solve, the cost quadrature, a backward costate
-/// solve and the projection of ∂H/∂u on the spline basis.
-pub struct Evaluator<'a> {
+/// J(U) and its derivatives on one model for one knot grid: a forward solve, the cost
+/// quadrature, a backward costate solve and the projection of ∂H/∂u on the spline basis, or
+/// the forward sensitivities.
+struct Single<'a> {
     problem: &'a Problem,
     basis: SplineBasis,
     gradient: GradientKind,
@@ -68,14 +72,14 @@ pub struct Evaluator<'a> {
     last_derivatives: Option<(Vec<f64>, Solution, Derivatives)>,
 
     /// Forward solves done so far.
-    pub evaluations: usize,
+    evaluations: usize,
     /// Forward + backward solves with a gradient.
-    pub gradients: usize,
+    gradients: usize,
 }
 
-impl<'a> Evaluator<'a> {
+impl<'a> Single<'a> {
     /// An evaluator with `knots` interior knots.
-    pub fn new(
+    fn new(
         problem: &'a Problem,
         knots: usize,
         mode: Mode,
@@ -96,7 +100,7 @@ impl<'a> Evaluator<'a> {
             .map_err(SimError::from)?;
         let costate_integrator = Integrator::new(problem.model.n_state(), costate_options(problem))
             .map_err(SimError::from)?;
-        Ok(Evaluator {
+        Ok(Single {
             problem,
             samples: vec![0.0; nodes.len() * channels],
             nodes,
@@ -118,7 +122,7 @@ impl<'a> Evaluator<'a> {
 
     /// Integrates the costate at `factor` times the state's tolerances instead of the default
     /// 100 ([`costate_options`]): 1 for gradients as accurate as J, where an optimiser converges.
-    pub fn set_costate_tolerance_factor(&mut self, factor: f64) -> Result<(), OptimizeError> {
+    fn set_costate_tolerance_factor(&mut self, factor: f64) -> Result<(), OptimizeError> {
         let mut o = costate_options(self.problem);
         let s = &self.problem.task.integrator;
         o.rtol = s.rtol * factor;
@@ -128,17 +132,12 @@ impl<'a> Evaluator<'a> {
         Ok(())
     }
 
-    /// The knot grid.
-    pub fn basis(&self) -> &SplineBasis {
-        &self.basis
-    }
-
     fn set(&mut self, x: &[f64]) -> Result<(), OptimizeError> {
         Ok(self.param.set_values(x)?)
     }
 
     /// Simulates at knot values `x` (cached), returning the costs.
-    pub fn costs_at(&mut self, x: &[f64]) -> Result<Costs, OptimizeError> {
+    fn costs_at(&mut self, x: &[f64]) -> Result<Costs, OptimizeError> {
         if let Some((cx, _, c)) = &self.cached {
             if cx == x {
                 return Ok(*c);
@@ -153,7 +152,7 @@ impl<'a> Evaluator<'a> {
     }
 
     /// J and ∂J/∂U at `x` into `grad` (knot-major, N × channels).
-    pub fn gradient_at(&mut self, x: &[f64], grad: &mut [f64]) -> Result<Costs, OptimizeError> {
+    fn gradient_at(&mut self, x: &[f64], grad: &mut [f64]) -> Result<Costs, OptimizeError> {
         let c = self.costs_at(x)?;
         self.set(x)?;
         let (_, fwd, _) = self.cached.as_ref().expect("costs_at caches the solution");
@@ -215,7 +214,7 @@ impl<'a> Evaluator<'a> {
     /// exact Hessian if `exact` (one costate solve more), the Gauss–Newton matrix plus the
     /// Inputs term's exact Hessian otherwise. One forward solve (cached), one sensitivity solve
     /// of dimension n·K for the K unknowns, and the quadrature.
-    pub fn derivatives_at(
+    fn derivatives_at(
         &mut self,
         x: &[f64],
         exact: bool,
@@ -264,12 +263,16 @@ impl<'a> Evaluator<'a> {
         Ok((c, d))
     }
 
-    /// The second-order correction of a step `s` from `x` (the point of the last
-    /// [`Evaluator::derivatives_at`]): with J = ½|r|² + Inputs, the part of r(x + s) that its
-    /// linearisation at x missed, e = r(x + s) − r(x) − J_r s, pulled back by a Gauss–Newton
-    /// step d = −(J_rᵀJ_r + ∇²Inputs)⁻¹ J_rᵀe. One quadrature along the trial's (cached)
-    /// trajectory with the sensitivities at x; no new solve but the trial's own.
-    pub fn correction_at(&mut self, x: &[f64], s: &[f64]) -> Option<Vec<f64>> {
+    /// The part of the residuals' gradient at the trial point x + s that the linearisation at
+    /// x (the point of the last [`Single::derivatives_at`]) missed, e = J_rᵀ(r(x + s) − r(x) −
+    /// J_r s), and the Gauss–Newton matrix plus the other terms' Hessians there: the parts of
+    /// a second-order correction (see [`Evaluator::correction_at`]). One quadrature along the
+    /// trial's (cached) trajectory with the sensitivities at x; no new solve but the trial's.
+    fn correction_parts(
+        &mut self,
+        x: &[f64],
+        s: &[f64],
+    ) -> Option<(nalgebra::DVector<f64>, DMatrix<f64>)> {
         let trial: Vec<f64> = x.iter().zip(s).map(|(a, b)| a + b).collect();
         self.costs_at(&trial).ok()?;
         let (lx, sens, d) = self.last_derivatives.as_ref()?;
@@ -289,13 +292,261 @@ impl<'a> Evaluator<'a> {
             k,
             (0..k).map(|i| g_trial[i] - d.residual_gradient[i] - gs[i]),
         );
-        let chol = (&d.gauss_newton + &d.inputs).cholesky()?;
-        Some((-chol.solve(&e)).as_slice().to_vec())
+        Some((e, &d.gauss_newton + &d.inputs + &d.others))
     }
 
     /// The forward solution at the last evaluated point.
-    pub fn last_solution(&self) -> Option<&Solution> {
+    fn last_solution(&self) -> Option<&Solution> {
         self.cached.as_ref().map(|(_, s, _)| s)
+    }
+}
+
+/// J(U), ∂J/∂U and ∂²J/∂U² for one knot grid — what the optimisers of [`crate::optimize`]
+/// minimise: the mean over the problem's members ([`Problem::members`]: the problem itself, or
+/// its robust variants, evaluated in parallel and summed in order) of each one's J from a
+/// simulation, plus the knot-space terms ([`crate::terms::KnotTerm`]: the knot-based limits).
+pub struct Evaluator<'a> {
+    problem: &'a Problem,
+    basis: SplineBasis,
+    param: KnotInput,
+    channels: usize,
+    members: Vec<Single<'a>>,
+    knot_terms: Vec<Box<dyn KnotTerm>>,
+    /// The last point's costs.
+    cached: Option<(Vec<f64>, Costs)>,
+    /// Forward solves done so far (every member's).
+    pub evaluations: usize,
+    /// Forward + backward solves with a gradient (every member's).
+    pub gradients: usize,
+}
+
+impl<'a> Evaluator<'a> {
+    /// An evaluator with `knots` interior knots.
+    pub fn new(
+        problem: &'a Problem,
+        knots: usize,
+        mode: Mode,
+        gradient: GradientKind,
+    ) -> Result<Self, OptimizeError> {
+        let basis = SplineBasis::new(problem.task.duration, knots)?;
+        let param = KnotInput::zeros(problem, mode, basis.clone())?;
+        let members = problem
+            .members()
+            .iter()
+            .map(|p| Single::new(p, knots, mode, gradient))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(Evaluator {
+            problem,
+            knot_terms: crate::limits::knot_terms(problem, &basis, mode)?,
+            channels: KnotInput::channels_of(problem, mode),
+            basis,
+            param,
+            members,
+            cached: None,
+            evaluations: 0,
+            gradients: 0,
+        })
+    }
+
+    /// Integrates the costate at `factor` times the state's tolerances instead of the default
+    /// 100 ([`costate_options`]): 1 for gradients as accurate as J, where an optimiser converges.
+    pub fn set_costate_tolerance_factor(&mut self, factor: f64) -> Result<(), OptimizeError> {
+        for m in &mut self.members {
+            m.set_costate_tolerance_factor(factor)?;
+        }
+        Ok(())
+    }
+
+    /// The knot grid.
+    pub fn basis(&self) -> &SplineBasis {
+        &self.basis
+    }
+
+    /// The number of models J averages (1 without `[robust]`).
+    pub fn members(&self) -> usize {
+        self.members.len()
+    }
+
+    /// Runs `f` on every member (in parallel when there are several), results in order.
+    fn each<T: Send>(
+        &mut self,
+        f: impl Fn(&mut Single<'a>) -> Result<T, OptimizeError> + Sync + Send,
+    ) -> Result<Vec<T>, OptimizeError> {
+        use rayon::prelude::*;
+        let out = if self.members.len() == 1 {
+            vec![f(&mut self.members[0])]
+        } else {
+            self.members.par_iter_mut().map(f).collect()
+        };
+        self.evaluations = self.members.iter().map(|m| m.evaluations).sum();
+        self.gradients = self.members.iter().map(|m| m.gradients).sum();
+        out.into_iter().collect()
+    }
+
+    /// The mean of the members' costs (the one member's unchanged).
+    fn mean_costs(costs: &[Costs]) -> Costs {
+        if let [c] = costs {
+            return *c;
+        }
+        let v = costs.len() as f64;
+        let mut out = Costs::default();
+        for c in costs {
+            for t in Term::ALL {
+                *t.slot(&mut out) += t.of(c);
+            }
+            out.total += c.total;
+        }
+        for t in Term::ALL {
+            *t.slot(&mut out) /= v;
+        }
+        out.total /= v;
+        out
+    }
+
+    /// Adds the knot terms' values at `x` to `c`, their gradients into `grad` and Hessians
+    /// into `hess` (when given).
+    fn add_knot_terms(
+        &self,
+        x: &[f64],
+        c: &mut Costs,
+        mut grad: Option<&mut [f64]>,
+        mut hess: Option<&mut DMatrix<f64>>,
+    ) {
+        for t in &self.knot_terms {
+            let v = t.evaluate(x, grad.as_deref_mut(), hess.as_deref_mut());
+            c.add(t.term(), v);
+        }
+    }
+
+    /// Simulates at knot values `x` (cached), returning the costs.
+    pub fn costs_at(&mut self, x: &[f64]) -> Result<Costs, OptimizeError> {
+        if let Some((cx, c)) = &self.cached {
+            if cx == x {
+                return Ok(*c);
+            }
+        }
+        let costs = self.each(|m| m.costs_at(x))?;
+        let mut c = Self::mean_costs(&costs);
+        self.add_knot_terms(x, &mut c, None, None);
+        self.cached = Some((x.to_vec(), c));
+        Ok(c)
+    }
+
+    /// J and ∂J/∂U at `x` into `grad` (knot-major, N × channels).
+    pub fn gradient_at(&mut self, x: &[f64], grad: &mut [f64]) -> Result<Costs, OptimizeError> {
+        let len = grad.len();
+        let parts = self.each(|m| {
+            let mut g = vec![0.0; len];
+            let c = m.gradient_at(x, &mut g)?;
+            Ok((c, g))
+        })?;
+        let costs: Vec<Costs> = parts.iter().map(|(c, _)| *c).collect();
+        let mut c = Self::mean_costs(&costs);
+        if let [(_, g)] = &parts[..] {
+            grad.copy_from_slice(g);
+        } else {
+            let v = parts.len() as f64;
+            grad.fill(0.0);
+            for (_, g) in &parts {
+                for (a, b) in grad.iter_mut().zip(g) {
+                    *a += b;
+                }
+            }
+            grad.iter_mut().for_each(|a| *a /= v);
+        }
+        self.add_knot_terms(x, &mut c, Some(grad), None);
+        self.cached = Some((x.to_vec(), c));
+        Ok(c)
+    }
+
+    /// J, ∂J/∂U and ∂²J/∂U² at `x` from the forward sensitivities ([`crate::sensitivity`]):
+    /// the exact Hessian if `exact` (one costate solve more), the Gauss–Newton matrix plus the
+    /// exact Hessians of the Inputs and the other terms otherwise. Per member one forward
+    /// solve (cached), one sensitivity solve of dimension n·K for the K unknowns, and the
+    /// quadrature; the members' derivatives are averaged.
+    pub fn derivatives_at(
+        &mut self,
+        x: &[f64],
+        exact: bool,
+    ) -> Result<(Costs, Derivatives), OptimizeError> {
+        let mut parts = self.each(|m| m.derivatives_at(x, exact))?;
+        let costs: Vec<Costs> = parts.iter().map(|(c, _)| *c).collect();
+        let mut c = Self::mean_costs(&costs);
+        let mut d = if parts.len() == 1 {
+            parts.pop().expect("one member").1
+        } else {
+            let v = parts.len() as f64;
+            let mut it = parts.into_iter().map(|(_, d)| d);
+            let mut acc = it.next().expect("at least one member");
+            for d in it {
+                for (a, b) in acc.gradient.iter_mut().zip(&d.gradient) {
+                    *a += b;
+                }
+                for (a, b) in acc.residual_gradient.iter_mut().zip(&d.residual_gradient) {
+                    *a += b;
+                }
+                acc.hessian += &d.hessian;
+                acc.gauss_newton += &d.gauss_newton;
+                acc.inputs += &d.inputs;
+                acc.others += &d.others;
+            }
+            acc.gradient.iter_mut().for_each(|a| *a /= v);
+            acc.residual_gradient.iter_mut().for_each(|a| *a /= v);
+            acc.hessian /= v;
+            acc.gauss_newton /= v;
+            acc.inputs /= v;
+            acc.others /= v;
+            acc
+        };
+        if !self.knot_terms.is_empty() {
+            let k = d.gradient.len();
+            let mut h = DMatrix::zeros(k, k);
+            self.add_knot_terms(x, &mut c, Some(&mut d.gradient), Some(&mut h));
+            d.hessian += &h;
+            d.others += &h;
+        }
+        self.cached = Some((x.to_vec(), c));
+        Ok((c, d))
+    }
+
+    /// The second-order correction of a step `s` from `x` (the point of the last
+    /// [`Evaluator::derivatives_at`]): with J = ½|r|² + the rest, the part of r(x + s) that its
+    /// linearisation at x missed, e = r(x + s) − r(x) − J_r s, pulled back by a Gauss–Newton
+    /// step d = −(J_rᵀJ_r + ∇²Inputs + ∇²others)⁻¹ J_rᵀe (all averaged over the members). One
+    /// quadrature along each member's trial trajectory with its sensitivities at x; no new
+    /// solve but the trial's own.
+    pub fn correction_at(&mut self, x: &[f64], s: &[f64]) -> Option<Vec<f64>> {
+        let parts = self
+            .each(|m| {
+                m.correction_parts(x, s)
+                    .ok_or(OptimizeError::Bfgs(String::new()))
+            })
+            .ok()?;
+        let v = parts.len() as f64;
+        let mut it = parts.into_iter();
+        let (mut e, mut a) = it.next()?;
+        for (e2, a2) in it {
+            e += e2;
+            a += a2;
+        }
+        if v > 1.0 {
+            e /= v;
+            a /= v;
+        }
+        if !self.knot_terms.is_empty() {
+            let k = e.len();
+            let mut h = DMatrix::zeros(k, k);
+            let mut c = Costs::default();
+            self.add_knot_terms(x, &mut c, None, Some(&mut h));
+            a += h;
+        }
+        let chol = a.cholesky()?;
+        Some((-chol.solve(&e)).as_slice().to_vec())
+    }
+
+    /// The forward solution at the last evaluated point (the first member's).
+    pub fn last_solution(&self) -> Option<&Solution> {
+        self.members.first().and_then(|m| m.last_solution())
     }
 }
 
@@ -368,7 +619,10 @@ impl Objective for Evaluator<'_> {
         let weight = idx
             .iter()
             .flat_map(|&i| idx.iter().map(move |&j| (i, j)))
-            .map(|(i, j)| self.problem.p[(i, j)])
+            .map(|(i, j)| {
+                let members = self.problem.members();
+                members.iter().map(|p| p.p[(i, j)]).sum::<f64>() / members.len() as f64
+            })
             .collect();
         Some(KnownCurvature { rows, weight })
     }

@@ -716,6 +716,8 @@ pub enum Event<'a> {
         values: &'a [f64],
         result: &'a LevelResult,
     },
+    /// [`crate::limits::enforce`] begins a run at the limits' penalty weight `weight` (μ).
+    Stage { weight: f64 },
 }
 
 /// Minimises J for `problem`: on the first refinement level the local method runs from every

@@ -10,9 +10,10 @@
 //! angles.
 
 use crate::task::{Rest, StrainMeasure, Task};
+use crate::terms::PathTerm;
 use flex_multibody::{DynamicsError, Model, Workspace};
 use nalgebra::DMatrix;
-use std::sync::Mutex;
+use std::sync::{Arc, Mutex};
 
 /// The costs reported by the thesis's tables 4.5–4.8 (dimensionless).
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
@@ -24,17 +25,25 @@ pub struct Costs {
     pub strain: f64,
     /// ½ ∫ uᵀ R u dt.
     pub inputs: f64,
+    /// The penalty of the task's `[limits]` (0 without limits; not written then).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub limits: f64,
     /// Their sum J.
     pub total: f64,
 }
 
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
+}
+
 impl Costs {
-    /// Costs from the three terms, with the total.
+    /// Costs from the thesis's three terms, with the total (no limits' penalty).
     pub fn new(final_: f64, strain: f64, inputs: f64) -> Self {
         Costs {
             final_,
             strain,
             inputs,
+            limits: 0.0,
             total: final_ + strain + inputs,
         }
     }
@@ -63,6 +72,15 @@ pub struct Problem {
     pub r_weight: f64,
     /// Scratch of the quasi-static deflection for `strain = "dynamic"` (None otherwise).
     quasi_static: Option<QuasiStatic>,
+    /// The penalty weight μ of the task's limits (dimensionless; [`crate::limits`]): 0, the
+    /// penalty off, until [`crate::limits::enforce`] sets its stages' weights.
+    pub limit_weight: f64,
+    /// The running-cost terms of J beyond Strain ([`crate::terms::PathTerm`]): the torque
+    /// limits' penalty.
+    path_terms: Vec<Arc<dyn PathTerm>>,
+    /// The robust objective's model variants, each the task on its model (empty without
+    /// `[robust]`): the optimiser's J is their mean.
+    pub variants: Vec<Problem>,
 }
 
 /// A workspace for the equilibria of the dynamic strain measure, behind a lock so that the
@@ -130,7 +148,25 @@ impl Problem {
                 sensitivity: DMatrix::zeros(s, m),
             }))
         });
+        let variants = match &task.robust {
+            None => Vec::new(),
+            Some(r) => r
+                .variants
+                .iter()
+                .map(|v| {
+                    let mut t = task.clone();
+                    t.model = v.model.clone();
+                    t.robust = None;
+                    Problem::new(t)
+                })
+                .collect::<Result<_, _>>()?,
+        };
+        // The limits' penalty is off until `limits::enforce` sets its stages' weights.
+        let limit_weight = 0.0;
         Ok(Problem {
+            path_terms: crate::limits::path_terms(&task, limit_weight),
+            limit_weight,
+            variants,
             quasi_static,
             moving: task.moving_joints(),
             r_weight: task.gamma * t.powi(3),
@@ -142,6 +178,36 @@ impl Problem {
             model,
             task,
         })
+    }
+
+    /// The problems whose J the optimiser's objective averages: the robust variants, or this
+    /// problem alone.
+    pub fn members(&self) -> &[Problem] {
+        if self.variants.is_empty() {
+            std::slice::from_ref(self)
+        } else {
+            &self.variants
+        }
+    }
+
+    /// This problem with the limits' penalty weight `weight` (μ, on the variants too).
+    pub fn with_limit_weight(&self, weight: f64) -> Problem {
+        let mut p = self.clone();
+        p.set_limit_weight(weight);
+        p
+    }
+
+    fn set_limit_weight(&mut self, weight: f64) {
+        self.limit_weight = weight;
+        self.path_terms = crate::limits::path_terms(&self.task, weight);
+        for v in &mut self.variants {
+            v.set_limit_weight(weight);
+        }
+    }
+
+    /// The running-cost terms of J beyond Strain ([`crate::terms::PathTerm`]).
+    pub fn path_terms(&self) -> &[Arc<dyn PathTerm>] {
+        &self.path_terms
     }
 
     /// A fresh workspace for this problem's model.

@@ -238,6 +238,9 @@ pub struct Derivatives {
     pub gauss_newton: DMatrix<f64>,
     /// The Inputs term's Hessian, γT³ ∫ δu_kᵀ δu_l dt (constant for a knot grid).
     pub inputs: DMatrix<f64>,
+    /// The Hessian of the other terms (the limits' penalty: running costs and knot terms),
+    /// included in `hessian`.
+    pub others: DMatrix<f64>,
 }
 
 /// Per-node accumulation shared by [`derivatives`] and [`residual_gradient`]: S_k's elastic
@@ -504,12 +507,120 @@ pub fn derivatives<I: JointInput + Sync>(
     }
     let uv = nalgebra::DVector::from_column_slice(values);
     let g_in = inputs * uv;
-    let gradient = g_res.iter().zip(g_in.iter()).map(|(a, b)| a + b).collect();
+    let mut gradient: Vec<f64> = g_res.iter().zip(g_in.iter()).map(|(a, b)| a + b).collect();
+    let mut others = DMatrix::zeros(kk, kk);
+    if !problem.path_terms().is_empty() {
+        let gp = path_gradient(problem, input, forward, sens, gradient_nodes, directions)?;
+        for (g, p) in gradient.iter_mut().zip(gp) {
+            *g += p;
+        }
+        let parts = nodes
+            .par_chunks(chunk)
+            .map(|c| path_hessian(problem, input, forward, sens, c, directions))
+            .collect::<Result<Vec<_>, _>>()?;
+        for p in parts {
+            others += p;
+        }
+        hessian += &others;
+    }
     Ok(Derivatives {
         gradient,
         hessian,
         residual_gradient: g_res,
         gauss_newton: gn,
         inputs: inputs.clone(),
+        others,
     })
+}
+
+/// The running costs' ([`crate::terms::PathTerm`]) part of ∂J/∂U, ∫ (∂L/∂x S_k + ∂L/∂u δu_k) dt,
+/// by the quadrature `nodes`.
+fn path_gradient<I: JointInput>(
+    problem: &Problem,
+    input: &I,
+    forward: &Solution,
+    sens: &Solution,
+    nodes: &[(f64, f64)],
+    directions: &UnitDirections,
+) -> Result<Vec<f64>, SimError> {
+    let model = &problem.model;
+    let (n, m) = (model.n_state(), model.n_rigid());
+    let kk = directions.count();
+    let mut ws = problem.workspace();
+    let (mut x, mut u) = (vec![0.0; n], vec![0.0; m]);
+    let (mut gx, mut gu) = (vec![0.0; n], vec![0.0; m]);
+    let mut sv = vec![0.0; n * kk];
+    let mut du = vec![0.0; m * kk];
+    let mut phi = vec![0.0; directions.knots()];
+    let mut g = vec![0.0; kk];
+    for &(t, wt) in nodes {
+        forward.eval(t, &mut x);
+        input.accel(t, &mut u);
+        gx.fill(0.0);
+        gu.fill(0.0);
+        let mut any = false;
+        for term in problem.path_terms() {
+            any |= term.gradient(model, &mut ws, &x, &u, &mut gx, &mut gu)?;
+        }
+        if !any {
+            continue;
+        }
+        sens.eval(t, &mut sv);
+        directions.eval(t, &mut phi, &mut du);
+        for k in 0..kk {
+            let sx: f64 = (0..n).map(|r| gx[r] * sv[k * n + r]).sum();
+            let su: f64 = (0..m).map(|j| gu[j] * du[k * m + j]).sum();
+            g[k] += wt * (sx + su);
+        }
+    }
+    Ok(g)
+}
+
+/// The running costs' part of ∂²J/∂U² over `nodes`: ∫ z_kᵀ ∇²L z_l dt, z_k = (S_k, δu_k).
+fn path_hessian<I: JointInput>(
+    problem: &Problem,
+    input: &I,
+    forward: &Solution,
+    sens: &Solution,
+    nodes: &[(f64, f64)],
+    directions: &UnitDirections,
+) -> Result<DMatrix<f64>, SimError> {
+    let model = &problem.model;
+    let (n, m) = (model.n_state(), model.n_rigid());
+    let kk = directions.count();
+    let nz = n + m;
+    let mut ws = problem.workspace();
+    let (mut x, mut u) = (vec![0.0; n], vec![0.0; m]);
+    let mut sv = vec![0.0; n * kk];
+    let mut du = vec![0.0; m * kk];
+    let mut phi = vec![0.0; directions.knots()];
+    let mut w = DMatrix::<f64>::zeros(nz, nz);
+    let mut z = DMatrix::<f64>::zeros(nz, kk);
+    let mut h = DMatrix::<f64>::zeros(kk, kk);
+    for &(t, wt) in nodes {
+        forward.eval(t, &mut x);
+        input.accel(t, &mut u);
+        w.fill(0.0);
+        let mut any = false;
+        for term in problem.path_terms() {
+            any |= term.hessian(model, &mut ws, &x, &u, &mut w)?;
+        }
+        if !any {
+            continue;
+        }
+        sens.eval(t, &mut sv);
+        directions.eval(t, &mut phi, &mut du);
+        for k in 0..kk {
+            for r in 0..n {
+                z[(r, k)] = sv[k * n + r];
+            }
+            for j in 0..m {
+                z[(n + j, k)] = du[k * m + j];
+            }
+        }
+        let wz = &w * &z;
+        h.gemm_tr(wt, &z, &wz, 1.0);
+    }
+    // Symmetric up to rounding.
+    Ok((&h + h.transpose()) * 0.5)
 }

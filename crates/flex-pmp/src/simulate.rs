@@ -333,10 +333,21 @@ pub fn costs<I: JointInput>(problem: &Problem, solution: &Solution, input: &I) -
     let mut x = vec![0.0; problem.model.n_state()];
     let mut u = vec![0.0; problem.model.n_rigid()];
     let (mut strain, mut inputs) = (0.0, 0.0);
+    let path = problem.path_terms();
+    let mut ws = (!path.is_empty()).then(|| problem.workspace());
+    let mut path_costs = vec![0.0; path.len()];
     for w in trajectory_breaks(solution, input, &[], t_end).windows(2) {
         let half = 0.5 * (w[1] - w[0]);
         for &(xi, wt) in &rule {
             let t = w[0] + half * (1.0 + xi);
+            if let Some(ws) = ws.as_mut() {
+                solution.eval(t, &mut x);
+                input.accel(t, &mut u);
+                for (term, acc) in path.iter().zip(&mut path_costs) {
+                    // A failed evaluation makes the cost NaN, which fails the evaluation.
+                    *acc += half * wt * term.rate(&problem.model, ws, &x, &u).unwrap_or(f64::NAN);
+                }
+            }
             strain += half
                 * wt
                 * if elastic_only {
@@ -354,7 +365,11 @@ pub fn costs<I: JointInput>(problem: &Problem, solution: &Solution, input: &I) -
         }
     }
     let inputs = exact_inputs.unwrap_or(inputs);
-    Costs::new(problem.final_cost(solution.final_state()), strain, inputs)
+    let mut c = Costs::new(problem.final_cost(solution.final_state()), strain, inputs);
+    for (term, v) in path.iter().zip(path_costs) {
+        c.add(term.term(), v);
+    }
+    c
 }
 
 /// One output row of a simulated trajectory.
@@ -427,6 +442,8 @@ pub fn analyse<I: JointInput>(
         };
 
     let (mut strain, mut inputs, mut work, mut dissipated) = (0.0, 0.0, 0.0, 0.0);
+    let path = problem.path_terms();
+    let mut path_costs = vec![0.0; path.len()];
     let mut residuals = Vec::with_capacity(breaks.len());
     let mut scale: f64 = 0.0;
     let mut max_strain_energy: f64 = 0.0;
@@ -440,6 +457,9 @@ pub fn analyse<I: JointInput>(
             for &(xi, w) in &rule {
                 let t = ta + half * (1.0 + xi);
                 let p = power(t, &mut x, &mut u, &mut tau, &mut ws)?;
+                for (term, acc) in path.iter().zip(&mut path_costs) {
+                    *acc += half * w * term.rate(model, &mut ws, &x, &u)?;
+                }
                 work += half * w * p;
                 dissipated += half * w * model.damping_power(&x[nc + m..]);
                 strain += half * w * problem.strain_rate(&x);
@@ -476,8 +496,12 @@ pub fn analyse<I: JointInput>(
     let energy_check_max_rel_error = residuals.iter().fold(0.0_f64, |a, r| a.max(r / scale));
     let final_ = problem.final_cost(solution.final_state());
     let inputs = exact_inputs.unwrap_or(inputs);
+    let mut costs = Costs::new(final_, strain, inputs);
+    for (term, v) in path.iter().zip(path_costs) {
+        costs.add(term.term(), v);
+    }
     Ok(Analysis {
-        costs: Costs::new(final_, strain, inputs),
+        costs,
         max_strain_energy,
         energy_check_max_rel_error,
         dissipated_work: dissipated,

@@ -132,6 +132,12 @@ pub struct Task {
     pub integrator: IntegratorSettings,
     /// PD joint-controller gains for experiments (optional `[controller]` table).
     pub controller: Option<ControllerGains>,
+    /// Hard limits on joint rates, accelerations, torques and angles (optional `[limits]`
+    /// table; empty without it), enforced by the optimiser ([`crate::limits`]).
+    pub limits: Vec<crate::limits::Limit>,
+    /// The model variants whose mean J the optimiser minimises (optional `[robust]` table,
+    /// or `--robust`; [`crate::robust`]).
+    pub robust: Option<crate::robust::Robust>,
 }
 
 /// PD gains of the joint controller (thesis §4.2.4, table 4.3), one per joint in chain order.
@@ -193,6 +199,8 @@ struct RawTask {
     goal: Option<BTreeMap<String, f64>>,
     integrator: Option<RawIntegrator>,
     controller: Option<RawController>,
+    limits: Option<crate::limits::RawLimits>,
+    robust: Option<crate::robust::RawRobust>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -409,6 +417,22 @@ pub fn parse_task(text: &str, path: &Path) -> Result<Task, FileError> {
         ));
     }
 
+    let limits = match raw.limits {
+        Some(r) => crate::limits::parse_limits(
+            &src,
+            &root.key("limits"),
+            r,
+            &joint_index,
+            &start_deg,
+            &goal_deg,
+        )?,
+        None => Vec::new(),
+    };
+    let robust = raw
+        .robust
+        .map(|r| crate::robust::parse_robust(&src, &root.key("robust"), r, &model))
+        .transpose()?;
+
     // Every joint needs both gains: on a real arm a locked joint is still held by its servo.
     let controller = match raw.controller {
         None => None,
@@ -465,6 +489,8 @@ pub fn parse_task(text: &str, path: &Path) -> Result<Task, FileError> {
         strain,
         integrator,
         controller,
+        limits,
+        robust,
     })
 }
 
