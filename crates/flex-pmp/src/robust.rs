@@ -127,3 +127,27 @@ pub(crate) fn parse_robust(
     }
     Robust::new(desc, &specs).map_err(|e| src.error(&pk, e.0))
 }
+
+/// The costs of `input` on every model of `problem`'s robust objective (none without one), in
+/// the variants' order, each as that model measures it.
+pub fn variant_costs<I: crate::input::JointInput>(
+    problem: &crate::problem::Problem,
+    input: &I,
+) -> Result<Vec<(Variant, crate::problem::Costs)>, crate::simulate::SimError> {
+    let Some(robust) = &problem.task.robust else {
+        return Ok(Vec::new());
+    };
+    robust
+        .variants
+        .iter()
+        .zip(&problem.variants)
+        .map(|(v, p)| {
+            let mut integ = flex_cvode::Integrator::new(
+                p.model.n_state(),
+                crate::simulate::integrator_options(p),
+            )?;
+            let sol = crate::simulate::simulate(p, input, &mut integ)?;
+            Ok((v.clone(), crate::simulate::costs(p, &sol, input)))
+        })
+        .collect()
+}

@@ -1,10 +1,12 @@
-//! `flex compare TASK --out DIR [--perturb KEY=±X%]...`: Polynomial, the input-shaped
-//! quintics ZV, ZVD and EI, Constrained and Optimal for one task (thesis §4.3.2, tables 4.5 and
-//! 4.7, fig. 4.13), and every one of them on models with a parameter changed.
+//! `flex compare TASK --out DIR [--perturb KEY=±X%]... [--robust KEY=±X%]...`: Polynomial, the
+//! input-shaped quintics ZV, ZVD and EI, Constrained and Optimal for one task (thesis §4.3.2,
+//! tables 4.5 and 4.7, fig. 4.13), the Robust optimum over model variants, and every one of
+//! them on models with a parameter changed.
 
 use crate::cancel::Cancel;
 use crate::commands::optimize::{
     draw_figures, initial_start, joint_knot_values, load_problem, run_optimizer, simulate_result,
+    with_robust,
 };
 use crate::error::{CliError, CliResult};
 use crate::output::{write_atomic, write_json, write_knots, ResultDir, WriteTable};
@@ -13,6 +15,8 @@ use crate::plot::Drawn;
 use crate::trajectory_out::{compute, failed, trajectory_table, Computed};
 use flex_multibody::params::Sweep;
 use flex_pmp::input::{JointInput, KnotInput, QuinticInput};
+use flex_pmp::min_time::rescale;
+use flex_pmp::optimize::Start;
 use flex_pmp::optimize::{Mode, Settings};
 use flex_pmp::problem::{Costs, Problem};
 use flex_pmp::robustness::{evaluate, variants, RobustnessTable};
@@ -44,6 +48,11 @@ pub struct Args {
     /// `flex identify --free` names them). Repeat for several parameters, one table each.
     #[arg(long, value_name = "KEY=±X%")]
     pub perturb: Vec<String>,
+    /// Add a row `Robust`: the optimum of the mean J over the models with a parameter at −X,
+    /// −X/2, 0, +X/2 and +X per cent (repeatable; replaces the task's `[robust]`), started from
+    /// the Optimal row's knots.
+    #[arg(long, value_name = "KEY=±X%")]
+    pub robust: Vec<String>,
 }
 
 struct Row {
@@ -55,6 +64,8 @@ struct Row {
     sim: Computed,
     /// The trajectory, for the robustness tables.
     input: Box<dyn JointInput>,
+    /// An optimised row's knot count and values.
+    knots: Option<(usize, Vec<f64>)>,
 }
 
 fn write_one(
@@ -93,12 +104,30 @@ fn baseline_row(
         wall_s: t0.elapsed().as_secs_f64(),
         sim,
         input: Box::new(input),
+        knots: None,
     })
 }
 
 /// Runs `flex compare`.
 pub fn run(args: Args, cancel: &Cancel) -> CliResult {
-    let problem = load_problem(&args.task, args.knots, false)?;
+    let loaded = load_problem(&args.task, args.knots, false)?;
+    // The robust objective, if any, is the Robust row's; every other row is planned on the
+    // nominal model.
+    let robust = if args.robust.is_empty() {
+        loaded.task.robust.as_ref().map(|r| r.specs.clone())
+    } else {
+        Some(args.robust.clone())
+    };
+    let problem = if loaded.task.robust.is_some() {
+        let mut task = loaded.task.clone();
+        task.robust = None;
+        Problem::new(task).map_err(|e| failed(&loaded.task.path, e))?
+    } else {
+        loaded
+    };
+    let robust_problem = robust
+        .map(|specs| with_robust(problem.clone(), &specs))
+        .transpose()?;
     if args.max_iters == Some(0) {
         return Err(CliError::Input("--max-iters: must be at least 1".into()));
     }
@@ -139,7 +168,7 @@ pub fn run(args: Args, cancel: &Cancel) -> CliResult {
             Err(e) => return Err(failed(&problem.task.path, e)),
         }
     }
-    // The optimiser's rows (an optimum over perturbed models would be one more of them).
+    // The optimiser's rows.
     for (name, mode, sub) in [
         ("Constrained", Mode::Line, "constrained"),
         ("Optimal", Mode::Free, "optimal"),
@@ -185,6 +214,67 @@ pub fn run(args: Args, cancel: &Cancel) -> CliResult {
             wall_s: t0.elapsed().as_secs_f64(),
             sim,
             input: Box::new(input),
+            knots: Some((r.knots, r.values.clone())),
+        });
+    }
+    if let Some(rp) = &robust_problem {
+        let t0 = Instant::now();
+        let optimal = rows
+            .iter()
+            .find(|r| r.name == "Optimal")
+            .and_then(|r| r.knots.clone())
+            .expect("the Optimal row is optimised above");
+        let mut s = Settings::for_problem(rp);
+        if let Some(n) = args.max_iters {
+            s.bfgs.max_iters = n;
+            s.coarse_max_iters = n;
+            s.newton.max_iters = n;
+        }
+        // From the nominal optimum, at the finest Newton level and up.
+        let ch = KnotInput::channels_of(rp, Mode::Free);
+        let warm = s
+            .levels()
+            .into_iter()
+            .filter(|&n| n * ch <= s.newton_max_unknowns)
+            .max()
+            .unwrap_or(optimal.0);
+        let t_end = rp.task.duration;
+        let start = Start {
+            knots: warm,
+            values: rescale(&optimal.1, optimal.0, ch, t_end, t_end, warm)
+                .map_err(|e| failed(&rp.task.path, e))?,
+        };
+        let dir = out.subdir("robust")?;
+        let (r, _) = run_optimizer(
+            rp,
+            &s,
+            Some(start),
+            None,
+            &dir,
+            &format!("{} Robust", rp.task.name),
+            cancel,
+        )
+        .map_err(|e| match e {
+            CliError::Interrupted(_) => {
+                CliError::Interrupted("interrupted; nothing was written".into())
+            }
+            e => e,
+        })?;
+        let sim = simulate_result(&problem, &r, cancel)?;
+        write_one(&dir, &problem, &sim, Some((&problem, &r)))?;
+        let input = SplineBasis::new(problem.task.duration, r.knots)
+            .and_then(|basis| KnotInput::new(&problem, r.mode, basis, &r.values))
+            .map_err(|e| failed(&problem.task.path, e))?;
+        // The nominal model's costs, as the other rows'.
+        rows.push(Row {
+            name: "Robust",
+            costs: sim.analysis.costs,
+            max_strain_energy: sim.analysis.max_strain_energy,
+            iterations: r.iterations,
+            wall_s: t0.elapsed().as_secs_f64(),
+            sim,
+            input: Box::new(input),
+            knots: Some((r.knots, r.values.clone())),
         });
     }
     let mut tables = Vec::new();
@@ -227,6 +317,13 @@ pub fn run(args: Args, cancel: &Cancel) -> CliResult {
         poly / strain_of("Constrained")
     ));
     md.push_str(&shaping_note(&design, &not_applicable));
+    if let Some(r) = robust_problem.as_ref().and_then(|p| p.task.robust.as_ref()) {
+        md.push_str(&format!(
+            "\nRobust: the minimum of the mean J over {} models ({}), started from the Optimal row's knots; its costs above are the nominal model's.\n",
+            r.variants.len(),
+            r.specs.join(", ")
+        ));
+    }
     for t in &tables {
         md.push_str(&t.markdown());
     }

@@ -8,14 +8,18 @@ use crate::output::{write_json, write_knots, ResultDir, WriteTable};
 use crate::plot::{draw_to_temp, line_chart, Series};
 use crate::trajectory_out::{compute, failed, trajectory_table, Computed};
 use flex_pmp::bfgs;
-use flex_pmp::driver::{Checkpoint, Control, Driver};
+use flex_pmp::driver::{Checkpoint, Control, Driver, DriverError, RunOutcome};
 use flex_pmp::input::{LineInput, SplineInput};
+use flex_pmp::min_time::{minimize_duration, RunResult as MinTimeRun, Settings as MinTimeSettings};
+use flex_pmp::optimize::OptimizeError;
 use flex_pmp::optimize::Progress;
 use flex_pmp::optimize::{GradientKind, Method, Mode, OptimizeResult, Settings, Start};
 use flex_pmp::problem::Problem;
+use flex_pmp::robust::{variant_costs, Robust};
 use flex_pmp::spline::SplineBasis;
 use flex_pmp::starts::{apply_choice, StartChoice, StartError, StartSettings};
 use flex_pmp::task::load_task;
+use flex_pmp::terms::Term;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -93,6 +97,18 @@ pub struct Args {
     /// mode, the polynomial otherwise.
     #[arg(long, default_value = "family", value_parser = ["family", "auto", "polynomial", "coupling-map"])]
     pub init: String,
+    /// Find the shortest duration whose optimal J (Final + Strain + Inputs) is at most
+    /// `--budget`: bracketing and regula falsi on the duration, every run after the first from
+    /// the nearest one's knots; summary.json records the duration and every run.
+    #[arg(long)]
+    pub min_time: bool,
+    /// The budget on J of `--min-time` (dimensionless, > 0).
+    #[arg(long, value_name = "J_MAX")]
+    pub budget: Option<f64>,
+    /// Minimise the mean J over the models with a parameter at −X, −X/2, 0, +X/2 and +X per
+    /// cent, e.g. `elbow.hinge.stiffness=±20%` (repeatable; replaces the task's `[robust]`).
+    #[arg(long, value_name = "KEY=±X%")]
+    pub robust: Vec<String>,
 }
 
 const CHECKPOINT: &str = "checkpoint.json";
@@ -131,6 +147,30 @@ fn settings(args: &Args, problem: &Problem) -> CliResult<Settings> {
     }
     if args.threads == Some(0) {
         return Err(input_error("--threads: need at least 1".into()));
+    }
+    match (args.min_time, args.budget) {
+        (true, None) => {
+            return Err(input_error(
+                "--min-time: needs --budget J_MAX, the largest J the move may have".into(),
+            ))
+        }
+        (false, Some(_)) => {
+            return Err(input_error(
+                "--budget: only with --min-time (the budget of the shortest move)".into(),
+            ))
+        }
+        (_, Some(b)) if !(b.is_finite() && b > 0.0) => {
+            return Err(input_error(format!(
+                "--budget: must be a positive number (J is dimensionless and positive), got {b}"
+            )))
+        }
+        _ => {}
+    }
+    if args.min_time && args.resume.is_some() {
+        return Err(input_error(
+            "--resume: continues one optimisation; a --min-time search runs many and starts afresh"
+                .into(),
+        ));
     }
     if args.lbfgs == Some(0) {
         return Err(input_error(
@@ -213,7 +253,11 @@ pub fn initial_start(problem: &Problem, s: &mut Settings, init: &str) -> CliResu
 /// Runs `flex optimize`.
 pub fn run(args: Args, cancel: &Cancel) -> CliResult {
     let problem = load_problem(&args.task, args.knots, args.constrained)?;
+    let problem = with_robust(problem, &args.robust)?;
     let mut s = settings(&args, &problem)?;
+    if args.min_time {
+        return run_min_time(&args, problem, s, cancel);
+    }
     let start = match &args.resume {
         Some(_) => None,
         None => initial_start(&problem, &mut s, &args.init)?,
@@ -240,7 +284,7 @@ pub fn run(args: Args, cancel: &Cancel) -> CliResult {
         }
         None => None,
     };
-    let (result, elapsed) = run_optimizer(
+    let outcome = run_driver(
         &problem,
         &s,
         start,
@@ -249,26 +293,235 @@ pub fn run(args: Args, cancel: &Cancel) -> CliResult {
         &problem.task.name,
         cancel,
     )?;
-    let wall = elapsed.max(started.elapsed().as_secs_f64());
+    let result = outcome.result.clone();
+    let wall = outcome.elapsed_s.max(started.elapsed().as_secs_f64());
     let final_sim = simulate_result(&problem, &result, cancel)?;
-    write_results(out.path(), &problem, &s, &result, &final_sim, wall, init)?;
+    let extra = objective_json(&problem, &outcome)?;
+    write_results(
+        out.path(),
+        &problem,
+        &s,
+        &result,
+        &final_sim,
+        wall,
+        init,
+        extra,
+    )?;
     out.carry_over(CHECKPOINT)?;
     out.commit(cancel)?;
+    report_line(&problem, &result, outcome.limits.as_ref(), wall);
+    eprintln!("wrote {}", args.out.display());
+    Ok(())
+}
+
+/// The run's line on stderr: J and its terms, the counters, and the limits' state.
+fn report_line(
+    problem: &Problem,
+    result: &OptimizeResult,
+    limits: Option<&flex_pmp::limits::LimitReport>,
+    wall: f64,
+) {
     let c = &result.cost;
+    let terms: Vec<String> = Term::ALL
+        .iter()
+        .filter(|t| t.always_reported() || t.of(c) != 0.0)
+        .map(|t| format!("{} {:.3e}", t.key(), t.of(c)))
+        .collect();
+    let limits = match limits {
+        Some(r) if r.satisfied => "; limits satisfied".to_owned(),
+        Some(r) => format!(
+            "; limits NOT satisfied: {}",
+            r.binding().map(|b| b.describe()).unwrap_or_default()
+        ),
+        None => String::new(),
+    };
     eprintln!(
-        "{}: J {:.6e} (final {:.3e}, strain {:.3e}, inputs {:.3e}); {} iterations, {} evaluations, {:.1} s; {}",
+        "{}: J {:.6e} ({}); {} iterations, {} evaluations, {:.1} s; {}{limits}",
         problem.task.name,
         c.total,
-        c.final_,
-        c.strain,
-        c.inputs,
+        terms.join(", "),
         result.iterations,
         result.evaluations,
         wall,
-        if result.converged { "converged" } else { "not converged" }
+        if result.converged {
+            "converged"
+        } else {
+            "not converged"
+        }
     );
+}
+
+/// `problem` with the robust objective over the sweeps `specs` (`--robust`), unchanged if
+/// there are none.
+pub fn with_robust(problem: Problem, specs: &[String]) -> CliResult<Problem> {
+    if specs.is_empty() {
+        return Ok(problem);
+    }
+    let mut task = problem.task.clone();
+    task.robust = Some(
+        Robust::new(&task.model, specs).map_err(|e| input_error(format!("--robust: {}", e.0)))?,
+    );
+    Problem::new(task.clone()).map_err(|e| failed(&task.path, e))
+}
+
+/// summary.json's entries on the objective beyond the thesis's: `limits` (the task's limits on
+/// the result, with the stages' penalty weights) and `robust` (the result's costs on every
+/// model of the robust objective).
+pub fn objective_json(
+    problem: &Problem,
+    outcome: &RunOutcome,
+) -> CliResult<serde_json::Map<String, serde_json::Value>> {
+    let mut extra = serde_json::Map::new();
+    if let Some(r) = &outcome.limits {
+        let mut v = serde_json::to_value(r).map_err(|e| CliError::Failed(e.to_string()))?;
+        v["stage_weights"] = outcome.weights.clone().into();
+        extra.insert("limits".into(), v);
+    }
+    if let Some(robust) = &problem.task.robust {
+        let r = &outcome.result;
+        let basis = SplineBasis::new(problem.task.duration, r.knots)
+            .map_err(|e| failed(&problem.task.path, e))?;
+        let input = flex_pmp::input::KnotInput::new(problem, r.mode, basis, &r.values)
+            .map_err(|e| failed(&problem.task.path, e))?;
+        let costs = variant_costs(problem, &input).map_err(|e| failed(&problem.task.path, e))?;
+        extra.insert(
+            "robust".into(),
+            serde_json::json!({
+                "objective": "mean",
+                "perturb": robust.specs,
+                "variants": costs.iter().map(|(v, c)| serde_json::json!({
+                    "label": v.label(),
+                    "parameter": v.parameter,
+                    "relative": v.relative,
+                    "value": v.value,
+                    "cost": c.to_json(),
+                })).collect::<Vec<_>>(),
+                "worst_strain": costs.iter().map(|(_, c)| c.strain).fold(0.0, f64::max),
+                "worst_total": costs.iter().map(|(_, c)| c.total).fold(0.0, f64::max),
+            }),
+        );
+    }
+    Ok(extra)
+}
+
+/// `flex optimize --min-time --budget J_MAX`: [`flex_pmp::min_time::minimize_duration`] with
+/// every run through the driver (progress, Ctrl-C; no resume), then the shortest feasible
+/// duration's files.
+fn run_min_time(args: &Args, problem: Problem, s: Settings, cancel: &Cancel) -> CliResult {
+    let budget = args.budget.expect("checked by settings()");
+    let mut s = s;
+    let start = initial_start(&problem, &mut s, &args.init)?;
+    let out = ResultDir::create(&args.out, args.force, "optimize")?;
+    cancel.check()?;
+    let started = Instant::now();
+    let dir = out.live_dir()?.to_path_buf();
+    let robust = problem.task.robust.clone();
+    let mut make = |mut task: flex_pmp::task::Task| -> Result<Problem, String> {
+        task.robust = robust.clone();
+        Problem::new(task).map_err(|e| e.to_string())
+    };
+    let mut interrupted: Option<CliError> = None;
+    let mut reports: Vec<(f64, Option<flex_pmp::limits::LimitReport>, Vec<f64>)> = Vec::new();
+    let mut first = Some(start);
+    let mut run = |p: &Problem, warm: Option<Start>| -> Result<MinTimeRun, OptimizeError> {
+        let start = match warm {
+            Some(w) => Some(w),
+            None => first.take().flatten(),
+        };
+        let label = format!("{} T = {:.4} s", p.task.name, p.task.duration);
+        match drive(p, &s, start, None, &dir, &label, cancel) {
+            Ok(Ok(o)) => {
+                let ok = o.limits.as_ref().is_none_or(|r| r.satisfied);
+                reports.push((p.task.duration, o.limits, o.weights));
+                Ok(MinTimeRun {
+                    result: o.result,
+                    limits_satisfied: ok,
+                })
+            }
+            // The search decides what the optimiser's failure at this duration means.
+            Ok(Err(DriverError::Optimize(e))) => Err(e),
+            Ok(Err(e)) => {
+                let msg = e.to_string();
+                interrupted = Some(failed(&p.task.path, e));
+                Err(OptimizeError::Bfgs(msg))
+            }
+            Err(e) => {
+                let msg = e.to_string();
+                interrupted = Some(e);
+                Err(OptimizeError::Bfgs(msg))
+            }
+        }
+    };
+    let ms = MinTimeSettings::new(budget);
+    let found = minimize_duration(&problem.task, &s, &ms, &mut make, &mut run);
+    if let Some(e) = interrupted {
+        return Err(e);
+    }
+    let found = found.map_err(|e| failed(&problem.task.path, e))?;
+    let p = &found.problem;
+    let wall = started.elapsed().as_secs_f64();
+    let final_sim = simulate_result(p, &found.result, cancel)?;
+    let (limits, weights) = reports
+        .into_iter()
+        .find(|(t, _, _)| *t == found.duration_s)
+        .map(|(_, l, w)| (l, w))
+        .unwrap_or_default();
+    let outcome = RunOutcome {
+        result: found.result.clone(),
+        limits,
+        weights,
+        interrupted: false,
+        elapsed_s: wall,
+    };
+    let mut extra = objective_json(p, &outcome)?;
+    extra.insert(
+        "min_time".into(),
+        serde_json::json!({
+            "budget": budget,
+            "duration_s": found.duration_s,
+            "task_duration_s": problem.task.duration,
+            "bracket_s": [found.bracket.0, found.bracket.1],
+            "runs": found.trials.iter().map(|t| serde_json::json!({
+                "duration_s": t.duration_s,
+                "cost": t.cost.map(|c| c.to_json()),
+                "feasible": t.feasible,
+                "error": t.error,
+                "bracket_s": [t.bracket.0, t.bracket.1],
+            })).collect::<Vec<_>>(),
+        }),
+    );
+    write_results(
+        out.path(),
+        p,
+        &s,
+        &found.result,
+        &final_sim,
+        wall,
+        if start_is_family(&args.init) {
+            "family"
+        } else {
+            "polynomial"
+        },
+        extra,
+    )?;
+    out.commit(cancel)?;
+    eprintln!(
+        "{}: shortest duration {:.4} s within the budget {budget:e} ({} runs; bracket {})",
+        problem.task.name,
+        found.duration_s,
+        found.trials.len(),
+        match found.bracket.0 {
+            Some(lo) => format!("[{lo:.4}, {:.4}] s", found.bracket.1),
+            None => format!("down to {:.4} s, all within the budget", found.bracket.1),
+        }
+    );
+    report_line(p, &found.result, outcome.limits.as_ref(), wall);
     eprintln!("wrote {}", args.out.display());
     Ok(())
+}
+
+fn start_is_family(init: &str) -> bool {
+    init == "family"
 }
 
 /// Runs the optimiser ([`flex_pmp::driver::Driver`]) with a progress bar, checkpoints into
@@ -286,6 +539,34 @@ pub fn run_optimizer(
     label: &str,
     cancel: &Cancel,
 ) -> CliResult<(OptimizeResult, f64)> {
+    let o = run_driver(problem, s, start, resume, dir, label, cancel)?;
+    Ok((o.result, o.elapsed_s))
+}
+
+/// [`run_optimizer`]'s whole outcome: the result, the limits on it and the stages' weights.
+pub fn run_driver(
+    problem: &Problem,
+    s: &Settings,
+    start: Option<Start>,
+    resume: Option<(Checkpoint, PathBuf)>,
+    dir: &Path,
+    label: &str,
+    cancel: &Cancel,
+) -> CliResult<RunOutcome> {
+    drive(problem, s, start, resume, dir, label, cancel)?.map_err(|e| failed(&problem.task.path, e))
+}
+
+/// [`run_driver`] with the optimiser's own failure (an integration, infeasible limits) apart
+/// from the command's (an interrupt, a checkpoint of another run).
+fn drive(
+    problem: &Problem,
+    s: &Settings,
+    start: Option<Start>,
+    resume: Option<(Checkpoint, PathBuf)>,
+    dir: &Path,
+    label: &str,
+    cancel: &Cancel,
+) -> CliResult<Result<RunOutcome, DriverError>> {
     cancel.check()?;
     let bar = ProgressBar::new_spinner();
     bar.set_style(
@@ -328,9 +609,13 @@ pub fn run_optimizer(
         .observe(progress)
         .checkpoint(&checkpoint_path, CHECKPOINT_EVERY)
         .cancel(cancel.flag().clone())
-        .run()
-        .map_err(|e| failed(&problem.task.path, e))?;
+        .run();
     bar.finish_and_clear();
+    let outcome = match outcome {
+        Ok(o) => o,
+        Err(e @ DriverError::Optimize(_)) => return Ok(Err(e)),
+        Err(e) => return Err(failed(&problem.task.path, e)),
+    };
     if cancel.is_set() || outcome.interrupted {
         return Err(CliError::Interrupted(format!(
             "interrupted; the checkpoint is in {} — continue with --resume {}",
@@ -338,7 +623,7 @@ pub fn run_optimizer(
             dir.display()
         )));
     }
-    Ok((outcome.result, outcome.elapsed_s))
+    Ok(Ok(outcome))
 }
 
 /// Simulates the optimiser's final inputs for the output files.
@@ -382,6 +667,7 @@ pub fn joint_knot_values(problem: &Problem, r: &OptimizeResult) -> Vec<f64> {
     }
 }
 
+#[allow(clippy::too_many_arguments)]
 fn write_results(
     dir: &Path,
     problem: &Problem,
@@ -390,6 +676,7 @@ fn write_results(
     sim: &Computed,
     wall: f64,
     init: &str,
+    extra: serde_json::Map<String, serde_json::Value>,
 ) -> CliResult {
     let table = trajectory_table(problem, &sim.analysis)?;
     let mut task = problem.task.clone();
@@ -399,12 +686,7 @@ fn write_results(
         "mode": if s.mode == Mode::Line { "constrained" } else { "optimal" },
         "gradient": if s.gradient == GradientKind::Thesis { "thesis" } else { "exact" },
         "init": init,
-        "cost": {
-            "final": r.cost.final_,
-            "strain": r.cost.strain,
-            "inputs": r.cost.inputs,
-            "total": r.cost.total,
-        },
+        "cost": r.cost.to_json(),
         "iterations": r.iterations,
         "evaluations": r.evaluations,
         "wall_s": wall,
@@ -442,6 +724,10 @@ fn write_results(
         "max_strain_energy": sim.analysis.max_strain_energy,
         "energy_check_max_rel_error": sim.analysis.energy_check_max_rel_error,
     });
+    let mut summary = summary;
+    if let Some(m) = summary.as_object_mut() {
+        m.extend(extra);
+    }
     let figures = draw_figures(dir, problem, sim)?;
     let written = table
         .write(&dir.join("trajectory.csv"))
