@@ -51,6 +51,33 @@ pub struct Robust {
     pub variants: Vec<Variant>,
 }
 
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// One sweep gives five models, the nominal first; a second sweep adds its four changed
+    /// ones, not the nominal again.
+    #[test]
+    fn variants_hold_the_nominal_model_once() {
+        let path =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/testbed.toml");
+        let desc = flex_multibody::file::load_model(&path).unwrap();
+        let one = Robust::new(&desc, &["elbow.hinge.stiffness=±20%".into()]).unwrap();
+        let rel: Vec<f64> = one.variants.iter().map(|v| v.relative).collect();
+        assert_eq!(rel, vec![0.0, -0.2, -0.1, 0.1, 0.2]);
+        assert_eq!(one.variants[0].model, desc);
+        assert_ne!(one.variants[1].model, desc);
+        let two = Robust::new(
+            &desc,
+            &["elbow.hinge.stiffness=±20%".into(), "elbow.ei=±10%".into()],
+        )
+        .unwrap();
+        assert_eq!(two.variants.len(), 9);
+        assert_eq!(two.variants.iter().filter(|v| v.relative == 0.0).count(), 1);
+        assert!(Robust::new(&desc, &[]).is_err());
+    }
+}
+
 impl Robust {
     /// The variants of `desc` under the sweeps `specs` (at least one).
     pub fn new(desc: &ChainDesc, specs: &[String]) -> Result<Robust, ParamError> {
@@ -59,12 +86,13 @@ impl Robust {
                 "needs at least one sweep <parameter>=±X%, e.g. elbow.hinge.stiffness=±20%".into(),
             ));
         }
-        let mut variants = Vec::new();
+        let mut variants: Vec<Variant> = Vec::new();
         for spec in specs {
             let sweep = Sweep::parse(desc, spec)?;
             let models = sweep.models(desc)?;
             for ((r, value), model) in sweep.relative.iter().zip(sweep.values()).zip(models) {
-                if *r == 0.0 && !variants.is_empty() {
+                // The nominal model once.
+                if *r == 0.0 && variants.iter().any(|v| v.relative == 0.0) {
                     continue;
                 }
                 variants.push(Variant {

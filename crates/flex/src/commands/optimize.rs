@@ -255,6 +255,10 @@ pub fn run(args: Args, cancel: &Cancel) -> CliResult {
     let problem = load_problem(&args.task, args.knots, args.constrained)?;
     let problem = with_robust(problem, &args.robust)?;
     let mut s = settings(&args, &problem)?;
+    // Limits no move of the task's duration can meet fail before anything is written.
+    if !args.min_time {
+        flex_pmp::limits::check_feasible(&problem).map_err(|e| failed(&problem.task.path, e))?;
+    }
     if args.min_time {
         return run_min_time(&args, problem, s, cancel);
     }
@@ -474,20 +478,43 @@ fn run_min_time(args: &Args, problem: Problem, s: Settings, cancel: &Cancel) -> 
         elapsed_s: wall,
     };
     let mut extra = objective_json(p, &outcome)?;
+    // A bracket's ends, each where known (summary.json has no nulls).
+    let bracket = |lo: Option<f64>, hi: Option<f64>| {
+        let mut m = serde_json::Map::new();
+        if let Some(lo) = lo {
+            m.insert("infeasible".into(), lo.into());
+        }
+        if let Some(hi) = hi {
+            m.insert("feasible".into(), hi.into());
+        }
+        serde_json::Value::Object(m)
+    };
+    let runs: Vec<serde_json::Value> = found
+        .trials
+        .iter()
+        .map(|t| {
+            let mut v = serde_json::json!({
+                "duration_s": t.duration_s,
+                "feasible": t.feasible,
+                "bracket_s": bracket(t.bracket.0, t.bracket.1),
+            });
+            if let Some(c) = t.cost {
+                v["cost"] = c.to_json();
+            }
+            if let Some(e) = &t.error {
+                v["error"] = e.clone().into();
+            }
+            v
+        })
+        .collect();
     extra.insert(
         "min_time".into(),
         serde_json::json!({
             "budget": budget,
             "duration_s": found.duration_s,
             "task_duration_s": problem.task.duration,
-            "bracket_s": [found.bracket.0, found.bracket.1],
-            "runs": found.trials.iter().map(|t| serde_json::json!({
-                "duration_s": t.duration_s,
-                "cost": t.cost.map(|c| c.to_json()),
-                "feasible": t.feasible,
-                "error": t.error,
-                "bracket_s": [t.bracket.0, t.bracket.1],
-            })).collect::<Vec<_>>(),
+            "bracket_s": bracket(found.bracket.0, Some(found.bracket.1)),
+            "runs": runs,
         }),
     );
     write_results(
