@@ -42,6 +42,17 @@ fn run(p: &Problem, s: &Settings, start: Option<Start>) -> RunOutcome {
     Driver::new(p, s.clone(), start).run().unwrap()
 }
 
+/// The unconstrained nominal optimum (the default family of starts), made once for the tests
+/// that start from it or compare with it.
+fn nominal_optimum() -> &'static (Problem, RunOutcome) {
+    static OPTIMUM: std::sync::OnceLock<(Problem, RunOutcome)> = std::sync::OnceLock::new();
+    OPTIMUM.get_or_init(|| {
+        let p = Problem::new(task()).unwrap();
+        let o = run(&p, &settings(&p, StartSettings::default()), None);
+        (p, o)
+    })
+}
+
 fn input_of(p: &Problem, o: &RunOutcome) -> KnotInput {
     let basis = SplineBasis::new(p.task.duration, o.result.knots).unwrap();
     KnotInput::new(p, o.result.mode, basis, &o.result.values).unwrap()
@@ -69,10 +80,9 @@ fn extremes(p: &Problem, o: &RunOutcome, kind: LimitKind, joint: usize) -> (f64,
 #[test]
 #[ignore]
 fn torque_limit_at_half_the_optimum_peak_is_respected() {
-    let free = Problem::new(task()).unwrap();
-    let s = settings(&free, StartSettings::default());
-    let o = run(&free, &s, None);
-    let (lo, hi) = extremes(&free, &o, LimitKind::Torque, 0);
+    let (free, o) = nominal_optimum();
+    let s = settings(free, StartSettings::default());
+    let (lo, hi) = extremes(free, o, LimitKind::Torque, 0);
     let peak = lo.abs().max(hi);
     let max = 0.5 * peak;
     let mut t = task();
@@ -153,9 +163,8 @@ fn elbow_angle_limit_is_respected() {
 #[ignore]
 fn min_time_within_ten_times_the_optimum_is_shorter_and_meets_its_budget() {
     let base = task();
-    let p = Problem::new(base.clone()).unwrap();
-    let s = settings(&p, StartSettings::default());
-    let o4 = run(&p, &s, None);
+    let (p, o4) = nominal_optimum();
+    let s = settings(p, StartSettings::default());
     let budget = 10.0 * o4.result.cost.total;
     let ms = MinTimeSettings::new(budget);
     let mut make = |t: Task| Problem::new(t).map_err(|e| e.to_string());
@@ -216,9 +225,7 @@ fn worst_strain<I: flex_pmp::input::JointInput>(
 #[ignore]
 fn robust_optimum_has_a_lower_worst_case_strain_than_zvd_and_the_nominal_optimum() {
     let spec = "elbow.hinge.stiffness=±20%";
-    let nominal = Problem::new(task()).unwrap();
-    let s = settings(&nominal, StartSettings::default());
-    let o = run(&nominal, &s, None);
+    let (nominal, o) = nominal_optimum();
     let mut rt = task();
     rt.robust = Some(Robust::new(&rt.model, &[spec.to_owned()]).unwrap());
     let robust = Problem::new(rt).unwrap();
@@ -233,12 +240,12 @@ fn robust_optimum_has_a_lower_worst_case_strain_than_zvd_and_the_nominal_optimum
         Some(start),
     );
     let sweep = Sweep::parse(&nominal.task.model, spec).unwrap();
-    let models = variants(&nominal, &sweep).unwrap();
-    let (w_nominal, c_nominal) = worst_strain(&models, &sweep, &input_of(&nominal, &o));
+    let models = variants(nominal, &sweep).unwrap();
+    let (w_nominal, c_nominal) = worst_strain(&models, &sweep, &input_of(nominal, o));
     let (w_robust, c_robust) = worst_strain(&models, &sweep, &input_of(&robust, &or));
-    let zvd = ShapingDesign::for_problem(&nominal)
+    let zvd = ShapingDesign::for_problem(nominal)
         .unwrap()
-        .input(&nominal, ShaperKind::Zvd)
+        .input(nominal, ShaperKind::Zvd)
         .unwrap();
     let (w_zvd, _) = worst_strain(&models, &sweep, &zvd);
     let per = variant_costs(&robust, &input_of(&robust, &or)).unwrap();

@@ -306,3 +306,35 @@ fn impossible_limits_are_caught_at_once() {
     .unwrap();
     check_feasible(&p).unwrap();
 }
+
+/// A checkpoint resumes only the run with the same objective: limits and a robust objective
+/// (which `--robust` sets without the task file) change the options' fingerprint.
+#[test]
+fn fingerprints_tell_limits_and_robust_objectives_apart() {
+    use flex_pmp::driver::Fingerprint;
+    use flex_pmp::optimize::Settings;
+    let task = load_task(&task_path("testbed-task1")).unwrap();
+    let plain = Problem::new(task.clone()).unwrap();
+    let s = Settings::for_problem(&plain);
+    let base = Fingerprint::new(&plain, &s);
+    let mut limited = task.clone();
+    limited.limits = vec![limit(LimitKind::Torque, 0, -8.0, 8.0)];
+    let fl = Fingerprint::new(&Problem::new(limited.clone()).unwrap(), &s);
+    let mut tighter = limited.clone();
+    tighter.limits[0].hi = 7.0;
+    let ft = Fingerprint::new(&Problem::new(tighter).unwrap(), &s);
+    let mut robust = task.clone();
+    robust.robust = Some(
+        flex_pmp::robust::Robust::new(&task.model, &["elbow.hinge.stiffness=±20%".into()]).unwrap(),
+    );
+    let fr = Fingerprint::new(&Problem::new(robust).unwrap(), &s);
+    for (what, f) in [("limits", &fl), ("tighter", &ft), ("robust", &fr)] {
+        assert_eq!(
+            f.difference(&base),
+            Some("the optimiser's options"),
+            "{what}"
+        );
+    }
+    assert_ne!(fl.options, ft.options);
+    assert_eq!(base.difference(&Fingerprint::new(&plain, &s)), None);
+}
