@@ -4,7 +4,8 @@
 //! J*(T), the optimiser's J at duration T, falls steeply as T grows (the vibration of a
 //! faster move grows like a power of 1/T), so ln J* is nearly linear in ln T. The search
 //! optimises at the task's duration T₀, then brackets the budget by steps of ×[`STEP`] down
-//! (J* ≤ budget at T₀) or up (J* > budget), and closes the bracket [T_lo, T_hi] (J*(T_lo) >
+//! (J* ≤ budget at T₀) or up (J* > budget) — halving or doubling while J* is off the budget
+//! by more than 2× — and closes the bracket [T_lo, T_hi] (J*(T_lo) >
 //! budget ≥ J*(T_hi)) by regula falsi on ln J* − ln budget against ln T, safeguarded by
 //! bisection, until (T_hi − T_lo)/T_hi ≤ [`Settings::rel_tol`]. Every run after the first
 //! starts from the knots of the nearest duration run so far, scaled in time (a move
@@ -17,7 +18,8 @@ use crate::problem::{Costs, Problem};
 use crate::spline::SplineBasis;
 use crate::task::Task;
 
-/// The bracketing step: T × 0.8 down, T / 0.8 up.
+/// The bracketing step near the budget: T × 0.8 down, T / 0.8 up (× 0.5 and × 2 while J is
+/// off the budget by more than a factor 2).
 pub const STEP: f64 = 0.8;
 
 /// Shortest duration the search tries, as a fraction of the task's.
@@ -239,9 +241,19 @@ pub fn minimize_duration(
         if done.len() >= ms.max_runs {
             break;
         }
+        // Halve or double while J is off the budget by more than 2×, else ×0.8.
+        let far = |i: usize, below: bool| {
+            done[i].j.is_some_and(|j| {
+                if below {
+                    j < 0.5 * ms.budget
+                } else {
+                    j > 2.0 * ms.budget
+                }
+            })
+        };
         let t = match (lo, hi) {
-            (None, Some(h)) => done[h].t * STEP,
-            (Some(l), None) => done[l].t / STEP,
+            (None, Some(h)) => done[h].t * if far(h, true) { 0.5 } else { STEP },
+            (Some(l), None) => done[l].t / if far(l, false) { 0.5 } else { STEP },
             _ => unreachable!("one end is missing"),
         };
         if t < shortest || t > longest {

@@ -74,7 +74,15 @@ fn extremes(p: &Problem, o: &RunOutcome, kind: LimitKind, joint: usize) -> (f64,
     let mut integ = Integrator::new(q.model.n_state(), integrator_options(&q)).unwrap();
     let sol = simulate(&q, &input, &mut integ).unwrap();
     let r = limits::check(&q, &sol, &input, 0.0).unwrap();
-    (r.limits[0].min, r.limits[0].max)
+    // The report is in the file's units: degrees for angles.
+    let si = |v: f64| {
+        if kind == LimitKind::Angle {
+            v.to_radians()
+        } else {
+            v
+        }
+    };
+    (si(r.limits[0].min), si(r.limits[0].max))
 }
 
 #[test]
@@ -207,8 +215,13 @@ fn min_time_within_ten_times_the_optimum_is_shorter_and_meets_its_budget() {
     );
     assert!(found.duration_s < 4.0);
     assert!(c.total <= budget, "{c:?}");
-    let lo = found.bracket.0.expect("an infeasible duration was found");
-    assert!(found.duration_s - lo <= 0.011 * found.duration_s);
+    // J is scaled by the move's own energy E = M L²/T² (and R = γT³), so J*(T) hardly changes
+    // with T: 10× the 4 s optimum's J is met down to the search's floor, 0.05 T₀, and the
+    // search stops there (docs/results.md), or closes a 1 % bracket.
+    match found.bracket.0 {
+        Some(lo) => assert!(found.duration_s - lo <= 0.011 * found.duration_s),
+        None => assert!(found.duration_s < 2.0 * flex_pmp::min_time::MIN_FRACTION * 4.0),
+    }
 }
 
 /// Strain of `input` on each model of the sweep, its worst.
