@@ -7,6 +7,7 @@
 
 mod build;
 mod check;
+pub mod overrides;
 mod raw;
 pub mod source;
 
@@ -15,6 +16,7 @@ use std::path::{Path, PathBuf};
 pub use build::STANDARD_GRAVITY;
 
 use crate::desc::ChainDesc;
+use overrides::Override;
 use source::Source;
 
 /// An error in a model or task file, displayed on one line as `<path>:<line>: <key>: <message>`
@@ -63,9 +65,15 @@ impl FileError {
 
 /// Reads, parses and validates the model file at `path`.
 pub fn load_model(path: &Path) -> Result<ChainDesc, FileError> {
+    load_model_with(path, &[])
+}
+
+/// [`load_model`] with `overrides` applied to the file's text first ([`overrides`]; keys with
+/// or without the `model.` prefix).
+pub fn load_model_with(path: &Path, overrides: &[Override]) -> Result<ChainDesc, FileError> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| FileError::whole_file(path, format!("cannot read model file: {e}")))?;
-    parse_model(&text, path)
+    parse_model_with(&text, path, &Override::for_model_file(overrides))
 }
 
 /// Loads the model file that another file (a task, a plant) names under `key`, as
@@ -76,6 +84,17 @@ pub fn load_referenced_model(
     src: &source::Source,
     key: &source::KeyPath,
     model_name: &str,
+) -> Result<(std::path::PathBuf, ChainDesc), FileError> {
+    load_referenced_model_with(src, key, model_name, &[])
+}
+
+/// [`load_referenced_model`] with `overrides` (model keys, without the `model.` prefix)
+/// applied to the model file's text.
+pub fn load_referenced_model_with(
+    src: &source::Source,
+    key: &source::KeyPath,
+    model_name: &str,
+    overrides: &[Override],
 ) -> Result<(std::path::PathBuf, ChainDesc), FileError> {
     let model_path = src
         .path()
@@ -88,7 +107,7 @@ pub fn load_referenced_model(
             format!("cannot read model file {}: {e}", model_path.display()),
         )
     })?;
-    let model = parse_model(&text, &model_path)?;
+    let model = parse_model_with(&text, &model_path, overrides)?;
     Ok((model_path, model))
 }
 
@@ -98,4 +117,15 @@ pub fn parse_model(text: &str, path: &Path) -> Result<ChainDesc, FileError> {
     let src = Source::new(text, path);
     let raw: raw::RawModel = src.deserialize_with_hint(build::allowed_keys)?;
     build::chain(&src, raw)
+}
+
+/// [`parse_model`] of `text` with `overrides` (model keys) applied; an error about an
+/// overridden key names its `--set`.
+pub fn parse_model_with(
+    text: &str,
+    path: &Path,
+    overrides: &[Override],
+) -> Result<ChainDesc, FileError> {
+    let changed = overrides::apply(text, path, overrides)?;
+    parse_model(&changed, path).map_err(|e| overrides::attribute(e, overrides))
 }

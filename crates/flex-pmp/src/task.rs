@@ -11,8 +11,9 @@ use std::path::{Path, PathBuf};
 
 use flex_cvode::Method;
 use flex_multibody::desc::ChainDesc;
+use flex_multibody::file::overrides::{self, Override};
 use flex_multibody::file::source::{KeyPath, Source};
-use flex_multibody::file::{load_referenced_model, FileError};
+use flex_multibody::file::{load_referenced_model_with, FileError};
 use serde::Deserialize;
 
 /// Default relative tolerance of the integrator.
@@ -143,23 +144,57 @@ struct RawIntegrator {
 
 /// Reads and validates the task file at `path` and the model file it names.
 pub fn load_task(path: &Path) -> Result<Task, FileError> {
+    load_task_with(path, &[])
+}
+
+/// [`load_task`] with `overrides` applied: keys under `model.` to the model file the task
+/// names, the others to the task file ([`flex_multibody::file::overrides`]). An error about an
+/// overridden value names its `--set`.
+pub fn load_task_with(path: &Path, overrides: &[Override]) -> Result<Task, FileError> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| FileError::whole_file(path, format!("cannot read task file: {e}")))?;
-    parse_task(&text, path)
+    parse_task_with(&text, path, overrides)
 }
 
 /// Reads the file at `path` as a task file if it has a top-level `model` key (the model file a
 /// task names), else as a model file: the model, and the task when it is one. Model files have
 /// no such key, so this decides which loader's messages the user sees.
 pub fn load_model_or_task(path: &Path) -> Result<(ChainDesc, Option<Task>), FileError> {
+    load_model_or_task_with(path, &[])
+}
+
+/// [`load_model_or_task`] with `overrides`: for a task as [`load_task_with`], for a model file
+/// every override applies to the model (with or without the `model.` prefix).
+pub fn load_model_or_task_with(
+    path: &Path,
+    overrides: &[Override],
+) -> Result<(ChainDesc, Option<Task>), FileError> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| FileError::whole_file(path, format!("cannot read: {e}")))?;
     if has_top_level_model_key(&text) {
-        let task = parse_task(&text, path)?;
+        let task = parse_task_with(&text, path, overrides)?;
         Ok((task.model.clone(), Some(task)))
     } else {
-        Ok((flex_multibody::file::parse_model(&text, path)?, None))
+        let model = flex_multibody::file::parse_model_with(
+            &text,
+            path,
+            &Override::for_model_file(overrides),
+        )?;
+        Ok((model, None))
     }
+}
+
+/// [`parse_task`] with `overrides` ([`load_task_with`]).
+pub fn parse_task_with(text: &str, path: &Path, overrides: &[Override]) -> Result<Task, FileError> {
+    let (own, model) = Override::split_model(overrides);
+    let changed = overrides::apply(text, path, &own)?;
+    parse_task_inner(&changed, path, &model).map_err(|e| {
+        if e.path == path {
+            overrides::attribute(e, &own)
+        } else {
+            e
+        }
+    })
 }
 
 /// Whether TOML text has a top-level `model` key: a key assignment before the first table
@@ -183,6 +218,14 @@ fn has_top_level_model_key(text: &str) -> bool {
 /// Parses and validates task-file text; `path` locates the model file (relative paths are
 /// relative to its directory) and names the task.
 pub fn parse_task(text: &str, path: &Path) -> Result<Task, FileError> {
+    parse_task_inner(text, path, &[])
+}
+
+fn parse_task_inner(
+    text: &str,
+    path: &Path,
+    model_overrides: &[Override],
+) -> Result<Task, FileError> {
     let src = Source::new(text, path);
     let raw: RawTask = src.deserialize()?;
     let root = KeyPath::root();
@@ -259,7 +302,8 @@ pub fn parse_task(text: &str, path: &Path) -> Result<Task, FileError> {
         &model_key,
         "path of the model file, relative to this task file",
     )?;
-    let (model_path, model) = load_referenced_model(&src, &model_key, &model_name)?;
+    let (model_path, model) =
+        load_referenced_model_with(&src, &model_key, &model_name, model_overrides)?;
 
     let names: Vec<&str> = model.joints.iter().map(|j| j.name.as_str()).collect();
     let joint_index = |key: &KeyPath, name: &str| -> Result<usize, FileError> {

@@ -1,12 +1,13 @@
 //! Task files: the six benchmark tasks load with the angles, times and weights of
-//! `/work/shared/benchmarks.md` (in radians), and every broken file under `tests/broken/tasks`
+//! docs/benchmarks.md (in radians), and every broken file under `tests/broken/tasks`
 //! fails with the file, line and key its `.expected` sibling names.
 
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
 
+use flex_multibody::file::overrides::Override;
 use flex_multibody::file::{load_model, FileError};
-use flex_pmp::task::{load_task, parse_task, IntegratorSettings, Task};
+use flex_pmp::task::{load_task, load_task_with, parse_task, IntegratorSettings, Task};
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
@@ -265,4 +266,79 @@ fn truncated_task_files_never_panic() {
     // Only prefixes that already hold every required key and table can load.
     assert!(errors > text.len() / 2, "{errors} errors of {}", text.len());
     assert!(parse_task(&text, &path).is_ok());
+}
+
+fn set(list: &[&str]) -> Vec<Override> {
+    list.iter().map(|s| s.parse().unwrap()).collect()
+}
+
+/// `--set` overrides reach the task and, under `model.`, the model it names; everything else is
+/// as loaded from the file.
+#[test]
+fn overrides_change_task_and_model_values() {
+    let path = root().join("tasks/testbed-task1.toml");
+    let plain = load_task(&path).unwrap();
+    let t = load_task_with(
+        &path,
+        &set(&[
+            "duration=3",
+            "knots=31",
+            "gamma=1e-9",
+            "goal.shoulder=90",
+            "integrator.rtol=1e-7",
+            "model.joint[1].link.elements=2",
+            "model.joint[1].link.hinge.stiffness=640",
+        ]),
+    )
+    .unwrap();
+    assert_eq!((t.duration, t.knots, t.gamma), (3.0, 31, 1e-9));
+    assert!((t.goal[0] - PI / 2.0).abs() < TOL);
+    assert_eq!(t.integrator.rtol, 1e-7);
+    let (a, b) = (&plain.model.joints[1].link, &t.model.joints[1].link);
+    match (a, b) {
+        (
+            flex_multibody::desc::LinkDesc::Flexible(a),
+            flex_multibody::desc::LinkDesc::Flexible(b),
+        ) => {
+            assert_eq!((a.elements, b.elements), (1, 2));
+            assert_eq!(b.hinge.as_ref().unwrap().stiffness, 640.0);
+            assert_eq!(a.ei, b.ei);
+        }
+        _ => panic!("the testbed's elbow link is flexible"),
+    }
+    assert_eq!(
+        (t.alpha, t.beta, &t.start),
+        (plain.alpha, plain.beta, &plain.start)
+    );
+}
+
+/// A bad override is an error naming its key and the `--set` it came from, with no line (the
+/// value is not in the file).
+#[test]
+fn bad_overrides_name_the_key() {
+    let path = root().join("tasks/testbed-task1.toml");
+    for (o, key, what) in [
+        ("durration=3", "durration", "unknown key"),
+        ("knots=abc", "knots", "invalid type"),
+        ("knots=-3", "knots", "invalid value"),
+        ("duration=-1", "duration", "positive"),
+        ("start.wrist=3", "start.wrist", "no joint"),
+        (
+            "model.joint[1].link.ei=x",
+            "joint[1].link.ei",
+            "invalid type",
+        ),
+        ("model.joint[5].name=x", "joint[5].name", "beyond"),
+        (
+            "integrator.method=rk4",
+            "integrator.method",
+            "must be one of",
+        ),
+    ] {
+        let e = load_task_with(&path, &set(&[o])).unwrap_err();
+        assert_eq!(e.key, key, "{o}: {e}");
+        assert!(e.message.contains(&format!("--set {o}")), "{o}: {e}");
+        assert!(e.message.contains(what), "{o}: {e}");
+        assert_eq!(e.line, None, "{o}: {e}");
+    }
 }

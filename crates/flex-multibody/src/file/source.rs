@@ -13,7 +13,7 @@ use super::FileError;
 
 /// One step of a [`KeyPath`]: a table key or an array index.
 #[derive(Debug, Clone, PartialEq, Eq)]
-enum Seg {
+pub(super) enum Seg {
     Key(String),
     Index(usize),
 }
@@ -21,7 +21,7 @@ enum Seg {
 /// A dotted path to a value in a TOML document, such as `joint[1].link.mass` (array indices
 /// count from 0, in file order).
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
-pub struct KeyPath(Vec<Seg>);
+pub struct KeyPath(pub(super) Vec<Seg>);
 
 impl KeyPath {
     /// The document root (renders as the empty string).
