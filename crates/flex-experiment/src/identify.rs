@@ -321,6 +321,65 @@ fn nelder_mead(
     Ok(simplex.swap_remove(0).0)
 }
 
+/// What free-vibration records measure, without a model fit (thesis §4.2.3).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Measurement {
+    /// Measured natural frequencies, Hz, ascending: the peaks of the records' averaged slope
+    /// spectrum that stand out of its noise, the lowest replaced by the mean fitted natural
+    /// frequency of the records.
+    pub measured_frequencies_hz: Vec<f64>,
+    /// Mean fitted damping ratio of the first mode (dimensionless).
+    pub damping_ratio: f64,
+}
+
+/// The mean fitted first natural frequency of `records`, Hz.
+fn measured_first(records: &[RecordAnalysis]) -> f64 {
+    records.iter().map(|r| r.fit.natural_hz).sum::<f64>() / records.len() as f64
+}
+
+/// Natural frequencies and damping measured by the analysed `records`.
+pub fn measure(records: &[RecordAnalysis]) -> Result<Measurement> {
+    if records.is_empty() {
+        return Err(input("no vibration records"));
+    }
+    let target = measured_first(records);
+    let damping_ratio =
+        records.iter().map(|r| r.fit.damping_ratio).sum::<f64>() / records.len() as f64;
+    // Peaks of the averaged slope spectrum of the records that share the first's grid.
+    let grid = &records[0].slope_psd;
+    let same: Vec<&RecordAnalysis> = records
+        .iter()
+        .filter(|r| r.slope_psd.freq == grid.freq)
+        .collect();
+    let mut avg = grid.clone();
+    for (i, p) in avg.psd.iter_mut().enumerate() {
+        *p = same.iter().map(|r| r.slope_psd.psd[i]).sum::<f64>() / same.len() as f64;
+    }
+    // Only peaks that stand out of the noise, as for a single record: averaging lowers the
+    // noise's scatter, not its level, so a global height threshold would list noise ripples
+    // and the skirts of the first mode as frequencies.
+    let mut measured: Vec<f64> = peaks(&avg, &NATURAL_FREQUENCY_PEAKS)
+        .iter()
+        .map(|p| p.freq_hz)
+        .collect();
+    let df = grid.freq[1];
+    // The fitted frequency replaces the peak it refines (the lowest one, within two bins).
+    measured.retain(|&f| (f - target).abs() > 2.0 * df);
+    measured.push(target);
+    measured.sort_by(f64::total_cmp);
+
+    Ok(Measurement {
+        measured_frequencies_hz: measured,
+        damping_ratio,
+    })
+}
+
+/// The natural frequencies (Hz, ascending) of the model `desc` with its joints locked at
+/// `q_r` (rad), gravity's stiffness included: what a vibration test of it would measure.
+pub fn model_frequencies(desc: &ChainDesc, q_r: &[f64]) -> Result<Vec<f64>> {
+    frequencies(desc, q_r)
+}
+
 /// Fits `free` parameters of `desc` to the analysed `records` (joints at `q_r`, rad).
 pub fn identify(
     desc: &ChainDesc,
@@ -347,32 +406,11 @@ pub fn identify(
             )));
         }
     }
-    let target = records.iter().map(|r| r.fit.natural_hz).sum::<f64>() / records.len() as f64;
-    let damping_ratio =
-        records.iter().map(|r| r.fit.damping_ratio).sum::<f64>() / records.len() as f64;
-    // Peaks of the averaged slope spectrum of the records that share the first's grid.
-    let grid = &records[0].slope_psd;
-    let same: Vec<&RecordAnalysis> = records
-        .iter()
-        .filter(|r| r.slope_psd.freq == grid.freq)
-        .collect();
-    let mut avg = grid.clone();
-    for (i, p) in avg.psd.iter_mut().enumerate() {
-        *p = same.iter().map(|r| r.slope_psd.psd[i]).sum::<f64>() / same.len() as f64;
-    }
-    // Only peaks that stand out of the noise, as for a single record: averaging lowers the
-    // noise's scatter, not its level, so a global height threshold would list noise ripples
-    // and the skirts of the first mode as frequencies.
-    let mut measured: Vec<f64> = peaks(&avg, &NATURAL_FREQUENCY_PEAKS)
-        .iter()
-        .map(|p| p.freq_hz)
-        .collect();
-    let df = grid.freq[1];
-    // The fitted frequency replaces the peak it refines (the lowest one, within two bins).
-    measured.retain(|&f| (f - target).abs() > 2.0 * df);
-    measured.push(target);
-    measured.sort_by(f64::total_cmp);
-
+    let Measurement {
+        measured_frequencies_hz: measured,
+        damping_ratio,
+    } = measure(records)?;
+    let target = measured_first(records);
     let before = frequencies(desc, q_r)?;
     let values0: Vec<f64> = free
         .iter()

@@ -2,12 +2,13 @@
 //! §4.3.2, tables 4.5 and 4.7, fig. 4.13).
 
 use crate::commands::optimize::{
-    draw_figures, initial_start, joint_knot_values, load_problem, run_optimizer, simulate_result,
+    initial_start, joint_knot_values, load_problem, run_optimizer, simulate_result,
 };
+use crate::commands::SetArgs;
 use crate::error::{CliError, CliResult};
 use crate::output::{ensure_dir, write_atomic, write_json, write_knots, WriteTable};
+use crate::plot::trajectory::draw_figures;
 use crate::plot::trajectory::strain_energy_overlay;
-use crate::plot::Drawn;
 use crate::trajectory_out::{compute, failed, trajectory_table, Computed};
 use flex_pmp::input::QuinticInput;
 use flex_pmp::optimize::{Mode, Settings};
@@ -30,6 +31,8 @@ pub struct Args {
     /// Iteration limit of each knot level.
     #[arg(long, default_value_t = 300)]
     pub max_iters: usize,
+    #[command(flatten)]
+    pub overrides: SetArgs,
 }
 
 struct Row {
@@ -48,7 +51,7 @@ fn write_one(
     knots: Option<(&Problem, &flex_pmp::optimize::OptimizeResult)>,
 ) -> CliResult {
     ensure_dir(dir)?;
-    let figures = Drawn::from(draw_figures(dir, problem, sim)?);
+    let figures = draw_figures(dir, problem, sim)?;
     trajectory_table(problem, &sim.analysis)?.write(&dir.join("trajectory.csv"))?;
     if let Some((p, res)) = knots {
         let mut task = p.task.clone();
@@ -60,7 +63,7 @@ fn write_one(
 
 /// Runs `flex compare`.
 pub fn run(args: Args) -> CliResult {
-    let problem = load_problem(&args.task, args.knots, false)?;
+    let problem = load_problem(&args.task, &args.overrides.set, args.knots, false)?;
     if args.max_iters == 0 {
         return Err(CliError::Input("--max-iters: must be at least 1".into()));
     }
@@ -134,6 +137,9 @@ pub fn run(args: Args) -> CliResult {
     ));
     let json = serde_json::json!({
         "task": problem.task.name,
+        "task_file": args.task.display().to_string(),
+        "set": args.overrides.texts(),
+        "knots": problem.task.knots,
         "trajectories": rows.iter().map(|r| serde_json::json!({
             "name": r.name,
             "cost": r.costs,

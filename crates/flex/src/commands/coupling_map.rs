@@ -9,9 +9,10 @@
 //! the path followed with the quintic's speed, at the task's interior knots: a knot file for
 //! `flex simulate --trajectory`).
 
+use crate::commands::SetArgs;
 use crate::error::{CliError, CliResult};
 use crate::output::{ensure_dir, write_knots, WriteTable};
-use crate::plot::coupling_map::{self as figure, Figure, OverlayPath, Scale};
+use crate::plot::coupling_map::{Figure, OverlayPath, Scale};
 use flex_coupling::{
     check_ends, plan, CouplingError, CouplingMap, MapSpec, Metric, PathTrajectory, PlanOptions,
     PlannedPath, Speed,
@@ -21,7 +22,7 @@ use flex_multibody::Model;
 use flex_pmp::formats::trajectory::angle_column;
 use flex_pmp::formats::Table;
 use flex_pmp::spline::SplineBasis;
-use flex_pmp::task::{load_model_or_task, Task};
+use flex_pmp::task::{load_model_or_task_with, Task};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -92,14 +93,16 @@ pub struct Args {
     /// Speed along the planned path for planned_knots.csv.
     #[arg(long, value_enum, default_value = "rest-at-corners")]
     pub speed: SpeedArg,
-    /// A joint path to draw over the map (repeatable): a CSV with columns `q_<joint>` (rad; the
+    /// Joint paths to draw over the map (comma-separated or repeated): each a CSV with columns `q_<joint>` (rad; the
     /// trajectory.csv of `flex simulate` and `flex optimize`) or `q_<joint>_deg` (degrees; the
     /// planned_path.csv of this command) for both mapped joints.
-    #[arg(long = "path")]
+    #[arg(long = "path", value_delimiter = ',')]
     pub paths: Vec<PathBuf>,
     /// Output directory (created if needed).
     #[arg(long)]
     pub out: PathBuf,
+    #[command(flatten)]
+    pub overrides: SetArgs,
 }
 
 /// A model or a task, as the input file turned out to be.
@@ -353,7 +356,7 @@ fn plan_options(args: &Args) -> CliResult<PlanOptions> {
 }
 
 pub fn run(args: Args) -> CliResult {
-    let (desc, task) = load_model_or_task(&args.input)?;
+    let (desc, task) = load_model_or_task_with(&args.input, &args.overrides.set)?;
     let input = Input { desc, task };
     let desc = &input.desc;
     let joints = parse_joints(&args.joints, desc)?;
@@ -456,7 +459,7 @@ pub fn run(args: Args) -> CliResult {
         planned: planned.as_ref(),
         drawn: &drawn,
     };
-    figure::draw(&args.out.join("coupling_map.svg"), &figure)?;
+    crate::plot::save(&args.out.join("coupling_map.svg"), &figure)?;
     let at = map.max_lambda_point();
     eprintln!(
         "{}: {}×{} map of ({}, {}) in {:.3} s; max λ_max {:.6e} at ({:.2}°, {:.2}°); wrote {}",

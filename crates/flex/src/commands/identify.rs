@@ -1,16 +1,19 @@
-//! `flex identify DATA.csv... --model MODEL --out DIR --free NAMES [--bounds ...]`: natural
-//! frequencies and damping from free-vibration records, and the fit of a model's free
-//! parameters to the measured first frequency (thesis §4.2.3).
+//! `flex identify DATA.csv... --model MODEL --out DIR [--free NAMES [--bounds ...]]`: natural
+//! frequencies and damping from free-vibration records, the model's own frequencies beside
+//! them, and with `--free` the fit of the model's free parameters to the measured first
+//! frequency (thesis §4.2.3).
 
+use crate::commands::SetArgs;
 use crate::error::{CliError, CliResult};
 use crate::output::{ensure_dir, write_atomic, write_json};
 use crate::plot::experiment::slope_spectra;
+use crate::plot::Drawn;
 use flex_experiment::gauges::GaugeEstimator;
-use flex_experiment::identify::{analyse_record, identify, FreeParam};
+use flex_experiment::identify::{analyse_record, identify, measure, model_frequencies, FreeParam};
 use flex_experiment::model_toml::to_model_toml;
 use flex_experiment::params::Param;
 use flex_experiment::records::read_gauge_record;
-use flex_multibody::file::load_model;
+use flex_multibody::file::load_model_with;
 use flex_multibody::Model;
 use std::path::PathBuf;
 
@@ -25,34 +28,47 @@ pub struct Args {
     /// Output directory (created if needed).
     #[arg(long)]
     pub out: PathBuf,
-    /// Free parameters, comma-separated: hinge.stiffness, hinge.inertia, hinge.radius, ei,
-    /// mass_per_length, mass (prefix `<joint>.` when ambiguous).
+    /// Free parameters to fit, comma-separated: hinge.stiffness, hinge.inertia, hinge.radius,
+    /// ei, mass_per_length, mass (prefix `<joint>.` when ambiguous). Without it the command
+    /// only measures frequencies and damping and lists the model's frequencies beside them.
     #[arg(long, value_delimiter = ',')]
     pub free: Vec<String>,
     /// Bounds, comma-separated `name=lo:hi` (default [v/20, 20v]; radius [0, beam length]).
     #[arg(long, value_delimiter = ',')]
     pub bounds: Vec<String>,
     /// Gauge positions as fractions of the (last) beam's length (thesis: 1/3, 2/3).
-    #[arg(long, value_delimiter = ',', num_args = 2, default_values_t = [1.0 / 3.0, 2.0 / 3.0])]
+    #[arg(long, value_delimiter = ',', default_values_t = [1.0 / 3.0, 2.0 / 3.0])]
     pub gauges: Vec<f64>,
     /// Joint angles of the test, degrees, one per joint (default all 0).
-    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     pub at: Option<Vec<f64>>,
+    #[command(flatten)]
+    pub overrides: SetArgs,
 }
 
 pub fn run(args: Args) -> CliResult {
-    let desc = load_model(&args.model)?;
+    let desc = load_model_with(&args.model, &args.overrides.set)?;
+    if args.gauges.len() != 2
+        || args
+            .gauges
+            .iter()
+            .any(|g| !(g.is_finite() && *g > 0.0 && *g <= 1.0))
+    {
+        return Err(CliError::Input(format!(
+            "--gauges: need two positions along the beam as fractions in (0, 1], comma-separated (e.g. 0.3333,0.6667), got {:?}",
+            args.gauges
+        )));
+    }
     let names: Vec<&str> = args
         .free
         .iter()
         .map(|s| s.trim())
         .filter(|s| !s.is_empty())
         .collect();
-    if names.is_empty() {
-        return Err(CliError::Input(format!(
-            "no free parameters: name them with --free, e.g. --free hinge.stiffness (model {})",
-            args.model.display()
-        )));
+    if names.is_empty() && !args.bounds.iter().all(|b| b.trim().is_empty()) {
+        return Err(CliError::Input(
+            "--bounds: only with --free (the parameters the bounds are for)".into(),
+        ));
     }
     let mut free = Vec::new();
     for n in &names {
@@ -111,9 +127,56 @@ pub fn run(args: Args) -> CliResult {
         let a = analyse_record(&rec, &est).map_err(|e| prefix(path, e))?;
         analyses.push(a);
     }
-    let id = identify(&desc, &analyses, &free, &q_r)?;
-
+    let records: Vec<serde_json::Value> = args
+        .data
+        .iter()
+        .zip(&analyses)
+        .map(|(p, a)| {
+            serde_json::json!({
+                "file": p.display().to_string(),
+                "peaks_hz": a.peaks_hz,
+                "fit": {"natural_hz": a.fit.natural_hz, "damping_ratio": a.fit.damping_ratio, "rms_residual_rad": a.fit.rms_residual},
+            })
+        })
+        .collect();
+    // Fig. 4.3: PSD of the tip slope, one curve per record, on a log scale.
+    let spectra: Vec<(String, &_)> = args
+        .data
+        .iter()
+        .map(|p| {
+            p.file_stem().map_or_else(
+                || p.display().to_string(),
+                |s| s.to_string_lossy().into_owned(),
+            )
+        })
+        .zip(&analyses)
+        .collect();
     ensure_dir(&args.out)?;
+    let mut figures = Drawn::default();
+    figures.add(args.out.join("psd.svg"), &slope_spectra(&spectra))?;
+    if free.is_empty() {
+        let m = measure(&analyses)?;
+        let model_hz = model_frequencies(&desc, &q_r)?;
+        let summary = serde_json::json!({
+            "model_file": args.model.display().to_string(),
+            "set": args.overrides.texts(),
+            "measured_frequencies_hz": m.measured_frequencies_hz,
+            "damping_ratio": m.damping_ratio,
+            "model_frequencies_hz_before": model_hz,
+            "parameters": {},
+            "records": records,
+        });
+        write_json(&args.out.join("summary.json"), &summary)?;
+        figures.place()?;
+        println!(
+            "measured frequencies {} Hz, damping ratio {:.4}; model {} Hz (no --free: nothing fitted)",
+            list_hz(&m.measured_frequencies_hz),
+            m.damping_ratio,
+            list_hz(&model_hz)
+        );
+        return Ok(());
+    }
+    let id = identify(&desc, &analyses, &free, &q_r)?;
     let comment = format!(
         "Identified by `flex identify` from {} record(s) ({}); base model {}.\nFitted: {}.",
         args.data.len(),
@@ -143,19 +206,9 @@ pub fn run(args: Args) -> CliResult {
             )
         })
         .collect();
-    let records: Vec<serde_json::Value> = args
-        .data
-        .iter()
-        .zip(&analyses)
-        .map(|(p, a)| {
-            serde_json::json!({
-                "file": p.display().to_string(),
-                "peaks_hz": a.peaks_hz,
-                "fit": {"natural_hz": a.fit.natural_hz, "damping_ratio": a.fit.damping_ratio, "rms_residual_rad": a.fit.rms_residual},
-            })
-        })
-        .collect();
     let summary = serde_json::json!({
+        "model_file": args.model.display().to_string(),
+        "set": args.overrides.texts(),
         "measured_frequencies_hz": id.measured_frequencies_hz,
         "damping_ratio": id.damping_ratio,
         "model_frequencies_hz_before": id.model_frequencies_hz_before,
@@ -164,19 +217,7 @@ pub fn run(args: Args) -> CliResult {
         "records": records,
     });
     write_json(&args.out.join("summary.json"), &summary)?;
-    // Fig. 4.3: PSD of the tip slope, one curve per record, on a log scale.
-    let spectra: Vec<(String, &_)> = args
-        .data
-        .iter()
-        .map(|p| {
-            p.file_stem().map_or_else(
-                || p.display().to_string(),
-                |s| s.to_string_lossy().into_owned(),
-            )
-        })
-        .zip(&analyses)
-        .collect();
-    slope_spectra(&args.out.join("psd.svg"), &spectra)?;
+    figures.place()?;
     println!(
         "measured first frequency {:.4} Hz, damping ratio {:.4}; model {:.4} → {:.4} Hz; {}",
         id.measured_frequencies_hz
@@ -193,6 +234,13 @@ pub fn run(args: Args) -> CliResult {
             .join(", ")
     );
     Ok(())
+}
+
+fn list_hz(v: &[f64]) -> String {
+    v.iter()
+        .map(|f| format!("{f:.4}"))
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 fn prefix(

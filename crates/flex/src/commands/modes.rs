@@ -1,7 +1,8 @@
 //! `flex modes MODEL [--at DEG,DEG,...] [--json]`: natural frequencies with the joints locked.
 
+use crate::commands::SetArgs;
 use crate::error::{CliError, CliResult};
-use flex_multibody::file::load_model;
+use flex_multibody::file::load_model_with;
 use flex_multibody::{GravityStiffness, Model};
 use std::path::PathBuf;
 
@@ -20,12 +21,14 @@ pub struct Args {
     /// Print `{"frequencies_hz": [...]}` on stdout instead of a table.
     #[arg(long)]
     pub json: bool,
+    #[command(flatten)]
+    pub overrides: SetArgs,
 }
 
 /// Runs `flex modes`: exit 2 ([`CliError::Input`]) for a broken model or a bad `--at`, exit 1
 /// ([`CliError::Failed`]) if the eigenproblem fails (e.g. the linearised arm buckles).
 pub fn run(args: Args) -> CliResult {
-    let desc = load_model(&args.model)?;
+    let desc = load_model_with(&args.model, &args.overrides.set)?;
     let m = desc.joints.len();
     let at = args.at.unwrap_or_else(|| vec![0.0; m]);
     if at.len() != m {

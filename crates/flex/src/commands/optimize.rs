@@ -2,10 +2,12 @@
 //! (thesis ch. 3), with progress on stderr, atomic checkpoints, `--resume`, result files and the
 //! figures of thesis §3.4.
 
+use crate::commands::SetArgs;
 use crate::error::{CliError, CliResult};
 use crate::output::{ensure_dir, write_json, write_knots, WriteTable};
-use crate::plot::{draw_to_temp, line_chart, Series};
+use crate::plot::trajectory::draw_figures;
 use crate::trajectory_out::{compute, failed, trajectory_table, Computed};
+use flex_multibody::file::overrides::Override;
 use flex_pmp::bfgs;
 use flex_pmp::input::{LineInput, SplineInput};
 use flex_pmp::optimize::{
@@ -13,7 +15,7 @@ use flex_pmp::optimize::{
 };
 use flex_pmp::problem::Problem;
 use flex_pmp::spline::SplineBasis;
-use flex_pmp::task::load_task;
+use flex_pmp::task::load_task_with;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -75,6 +77,8 @@ pub struct Args {
     /// mode, the polynomial otherwise.
     #[arg(long, default_value = "auto", value_parser = ["auto", "polynomial", "coupling-map"])]
     pub init: String,
+    #[command(flatten)]
+    pub overrides: SetArgs,
 }
 
 /// What the checkpoint holds: enough to restart the optimisation where it was.
@@ -149,9 +153,15 @@ fn settings(args: &Args, problem: &Problem) -> CliResult<Settings> {
     Ok(s)
 }
 
-/// Loads the task, applying `--knots`, and checks that the line mode has a line to follow.
-pub fn load_problem(task: &Path, knots: Option<usize>, constrained: bool) -> CliResult<Problem> {
-    let mut task = load_task(task)?;
+/// Loads the task with its `--set` overrides, applying `--knots`, and checks that the line
+/// mode has a line to follow.
+pub fn load_problem(
+    task: &Path,
+    set: &[Override],
+    knots: Option<usize>,
+    constrained: bool,
+) -> CliResult<Problem> {
+    let mut task = load_task_with(task, set)?;
     if let Some(n) = knots {
         task.knots = n;
     }
@@ -227,7 +237,7 @@ pub fn initial_start(problem: &Problem, s: &Settings, init: &str) -> CliResult<O
 }
 
 /// The optimiser's first level started on the Coupling Map's least-coupling path
-/// ([`flex_coupling::least_coupling_start`], issue 5's planner).
+/// ([`flex_coupling::least_coupling_start`], the least-coupling path planner).
 pub fn coupling_map_start(problem: &Problem, s: &Settings) -> CliResult<Start> {
     if s.mode == Mode::Line {
         return Err(input_error(
@@ -257,7 +267,12 @@ pub fn coupling_map_start(problem: &Problem, s: &Settings) -> CliResult<Start> {
 
 /// Runs `flex optimize`.
 pub fn run(args: Args) -> CliResult {
-    let problem = load_problem(&args.task, args.knots, args.constrained)?;
+    let problem = load_problem(
+        &args.task,
+        &args.overrides.set,
+        args.knots,
+        args.constrained,
+    )?;
     let s = settings(&args, &problem)?;
     let start = match &args.resume {
         Some(dir) => Some(read_checkpoint(dir, &problem, &s)?),
@@ -275,7 +290,7 @@ pub fn run(args: Args) -> CliResult {
     let result = run_optimizer(&problem, &s, start, &args.out, &problem.task.name)?;
     let wall = started.elapsed().as_secs_f64();
     let final_sim = simulate_result(&problem, &result)?;
-    write_results(&args.out, &problem, &s, &result, &final_sim, wall, init)?;
+    write_results(&args, &problem, &s, &result, &final_sim, wall, init)?;
     let c = &result.cost;
     eprintln!(
         "{}: J {:.6e} (final {:.3e}, strain {:.3e}, inputs {:.3e}); {} iterations, {} evaluations, {:.1} s; {}",
@@ -409,7 +424,7 @@ pub fn joint_knot_values(problem: &Problem, r: &OptimizeResult) -> Vec<f64> {
 }
 
 fn write_results(
-    dir: &Path,
+    args: &Args,
     problem: &Problem,
     s: &Settings,
     r: &OptimizeResult,
@@ -417,11 +432,14 @@ fn write_results(
     wall: f64,
     init: &str,
 ) -> CliResult {
+    let dir = &args.out;
     let table = trajectory_table(problem, &sim.analysis)?;
     let mut task = problem.task.clone();
     task.knots = r.knots;
     let summary = serde_json::json!({
         "task": problem.task.name,
+        "task_file": args.task.display().to_string(),
+        "set": args.overrides.texts(),
         "mode": if s.mode == Mode::Line { "constrained" } else { "optimal" },
         "gradient": if s.gradient == GradientKind::Thesis { "thesis" } else { "exact" },
         "init": init,
@@ -449,166 +467,12 @@ fn write_results(
         "energy_check_max_rel_error": sim.analysis.energy_check_max_rel_error,
     });
     let figures = draw_figures(dir, problem, sim)?;
-    let written = table
-        .write(&dir.join("trajectory.csv"))
-        .and_then(|()| {
-            write_knots(
-                &dir.join("knots.csv"),
-                &task,
-                &joint_knot_values(problem, r),
-            )
-        })
-        .and_then(|()| write_json(&dir.join("summary.json"), &summary))
-        .and_then(|()| {
-            for (tmp, path) in &figures {
-                std::fs::rename(tmp, path).map_err(|e| {
-                    CliError::Failed(format!("{}: cannot write: {e}", path.display()))
-                })?;
-            }
-            Ok(())
-        });
-    if written.is_err() {
-        for (tmp, _) in &figures {
-            let _ = std::fs::remove_file(tmp);
-        }
-    }
-    written
-}
-
-/// The figures of thesis §3.4 (figs. 3.3–3.10): joint path with path speed, joint angles,
-/// rates and accelerations, elastic coordinates and strain energy. Drawn to temporary names;
-/// returns (temporary, final) paths.
-pub fn draw_figures(
-    dir: &Path,
-    problem: &Problem,
-    sim: &Computed,
-) -> CliResult<Vec<(PathBuf, PathBuf)>> {
-    let a = &sim.analysis;
-    let model = &problem.model;
-    let (m, nc) = (model.n_rigid(), model.n_coords());
-    let names: Vec<String> = model.joint_names().map(str::to_owned).collect();
-    let elastic = flex_pmp::formats::trajectory::elastic_names(model.desc());
-    let name = &problem.task.name;
-    let per_joint = |f: &dyn Fn(&flex_pmp::simulate::Sample, usize) -> f64| -> Vec<Series> {
-        problem
-            .moving
-            .iter()
-            .map(|&j| {
-                Series::new(
-                    names[j].clone(),
-                    a.samples.iter().map(|s| (s.t, f(s, j))).collect(),
-                )
-            })
-            .collect()
-    };
-    let mut figs: Vec<(String, String, String, Vec<Series>)> = vec![
-        (
-            "joint_angles.svg".into(),
-            "joint angle (°)".into(),
-            "joint angles".into(),
-            per_joint(&|s, j| s.x[j].to_degrees()),
-        ),
-        (
-            "joint_rates.svg".into(),
-            "joint rate (rad/s)".into(),
-            "joint rates".into(),
-            per_joint(&|s, j| s.x[nc + j]),
-        ),
-        (
-            "joint_accelerations.svg".into(),
-            "joint acceleration (rad/s²)".into(),
-            "joint accelerations".into(),
-            per_joint(&|s, j| s.u[j]),
-        ),
-        (
-            "elastic.svg".into(),
-            "elastic coordinate (m or rad)".into(),
-            "elastic coordinates".into(),
-            elastic
-                .iter()
-                .enumerate()
-                .map(|(e, en)| {
-                    Series::new(
-                        en.clone(),
-                        a.samples.iter().map(|s| (s.t, s.x[m + e])).collect(),
-                    )
-                })
-                .collect(),
-        ),
-        (
-            "strain_energy.svg".into(),
-            "strain energy (J)".into(),
-            "strain energy".into(),
-            vec![Series::new(
-                "",
-                a.samples.iter().map(|s| (s.t, s.strain_energy)).collect(),
-            )],
-        ),
-    ];
-    // Path speed ‖q̇_r‖ over time, and the path in the plane of the first two moving joints.
-    figs.push((
-        "path_speed.svg".into(),
-        "joint-space path speed (rad/s)".into(),
-        "path speed".into(),
-        vec![Series::new(
-            "",
-            a.samples
-                .iter()
-                .map(|s| {
-                    (
-                        s.t,
-                        problem
-                            .moving
-                            .iter()
-                            .map(|&j| s.x[nc + j].powi(2))
-                            .sum::<f64>()
-                            .sqrt(),
-                    )
-                })
-                .collect(),
-        )],
-    ));
-    let mut out = Vec::new();
-    let cleanup = |out: &Vec<(PathBuf, PathBuf)>| {
-        for (tmp, _) in out {
-            let _ = std::fs::remove_file(tmp);
-        }
-    };
-    for (file, ylabel, title, series) in &figs {
-        let path = dir.join(file);
-        match draw_to_temp(&path, |p| {
-            line_chart(p, &format!("{name}: {title}"), "t (s)", ylabel, series)
-        }) {
-            Ok(tmp) => out.push((tmp, path)),
-            Err(e) => {
-                cleanup(&out);
-                return Err(e);
-            }
-        }
-    }
-    if problem.moving.len() >= 2 {
-        let (i, j) = (problem.moving[0], problem.moving[1]);
-        let path = dir.join("joint_path.svg");
-        let pts: Vec<(f64, f64)> = a
-            .samples
-            .iter()
-            .map(|s| (s.x[i].to_degrees(), s.x[j].to_degrees()))
-            .collect();
-        match draw_to_temp(&path, |p| {
-            line_chart(
-                p,
-                &format!("{name}: joint path"),
-                &format!("{} (°)", names[i]),
-                &format!("{} (°)", names[j]),
-                &[Series::new("", pts)],
-            )
-        }) {
-            Ok(tmp) => out.push((tmp, path)),
-            Err(e) => {
-                cleanup(&out);
-                return Err(e);
-            }
-        }
-    }
-    Ok(out)
+    table.write(&dir.join("trajectory.csv"))?;
+    write_knots(
+        &dir.join("knots.csv"),
+        &task,
+        &joint_knot_values(problem, r),
+    )?;
+    write_json(&dir.join("summary.json"), &summary)?;
+    figures.place()
 }

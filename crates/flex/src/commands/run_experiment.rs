@@ -5,9 +5,11 @@
 //! `flex run-experiment [TASK] --test pluck|strike|slap --out DIR [--plant PLANT.toml]`: a
 //! free-vibration test with the motors off (§4.2.3), written as `DIR/<test>.csv` (t, M1, M2).
 
+use crate::commands::SetArgs;
 use crate::error::{CliError, CliResult};
 use crate::output::{ensure_dir, write_json, WriteTable};
 use crate::plot::experiment::{joint_rates, strain_energy};
+use crate::plot::Drawn;
 use flex_experiment::controller::THESIS_SET_POINTS;
 use flex_experiment::emulated::EmulatedConfig;
 use flex_experiment::motion::{MotionExperiment, MotionOptions};
@@ -15,7 +17,7 @@ use flex_experiment::plant_file::{ideal_plant, load_plant};
 use flex_experiment::trajectory::DesiredTrajectory;
 use flex_experiment::vibration::{vibration_test, Excitation};
 use flex_pmp::formats::trajectory::read_joint_history;
-use flex_pmp::task::load_task;
+use flex_pmp::task::load_task_with;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -51,6 +53,8 @@ pub struct Args {
     /// Length of a vibration record, s.
     #[arg(long, default_value_t = 20.0)]
     pub duration: f64,
+    #[command(flatten)]
+    pub overrides: SetArgs,
 }
 
 fn plant_config(
@@ -84,7 +88,11 @@ pub fn run(args: Args) -> CliResult {
 
 fn run_test(args: &Args, test: &str) -> CliResult {
     let excitation: Excitation = test.parse()?;
-    let task = args.task.as_ref().map(|t| load_task(t)).transpose()?;
+    let task = args
+        .task
+        .as_ref()
+        .map(|t| load_task_with(t, &args.overrides.set))
+        .transpose()?;
     let (config, _) = plant_config(args, task.as_ref().map(|t| &t.model))?;
     let q_r = match &task {
         Some(t) if t.start.len() == config.truth.joints.len() => t.start.clone(),
@@ -115,7 +123,7 @@ fn run_motion(args: &Args, traj_path: &Path) -> CliResult {
         log_rate: args.rate,
     };
     options.check()?;
-    let task = load_task(task_path)?;
+    let task = load_task_with(task_path, &args.overrides.set)?;
     let (config, plant_name) = plant_config(args, Some(&task.model))?;
     let experiment = MotionExperiment::new(task, config)?;
     let names = experiment.joint_names();
@@ -134,10 +142,21 @@ fn run_motion(args: &Args, traj_path: &Path) -> CliResult {
     let task = &experiment.problem().task;
 
     ensure_dir(&args.out)?;
+    let mut figures = Drawn::default();
+    figures.add(
+        args.out.join("rates.svg"),
+        &joint_rates(&task.name, &names, &desired, analysis),
+    )?;
+    figures.add(
+        args.out.join("strain_energy.svg"),
+        &strain_energy(&task.name, analysis, model_strain),
+    )?;
     run.log.to_table().write(&args.out.join("log.csv"))?;
     let (max_v, max_t) = analysis.peak_strain_energy();
     let summary = serde_json::json!({
         "task": task.name,
+        "task_file": task_path.display().to_string(),
+        "set": args.overrides.texts(),
         "trajectory": traj_path.display().to_string(),
         "plant": plant_name,
         "joints": names,
@@ -154,19 +173,7 @@ fn run_motion(args: &Args, traj_path: &Path) -> CliResult {
         "cost": analysis.costs,
     });
     write_json(&args.out.join("summary.json"), &summary)?;
-    joint_rates(
-        &args.out.join("rates.svg"),
-        &task.name,
-        &names,
-        &desired,
-        analysis,
-    )?;
-    strain_energy(
-        &args.out.join("strain_energy.svg"),
-        &task.name,
-        analysis,
-        model_strain,
-    )?;
+    figures.place()?;
     println!(
         "{}: max angle errors {:?} deg, strain cost {:.3e}, total {:.3e} ({wall:.2} s)",
         args.out.display(),

@@ -1,7 +1,9 @@
-//! `flex simulate TASK --trajectory polynomial|FILE.csv --out DIR [--samples N]`: integrates a
+//! `flex simulate TASK --trajectory polynomial|FILE.csv --out DIR [--samples N] [--knots N]
+//! [--set KEY=VALUE]...`: integrates a
 //! task's dynamics along the quintic of thesis eq. (4.1) or along a knot file's splines, and
 //! writes the trajectory, its costs and two figures.
 
+use crate::commands::SetArgs;
 use crate::error::{CliError, CliResult};
 use crate::output::{ensure_dir, write_json, WriteTable};
 use crate::plot::trajectory::simulation_figures;
@@ -10,7 +12,7 @@ use flex_pmp::formats::knots::read_knots;
 use flex_pmp::input::{QuinticInput, SplineInput};
 use flex_pmp::problem::Problem;
 use flex_pmp::spline::SplineBasis;
-use flex_pmp::task::load_task;
+use flex_pmp::task::load_task_with;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -32,6 +34,12 @@ pub struct Args {
     /// Rows of trajectory.csv, uniformly spaced over [0, T] (≥ 2).
     #[arg(long, default_value_t = 1001)]
     pub samples: usize,
+    /// Interior knots of the knot file (default: the task's `knots`), e.g. 31 for the
+    /// knots.csv of `flex optimize --knots 31`; the same as `--set knots=N`.
+    #[arg(long)]
+    pub knots: Option<usize>,
+    #[command(flatten)]
+    pub overrides: SetArgs,
 }
 
 /// Runs `flex simulate`: exit 2 ([`CliError::Input`]) for a bad task, knot file or option, exit 1
@@ -43,7 +51,15 @@ pub fn run(args: Args) -> CliResult {
             args.samples
         )));
     }
-    let task = load_task(&args.task)?;
+    if args.knots == Some(0) {
+        return Err(CliError::Input(
+            "--knots: need at least 1 interior knot".into(),
+        ));
+    }
+    let mut task = load_task_with(&args.task, &args.overrides.set)?;
+    if let Some(n) = args.knots {
+        task.knots = n;
+    }
     // Read the knot file before any computation, so a bad file costs nothing and writes nothing.
     let knots = if args.trajectory == POLYNOMIAL {
         None
@@ -86,11 +102,15 @@ pub fn run(args: Args) -> CliResult {
     Ok(())
 }
 
-fn summary(problem: &Problem, trajectory: &str, result: &Computed) -> serde_json::Value {
+fn summary(args: &Args, problem: &Problem, result: &Computed) -> serde_json::Value {
     let a = &result.analysis;
     let st = &result.stats;
+    let trajectory = &args.trajectory;
     serde_json::json!({
         "task": problem.task.name,
+        "task_file": args.task.display().to_string(),
+        "set": args.overrides.texts(),
+        "knots": problem.task.knots,
         "trajectory": trajectory,
         "cost": a.costs,
         "max_strain_energy": a.max_strain_energy,
@@ -120,7 +140,7 @@ fn write_results(args: &Args, problem: &Problem, result: &Computed) -> CliResult
         ));
     }
     let table = trajectory_table(problem, a)?;
-    let json = summary(problem, &args.trajectory, result);
+    let json = summary(args, problem, result);
 
     let dir = &args.out;
     ensure_dir(dir)?;

@@ -2,10 +2,10 @@
 //! blue with its colour bar, the least-coupling direction on a coarser lattice, the task's
 //! start and goal, the planned path with its corners, and paths read from files.
 
-use crate::error::{CliError, CliResult};
+use super::Render;
 use flex_coupling::{CouplingMap, PlannedPath};
+use plotters::coord::Shift;
 use plotters::prelude::*;
-use std::path::Path;
 
 /// Colour scale of the shading.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -94,13 +94,22 @@ fn level(t: f64) -> usize {
     ((t * (LEVELS - 1) as f64).round() as usize).min(LEVELS - 1)
 }
 
-pub fn draw(path: &Path, fig: &Figure) -> CliResult {
-    let fail = |e: String| CliError::Failed(format!("{}: cannot draw figure: {e}", path.display()));
+impl Render for Figure<'_> {
+    fn size(&self) -> (u32, u32) {
+        (1000, 820)
+    }
+
+    fn render<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
+        draw(root, self)
+    }
+}
+
+fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, fig: &Figure) -> Result<(), String> {
+    let fail = |e: String| e;
     let map = fig.map;
     let spec = map.spec();
     let deg = |r: (f64, f64)| (r.0.to_degrees(), r.1.to_degrees());
     let (xr, yr) = (deg(spec.ranges[0]), deg(spec.ranges[1]));
-    let root = SVGBackend::new(path, (1000, 820)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| fail(e.to_string()))?;
     let (left, right) = root.split_horizontally(870);
     let mut chart = ChartBuilder::on(&left)
@@ -284,13 +293,12 @@ pub fn draw(path: &Path, fig: &Figure) -> CliResult {
         .map_err(|e| fail(e.to_string()))?;
 
     colour_bar(&right, fig, top).map_err(fail)?;
-    root.present().map_err(|e| fail(e.to_string()))?;
     Ok(())
 }
 
 /// The colour bar: λ_max on the figure's scale (log: the axis is log10 λ_max).
-fn colour_bar(
-    area: &DrawingArea<SVGBackend, plotters::coord::Shift>,
+fn colour_bar<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
     fig: &Figure,
     top: f64,
 ) -> Result<(), String> {
