@@ -690,6 +690,54 @@ impl Model {
         Ok(dynamics::point_in_frame(&ws.f, frame, &off))
     }
 
+    /// World position (m) of joint `joint`'s origin: the point its axis passes through, the
+    /// root of its link.
+    pub fn joint_position(
+        &self,
+        ws: &mut Workspace,
+        q: &[f64],
+        joint: usize,
+    ) -> Result<Vector3<f64>, DynamicsError> {
+        let frame = self
+            .frames
+            .iter()
+            .position(|f| matches!(f.motion, crate::model::Motion::Revolute { coord, .. } if coord == joint))
+            .filter(|_| joint < self.n_rigid())
+            .ok_or(DynamicsError::Index {
+                what: "joint",
+                index: joint,
+                len: self.n_rigid(),
+            })?;
+        self.pose_frames(ws, q)?;
+        Ok(ws.f.pos[frame])
+    }
+
+    /// The shape of link `link` at configuration q as world points (m), for drawing: its
+    /// joint's origin, then for a rigid link its tip, for a flexible link `beam_points` (≥ 2)
+    /// points of the deflected beam axis from root to tip (the root is off the joint when a
+    /// hinge has a radius).
+    pub fn link_polyline(
+        &self,
+        ws: &mut Workspace,
+        q: &[f64],
+        link: usize,
+        beam_points: usize,
+    ) -> Result<Vec<Vector3<f64>>, DynamicsError> {
+        let mut out = vec![self.joint_position(ws, q, link)?];
+        match self.beams.iter().position(|b| b.link == link) {
+            Some(beam) => {
+                let length = self.beams[beam].fem.length;
+                let n = beam_points.max(2);
+                for k in 0..n {
+                    let x = length * k as f64 / (n - 1) as f64;
+                    out.push(self.beam_point_position(ws, q, beam, x)?);
+                }
+            }
+            None => out.push(self.link_tip_position(ws, q, link)?),
+        }
+        Ok(out)
+    }
+
     /// World position (m) of the point at distance `x` (m) along beam `beam`'s (deflected) axis.
     pub fn beam_point_position(
         &self,

@@ -102,6 +102,21 @@ fn positions_of_tips_and_bad_indices() {
         model.link_tip_position(&mut ws, &q, 2),
         Err(flex_multibody::DynamicsError::Index { .. })
     ));
+    // Joint 1 sits at the origin, joint 2 at link 1's tip (0.5 up y).
+    let j0 = model.joint_position(&mut ws, &q, 0).unwrap();
+    let j1 = model.joint_position(&mut ws, &q, 1).unwrap();
+    assert!(j0.norm() < 1e-15, "{j0}");
+    assert!(
+        (j1 - nalgebra::Vector3::new(0.0, 0.5, 0.0)).norm() < 1e-12,
+        "{j1}"
+    );
+    let shape = model.link_polyline(&mut ws, &q, 1, 5).unwrap();
+    assert_eq!(shape.len(), 2, "a rigid link is its joint and its tip");
+    assert!((shape[0] - j1).norm() < 1e-15 && (shape[1] - p).norm() < 1e-15);
+    assert!(matches!(
+        model.joint_position(&mut ws, &q, 2),
+        Err(flex_multibody::DynamicsError::Index { .. })
+    ));
     assert!(matches!(
         model.beam_point_position(&mut ws, &q, 0, 0.1),
         Err(flex_multibody::DynamicsError::Index { .. })

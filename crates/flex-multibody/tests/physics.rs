@@ -592,4 +592,13 @@ fn beam_points_follow_the_deflection_and_reject_positions_off_the_beam() {
         model.beam_point_position(&mut ws, &q, 0, 0.6),
         Err(flex_multibody::DynamicsError::OutOfRange { .. })
     ));
+    // The drawn shape of the flexible link: its joint (at link 1's tip), then the beam from
+    // root to the deflected tip.
+    let shape = model.link_polyline(&mut ws, &q, 1, 11).unwrap();
+    assert_eq!(shape.len(), 12);
+    assert!((shape[0] - root).norm() < 1e-12 && (shape[11] - tip).norm() < 1e-12);
+    // A cubic Hermite element clamped at the root: the deflection grows monotonically.
+    assert!(shape[1..]
+        .windows(2)
+        .all(|w| w[1].y >= w[0].y && w[1].x > w[0].x));
 }

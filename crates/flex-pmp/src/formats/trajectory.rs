@@ -190,6 +190,48 @@ pub fn joint_history(table: &Table, joints: &[&str]) -> Result<JointHistory, Fil
     })
 }
 
+/// The configurations of a trajectory file: what drawing the arm needs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Configurations {
+    /// Sample times, s, strictly increasing (at least two).
+    pub t: Vec<f64>,
+    /// Per sample, the model's coordinates q = (q_r rad, q_e m or rad) in the model's order.
+    pub q: Vec<Vec<f64>>,
+}
+
+/// The configurations in a parsed trajectory table of the model `desc`: its `t`, `q_<joint>`
+/// and `qe_<coord>` columns.
+pub fn configurations(table: &Table, desc: &ChainDesc) -> Result<Configurations, FileError> {
+    let mut names: Vec<String> = desc.joints.iter().map(|j| angle_column(&j.name)).collect();
+    names.extend(elastic_names(desc).iter().map(|e| format!("qe_{e}")));
+    let columns = names
+        .iter()
+        .map(|n| {
+            table.column(n).ok_or_else(|| {
+                table.header_error(format!(
+                    "no column `{n}`: drawing the model {} needs t, q_<joint> and qe_<coord> (as trajectory.csv has them)",
+                    desc.name
+                ))
+            })
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let t = table
+        .column(TIME)
+        .ok_or_else(|| table.header_error("no column `t`"))?
+        .to_vec();
+    if t.len() < 2 {
+        return Err(table.file_error(format!(
+            "a trajectory needs at least 2 rows, got {}",
+            t.len()
+        )));
+    }
+    table.check_increasing(table.index(TIME).unwrap_or(0))?;
+    let q = (0..t.len())
+        .map(|k| columns.iter().map(|c| c[k]).collect())
+        .collect();
+    Ok(Configurations { t, q })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -268,5 +310,18 @@ mod tests {
         let h = h.unwrap();
         assert!(h.u.is_none());
         assert_eq!(h.strain_energy.unwrap(), [1.0, 2.0]);
+    }
+
+    #[test]
+    fn reads_configurations_in_the_models_order() {
+        let desc = model("testbed").desc().clone();
+        let p = Path::new("traj.csv");
+        let text = "t,q_elbow,q_shoulder,qe_elbow_theta1,qe_elbow_hinge,qe_elbow_w1\n0,1,2,3,4,5\n1,6,7,8,9,10\n";
+        let c = configurations(&Table::parse(text, p).unwrap(), &desc).unwrap();
+        assert_eq!(c.t, [0.0, 1.0]);
+        assert_eq!(c.q[1], [7.0, 6.0, 9.0, 10.0, 8.0]);
+        let e = configurations(&Table::parse("t,q_shoulder\n0,0\n1,1\n", p).unwrap(), &desc)
+            .unwrap_err();
+        assert!(e.to_string().contains("no column `q_elbow`"), "{e}");
     }
 }
