@@ -9,7 +9,8 @@ mod output;
 mod plot;
 mod trajectory_out;
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, Parser, Subcommand};
+use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(Parser)]
@@ -39,6 +40,22 @@ enum Command {
     Compare(commands::compare::Args),
     /// The Coupling Map of two joints (thesis §3.3): CSV, SVG figure, optional planned path.
     CouplingMap(commands::coupling_map::Args),
+    /// The arm moving along a result's trajectory: an HTML animation and a strip of snapshots.
+    Animate(commands::animate::Args),
+    /// Every thesis experiment of chapters 3–4 that flex covers, in one report (HTML and Markdown).
+    Reproduce(commands::reproduce::Args),
+    /// Shell completions on stdout: `flex completions bash > /etc/bash_completion.d/flex`.
+    Completions {
+        /// The shell.
+        #[arg(value_enum)]
+        shell: clap_complete::Shell,
+    },
+    /// Man pages (roff): flex.1 and one flex-COMMAND.1 per command, written into --out.
+    Man {
+        /// Output directory (created if needed).
+        #[arg(long)]
+        out: PathBuf,
+    },
 }
 
 fn main() -> ExitCode {
@@ -51,6 +68,13 @@ fn main() -> ExitCode {
         Command::Optimize(args) => commands::optimize::run(args),
         Command::Compare(args) => commands::compare::run(args),
         Command::CouplingMap(args) => commands::coupling_map::run(args),
+        Command::Animate(args) => commands::animate::run(args),
+        Command::Reproduce(args) => commands::reproduce::run(args),
+        Command::Completions { shell } => {
+            clap_complete::generate(shell, &mut Cli::command(), "flex", &mut std::io::stdout());
+            Ok(())
+        }
+        Command::Man { out } => man_pages(&out),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -59,4 +83,24 @@ fn main() -> ExitCode {
             ExitCode::from(e.exit_code())
         }
     }
+}
+
+/// Writes `flex.1` and `flex-<command>.1` for every command into `dir`.
+fn man_pages(dir: &std::path::Path) -> error::CliResult {
+    output::ensure_dir(dir)?;
+    let cmd = Cli::command();
+    let render = |c: clap::Command| -> error::CliResult<Vec<u8>> {
+        let mut bytes = Vec::new();
+        clap_mangen::Man::new(c)
+            .render(&mut bytes)
+            .map_err(|e| error::CliError::Failed(format!("man page: {e}")))?;
+        Ok(bytes)
+    };
+    output::write_atomic(&dir.join("flex.1"), &render(cmd.clone())?)?;
+    for sub in cmd.get_subcommands() {
+        let name = format!("flex-{}", sub.get_name());
+        let page = sub.clone().name(name.clone());
+        output::write_atomic(&dir.join(format!("{name}.1")), &render(page)?)?;
+    }
+    Ok(())
 }
