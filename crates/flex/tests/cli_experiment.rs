@@ -297,7 +297,12 @@ fn bad_inputs_exit_2() {
             id(&nan, &["--free", "hinge.stiffness"]),
             "not a finite number",
         ),
-        (id(&good, &[]), "no free parameters"),
+        // Without --free identify only measures (tests/cli_conventions.rs); bounds then
+        // have nothing to bound.
+        (
+            id(&good, &["--bounds", "hinge.stiffness=1:2"]),
+            "--bounds: only with --free",
+        ),
         (
             id(&good, &["--free", "hinge.stifness"]),
             "unknown parameter",

@@ -151,12 +151,18 @@ pub fn run(args: Args) -> CliResult {
         })
         .zip(&analyses)
         .collect();
+    // Everything computed before anything is written.
+    let id = if free.is_empty() {
+        None
+    } else {
+        Some(identify(&desc, &analyses, &free, &q_r)?)
+    };
+    let m = measure(&analyses)?;
+    let model_hz = model_frequencies(&desc, &q_r)?;
     ensure_dir(&args.out)?;
     let mut figures = Drawn::default();
     figures.add(args.out.join("psd.svg"), &slope_spectra(&spectra))?;
-    if free.is_empty() {
-        let m = measure(&analyses)?;
-        let model_hz = model_frequencies(&desc, &q_r)?;
+    let Some(id) = id else {
         let summary = serde_json::json!({
             "model_file": args.model.display().to_string(),
             "set": args.overrides.texts(),
@@ -175,8 +181,7 @@ pub fn run(args: Args) -> CliResult {
             list_hz(&model_hz)
         );
         return Ok(());
-    }
-    let id = identify(&desc, &analyses, &free, &q_r)?;
+    };
     let comment = format!(
         "Identified by `flex identify` from {} record(s) ({}); base model {}.\nFitted: {}.",
         args.data.len(),

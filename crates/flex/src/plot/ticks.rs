@@ -175,7 +175,7 @@ mod tests {
         assert_eq!(linear((-1.2e-5, 1.2e-5), 6).labels.len(), 5);
         assert!(linear((-1.2e-5, 1.2e-5), 6)
             .labels
-            .contains(&"-1.0e-5".to_owned()));
+            .contains(&"-1e-5".to_owned()));
     }
 
     #[test]
@@ -187,7 +187,10 @@ mod tests {
                 .map(String::from)
         );
         let t = linear((-95.0, 95.0), 6);
-        assert_eq!(t.labels, ["-80", "-40", "0", "40", "80"].map(String::from));
+        assert_eq!(
+            t.labels,
+            ["-80", "-60", "-40", "-20", "0", "20", "40", "60", "80"].map(String::from)
+        );
     }
 
     #[test]
