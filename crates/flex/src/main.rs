@@ -7,6 +7,7 @@ mod commands;
 mod error;
 mod output;
 mod plot;
+mod report;
 mod trajectory_out;
 
 use clap::{CommandFactory, Parser, Subcommand};

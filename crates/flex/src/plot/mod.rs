@@ -135,11 +135,6 @@ impl Drawn {
         Ok(())
     }
 
-    /// Takes over the figures of `other`.
-    pub fn extend(&mut self, mut other: Drawn) {
-        self.files.append(&mut other.files);
-    }
-
     /// Renames every figure into place.
     pub fn place(mut self) -> CliResult {
         while let Some((tmp, path)) = self.files.pop() {
@@ -284,16 +279,12 @@ pub enum LegendEntry {
         width: u32,
     },
     Marker(Marker),
-    Swatch {
-        label: String,
-        colour: RGBColor,
-    },
 }
 
 impl LegendEntry {
     fn label(&self) -> &str {
         match self {
-            LegendEntry::Line { label, .. } | LegendEntry::Swatch { label, .. } => label,
+            LegendEntry::Line { label, .. } => label,
             LegendEntry::Marker(m) => m.label(),
         }
     }
@@ -346,13 +337,6 @@ pub fn draw_legend<DB: DrawingBackend>(
                 }
             }
             LegendEntry::Marker(m) => marker_symbol(area, m, ((x0 + x1) / 2, y))?,
-            LegendEntry::Swatch { colour, .. } => {
-                area.draw(&Rectangle::new(
-                    [(x0 + 4, y - 6), (x1 - 4, y + 6)],
-                    colour.filled(),
-                ))
-                .map_err(e)?;
-            }
         }
         area.draw(&Text::new(
             entry.label().to_owned(),
