@@ -1,11 +1,15 @@
 #!/usr/bin/env bash
-# Installs the system tools that building the project needs on a fresh Debian 12 machine, and nothing else.
+# Installs the system tools that building and testing the project need on a fresh Debian 12
+# machine, and nothing else.
 #
 # Why these: sundials-sys (used by flex-cvode) compiles its bundled SUNDIALS sources with CMake and runs
 # bindgen, which needs libclang *and* clang's built-in headers (stddef.h ...); the `clang` package provides
 # both. Debian's libsundials-dev is not used: it pulls ~146 packages (~500 MB) and still needs libclang.
+# Chromium (Debian's package) is for one test only: the report of `flex reproduce` opened in a real
+# headless browser (crates/flex/tests/cli_reproduce.rs). Figures need no system fonts: the binary
+# embeds DejaVu Sans.
 #
-# Idempotent: when cmake, clang and libclang are already present it installs nothing. Runs as root
+# Idempotent: when everything is already present it installs nothing. Runs as root
 # (apt-get). Called by CI and by the README's fresh-machine command.
 set -euo pipefail
 
@@ -14,6 +18,7 @@ command -v cmake >/dev/null 2>&1 || missing="$missing cmake"
 # bindgen loads libclang.so at build time; the clang binary alone is not enough, nor libclang alone.
 # (grep without -q reads all of ldconfig's output, so pipefail never sees a SIGPIPE'd ldconfig.)
 { command -v clang >/dev/null 2>&1 && ldconfig -p | grep -E 'libclang(-[0-9.]+)?\.so' >/dev/null; } || missing="$missing clang"
+command -v chromium >/dev/null 2>&1 || missing="$missing chromium"
 
 if [ -n "$missing" ]; then
     echo "setup.sh: installing:$missing"
@@ -23,5 +28,5 @@ if [ -n "$missing" ]; then
     DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $missing
     echo "setup.sh: installed:$missing"
 else
-    echo "setup.sh: cmake and clang already present; nothing to install"
+    echo "setup.sh: cmake, clang and chromium already present; nothing to install"
 fi

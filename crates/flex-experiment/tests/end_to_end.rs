@@ -1,5 +1,5 @@
-//! Thesis chapter 4 end to end through the libraries (what `scripts/experiment.sh` does through
-//! the commands once `flex optimize` exists): optimise testbed tasks 1 and 2 for the
+//! Thesis chapter 4 end to end through the libraries (what `flex reproduce` does through the
+//! commands): optimise testbed tasks 1 and 2 for the
 //! Constrained (line) and Optimal (free) trajectories, simulate them and the Polynomial on the
 //! planning model, run all three on the emulated plant, and compare the measured strain costs.
 //!
