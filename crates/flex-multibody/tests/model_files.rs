@@ -1,4 +1,4 @@
-//! Model files: the benchmark models load with the numbers of `/work/shared/benchmarks.md`,
+//! Model files: the benchmark models load with the numbers of docs/benchmarks.md,
 //! every broken file under `tests/broken/models` fails with the file, line and key its
 //! `.expected` sibling names, and no input makes the loader panic.
 

@@ -1,5 +1,5 @@
 //! The point-to-point problem of a task and its objective (thesis eq. 2.22–2.26, as
-//! shared/benchmarks.md fixes it):
+//! docs/benchmarks.md fixes it):
 //!
 //! J = ½ x_eᵀ P x_e + ½ ∫₀ᵀ (xᵀ Q x + uᵀ R u) dt, E = M L²/T²,
 //! Q = diag(0, K_s, 0, 0)/(E T), R = γ T³ I, P = (β/E)·blockdiag(α E I, K, M(x_d)).

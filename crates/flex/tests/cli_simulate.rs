@@ -223,7 +223,7 @@ fn polynomial_writes_trajectory_summary_and_figures() {
         );
     }
     // Inputs = ½ γ T³ ∫ q̈² dt = ½ γ Δ² ∫₀¹ σ''² dτ = ½ γ Δ² · 120/7 for the quintic, ≈ 3.76e-9
-    // (benchmarks.md). The quadrature integrates u², a polynomial of degree 6 per interval,
+    // (docs/benchmarks.md). The quadrature integrates u², a polynomial of degree 6 per interval,
     // exactly, so only rounding remains.
     let inputs = 0.5 * GAMMA * goal().powi(2) * 120.0 / 7.0;
     assert!(

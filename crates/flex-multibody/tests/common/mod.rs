@@ -5,7 +5,7 @@ use flex_multibody::file::load_model;
 use flex_multibody::Model;
 use std::path::PathBuf;
 
-/// The four benchmark models of shared/benchmarks.md.
+/// The four benchmark models of docs/benchmarks.md.
 pub const BENCHMARKS: [&str; 4] = ["remspatial", "remgravity", "laura-sara", "testbed"];
 
 pub fn repo_root() -> PathBuf {

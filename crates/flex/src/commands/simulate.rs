@@ -82,7 +82,7 @@ pub fn run(args: Args) -> CliResult {
         }
     };
     let wall = started.elapsed().as_secs_f64();
-    write_results(&args, &problem, &result)?;
+    write_results(&args, &problem, &result, wall)?;
     let c = &result.analysis.costs;
     eprintln!(
         "{} along {}: cost final {:.6e}, strain {:.6e}, inputs {:.6e}, total {:.6e}",
@@ -102,7 +102,7 @@ pub fn run(args: Args) -> CliResult {
     Ok(())
 }
 
-fn summary(args: &Args, problem: &Problem, result: &Computed) -> serde_json::Value {
+fn summary(args: &Args, problem: &Problem, result: &Computed, wall: f64) -> serde_json::Value {
     let a = &result.analysis;
     let st = &result.stats;
     let trajectory = &args.trajectory;
@@ -115,6 +115,7 @@ fn summary(args: &Args, problem: &Problem, result: &Computed) -> serde_json::Val
         "cost": a.costs,
         "max_strain_energy": a.max_strain_energy,
         "energy_check_max_rel_error": a.energy_check_max_rel_error,
+        "wall_s": wall,
         "integrator": {
             "steps": st.steps,
             "rhs_evals": st.rhs_evals,
@@ -123,7 +124,7 @@ fn summary(args: &Args, problem: &Problem, result: &Computed) -> serde_json::Val
     })
 }
 
-fn write_results(args: &Args, problem: &Problem, result: &Computed) -> CliResult {
+fn write_results(args: &Args, problem: &Problem, result: &Computed, wall: f64) -> CliResult {
     let a = &result.analysis;
     let numbers = [
         a.costs.final_,
@@ -140,7 +141,7 @@ fn write_results(args: &Args, problem: &Problem, result: &Computed) -> CliResult
         ));
     }
     let table = trajectory_table(problem, a)?;
-    let json = summary(args, problem, result);
+    let json = summary(args, problem, result, wall);
 
     let dir = &args.out;
     ensure_dir(dir)?;
