@@ -1,8 +1,8 @@
 //! Coupling Map speed: the 201 × 201 map of the testbed (thesis fig. 4.8's arm) over ±180° on
 //! both joints, on all cores (rayon) and on one, and the planner on that map.
 //!
-//! Run: `cargo bench -p flex-coupling --bench testbed_map [-- --reps N --grid N]`. Target
-//! (issue 5): the 201 × 201 map in under 2 s on the project's machine. Results are in
+//! Run: `cargo bench -p flex-coupling --bench testbed_map [-- --reps N --grid N]`. Target:
+//! the 201 × 201 map in under 2 s on the project's machine. Results are in
 //! docs/performance.md.
 
 use flex_coupling::{plan, CouplingMap, MapSpec, Metric, PlanOptions};

@@ -3,8 +3,8 @@
 //! The two path joints follow the path with the quintic's speed profile along it: on a piece of
 //! length L traversed in time T_k, u(t) = L σ((t − t_k)/T_k), σ(τ) = 10τ³ − 15τ⁴ + 6τ⁵ (thesis
 //! eq. 4.1 applied to the path parameter), so each piece starts and ends at rest with zero
-//! acceleration. With [`Speed::Quintic`] the whole path is one piece (T_k = T, the brief's
-//! "quintic from 0 to the path length"); with [`Speed::RestAtCorners`] the path is split at its
+//! acceleration. With [`Speed::Quintic`] the whole path is one piece (T_k = T, a
+//! quintic from 0 to the path length); with [`Speed::RestAtCorners`] the path is split at its
 //! corners ([`crate::PlannedPath::corners`]) and the arm stops at each, as on the thesis's
 //! optimal REMSPATIAL path (§3.4.1: "each joint moves while the other remains fixed, giving zero
 //! speed at the sharp corners"); the pieces' durations are T_k ∝ √L_k, which gives every piece

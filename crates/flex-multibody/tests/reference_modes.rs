@@ -11,7 +11,7 @@ use flex_multibody::desc::LinkDesc;
 use flex_multibody::{GravityStiffness, Model};
 use std::f64::consts::FRAC_PI_2;
 
-/// Relative agreement required: the 1e-4. Both sides solve the same linear eigenproblem
+/// Relative agreement required: 1e-4, the agreement asked of an independent implementation. Both sides solve the same linear eigenproblem
 /// of the same discretisation, so they agree to round-off (measured ≤ 5e-14, see the printout).
 const TOL: f64 = 1e-4;
 

@@ -1,4 +1,4 @@
-//! Optimisation speed (issue 4): a full `optimize` of each benchmark task — default settings
+//! Optimisation speed (target: each task under 10 s on one core): a full `optimize` of each benchmark task — default settings
 //! (refinement 15 → 31 → … → N knots, dense BFGS, polynomial start) — with the exact and with
 //! the thesis gradient: wall time, iterations, forward solves, gradients and the costs, and the
 //! same per refinement level. One core, sequential.

@@ -1,4 +1,4 @@
-//! Optimisation speed as `flex optimize TASK` runs it by default (issue 4's target: each
+//! Optimisation speed as `flex optimize TASK` runs it by default (the target: each
 //! benchmark task under 10 s on one core): the start `--init auto` picks (the Coupling Map's
 //! least-coupling path for a task mirror-symmetric in a joint, else the quintic), refinement
 //! 15 → 31 → … → N knots, the preconditioned dense BFGS, the exact gradient. The wall time
