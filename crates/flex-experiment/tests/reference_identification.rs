@@ -153,7 +153,7 @@ fn identification_recovers_the_truth_from_independent_records() {
 /// 610) and the beam's EI fitted instead. The fit still matches f₁ exactly, so f₁ alone cannot
 /// tell; the bias shows in the parameter (EI about 7 % low: the too-stiff hinge is made up by
 /// a softer beam) and in the second frequency, which the right model predicts to 0.1 % of the
-/// measured peak and the wrong one misses by over 1 % (docs/experiment-results.md).
+/// measured peak and the wrong one misses by over 1 % (the table of `flex reproduce`'s report).
 #[test]
 fn misspecified_hinge_biases_the_fitted_beam_stiffness() {
     let truth = truth();

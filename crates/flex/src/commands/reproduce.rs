@@ -368,6 +368,13 @@ pub fn run(args: Args) -> CliResult {
     if jobs == 0 {
         return Err(CliError::Input("--jobs: need at least 1".into()));
     }
+    // The runs name the repository's tasks, models and plant by relative paths.
+    if !Path::new("tasks/remspatial.toml").is_file() || !Path::new("plants/testbed.toml").is_file()
+    {
+        return Err(CliError::Input(
+            "flex reproduce runs the repository's tasks/, models/ and plants/: run it from the repository's root".into(),
+        ));
+    }
     let out = &args.out;
     let logs = out.join("logs");
     ensure_dir(&logs)?;
@@ -749,6 +756,9 @@ impl Context<'_> {
         ));
         b.push(Block::Text("Records of an independent implementation's truth testbed (`tests/reference/vibration/`, 4 beam elements, its own hinge and damping), identified with the planning model once fitting the hinge (the right parameter) and once fitting the beam's EI with the hinge held at the model's wrong value: both match f₁, only the right one predicts the higher modes.".into()));
         b.push(self.commands("reference-identify"));
+        // The truth of those records: its hinge; its beam's EI is the model's.
+        let truth = read_json(Path::new("tests/reference/vibration/truth.json"));
+        let truth_hinge = truth.as_ref().and_then(|t| t["hinge_stiffness"].as_f64());
         let mut rows = Vec::new();
         for free in ["hinge.stiffness", "ei"] {
             let s = read_json(
@@ -756,43 +766,65 @@ impl Context<'_> {
                     .out
                     .join(format!("reference-identify/{free}/summary.json")),
             );
-            let (name, before, after) = s
-                .as_ref()
-                .and_then(|s| {
-                    let (n, p) = s["parameters"].as_object()?.iter().next()?;
-                    Some((n.clone(), p["before"].as_f64()?, p["after"].as_f64()?))
+            let param = s.as_ref().and_then(|s| {
+                let (n, p) = s["parameters"].as_object()?.iter().next()?;
+                Some((n.clone(), p["before"].as_f64()?, p["after"].as_f64()?))
+            });
+            let hz = |key: &str| -> Option<Vec<f64>> {
+                Some(
+                    s.as_ref()?[key]
+                        .as_array()?
+                        .iter()
+                        .filter_map(|v| v.as_f64())
+                        .collect(),
+                )
+            };
+            let (after_hz, measured) = (
+                hz("model_frequencies_hz_after"),
+                hz("measured_frequencies_hz"),
+            );
+            let list = |v: &Option<Vec<f64>>| {
+                v.as_ref().map_or(NONE.to_owned(), |a| {
+                    a.iter()
+                        .take(3)
+                        .map(|f| format!("{f:.3}"))
+                        .collect::<Vec<_>>()
+                        .join(", ")
                 })
-                .map_or((free.to_owned(), None, None), |(n, b, a)| {
-                    (n, Some(b), Some(a))
-                });
-            let freqs = s
-                .as_ref()
-                .and_then(|s| s["model_frequencies_hz_after"].as_array().cloned())
-                .map_or(NONE.to_owned(), |a| {
-                    a.iter()
-                        .take(3)
-                        .filter_map(|v| v.as_f64())
-                        .map(|v| format!("{v:.3}"))
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                });
-            let measured = s
-                .as_ref()
-                .and_then(|s| s["measured_frequencies_hz"].as_array().cloned())
-                .map_or(NONE.to_owned(), |a| {
-                    a.iter()
-                        .take(3)
-                        .filter_map(|v| v.as_f64())
-                        .map(|v| format!("{v:.3}"))
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                });
+            };
+            let truth_value = param.as_ref().and_then(|(_, before, _)| {
+                if free == "ei" {
+                    Some(*before)
+                } else {
+                    truth_hinge
+                }
+            });
+            let bias = match (&param, truth_value) {
+                (Some((_, _, after)), Some(t)) => format!("{:+.3} %", 100.0 * (after / t - 1.0)),
+                _ => NONE.to_owned(),
+            };
+            let f2 = match (&after_hz, &measured) {
+                (Some(a), Some(m)) if a.len() > 1 && m.len() > 1 => {
+                    format!("{:+.2} %", 100.0 * (a[1] / m[1] - 1.0))
+                }
+                _ => NONE.to_owned(),
+            };
+            let name = param.as_ref().map_or(free.to_owned(), |p| p.0.clone());
             rows.push(vec![
-                format!("`{name}`"),
-                opt(before, &|v| format!("{v:.4}")),
-                opt(after, &|v| format!("{v:.4}")),
-                freqs,
-                measured,
+                format!(
+                    "`{name}`{}",
+                    if free == "ei" {
+                        " (hinge held wrong)"
+                    } else {
+                        ""
+                    }
+                ),
+                opt(param.as_ref().map(|p| p.1), &|v| format!("{v:.4}")),
+                opt(param.as_ref().map(|p| p.2), &|v| format!("{v:.4}")),
+                bias,
+                list(&after_hz),
+                list(&measured),
+                f2,
             ]);
         }
         b.push(Block::Table(
@@ -800,13 +832,16 @@ impl Context<'_> {
                 "fitted",
                 "before",
                 "after",
+                "against the truth",
                 "model f₁, f₂, f₃ after (Hz)",
                 "measured (Hz)",
+                "model f₂ against the measured",
             ]
             .map(String::from)
             .to_vec(),
             rows,
         ));
+        b.push(Block::Text("Both fits match f₁, so f₁ alone cannot tell them apart. With the hinge wrong, the fit makes up for it with a softer beam: EI comes out biased, and the model then misplaces the higher modes, which the measured second peak shows. A fitted parameter is only as good as the parameters held fixed: compare the predicted higher frequencies with the measured ones before trusting it.".into()));
         // Trajectories.
         b.push(Block::Heading(
             3,
