@@ -69,6 +69,8 @@ pub fn run(args: Args) -> CliResult {
     }
     ensure_dir(&args.out)?;
     let mut rows = Vec::new();
+    // Whether each optimised row converged, and why its last level stopped.
+    let mut convergence: Vec<(&str, bool, String)> = Vec::new();
     let t0 = Instant::now();
     let input = QuinticInput::new(&problem).map_err(|e| failed(&problem.task.path, e))?;
     let sim = compute(&problem, &input, 1001)?;
@@ -103,6 +105,11 @@ pub fn run(args: Args) -> CliResult {
         )?;
         let sim = simulate_result(&problem, &r)?;
         write_one(&dir, &problem, &sim, Some((&problem, &r)))?;
+        let stop = r
+            .levels
+            .last()
+            .map_or_else(String::new, |l| format!("{:?}", l.stop));
+        convergence.push((name, r.converged, stop));
         rows.push(Row {
             name,
             costs: r.cost,
@@ -135,7 +142,18 @@ pub fn run(args: Args) -> CliResult {
         poly / rows[2].costs.strain,
         poly / rows[1].costs.strain
     ));
-    let json = serde_json::json!({
+    md.push_str(&format!(
+        "Converged: {}.\n",
+        convergence
+            .iter()
+            .map(|(n, c, stop)| format!(
+                "{n} {} (last level: {stop})",
+                if *c { "yes" } else { "no" }
+            ))
+            .collect::<Vec<_>>()
+            .join("; ")
+    ));
+    let mut json = serde_json::json!({
         "task": problem.task.name,
         "task_file": args.task.display().to_string(),
         "set": args.overrides.texts(),
@@ -148,6 +166,14 @@ pub fn run(args: Args) -> CliResult {
             "wall_s": r.wall_s,
         })).collect::<Vec<_>>(),
     });
+    if let Some(list) = json["trajectories"].as_array_mut() {
+        for t in list {
+            if let Some((_, c, stop)) = convergence.iter().find(|(n, _, _)| t["name"] == *n) {
+                t["converged"] = serde_json::json!(c);
+                t["stop"] = serde_json::json!(stop);
+            }
+        }
+    }
     let runs: Vec<(&str, &_)> = rows.iter().map(|r| (r.name, &r.sim.analysis)).collect();
     let figure = strain_energy_overlay(
         &args.out.join("strain_energy.svg"),

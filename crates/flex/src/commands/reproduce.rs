@@ -450,6 +450,15 @@ pub fn sci(v: f64) -> String {
     format!("{v:.2e}")
 }
 
+/// A ratio: three significant digits, scientific from 1000 on.
+fn ratio(v: f64) -> String {
+    if v >= 1000.0 {
+        sci(v)
+    } else {
+        format!("{v:.3}")
+    }
+}
+
 /// A missing value.
 const NONE: &str = "–";
 
@@ -525,6 +534,21 @@ impl Context<'_> {
 
     /// Our costs table of `task`'s three trajectories.
     fn costs_table(&self, task: &str) -> Block {
+        let json = read_json(&self.out.join(task).join("compare.json"));
+        let converged = |name: &str| -> String {
+            json.as_ref()
+                .and_then(|v| {
+                    let rows = v["trajectories"].as_array()?;
+                    let r = rows.iter().find(|r| r["name"] == name)?;
+                    let c = r["converged"].as_bool()?;
+                    Some(format!(
+                        "{} ({})",
+                        if c { "yes" } else { "no" },
+                        r["stop"].as_str().unwrap_or("")
+                    ))
+                })
+                .unwrap_or_else(|| NONE.to_owned())
+        };
         let rows = self
             .compare_rows(task)
             .iter()
@@ -539,9 +563,10 @@ impl Context<'_> {
                     sci(*e),
                     it.to_string(),
                     format!("{w:.1}"),
+                    converged(name),
                 ],
                 None => std::iter::once(name.to_owned())
-                    .chain(std::iter::repeat_n(NONE.to_owned(), 7))
+                    .chain(std::iter::repeat_n(NONE.to_owned(), 8))
                     .collect(),
             })
             .collect();
@@ -555,6 +580,7 @@ impl Context<'_> {
                 "max strain energy (J)",
                 "iterations",
                 "wall (s)",
+                "converged (last level's stop)",
             ]
             .map(String::from)
             .to_vec(),
@@ -615,7 +641,7 @@ impl Context<'_> {
         for (task, where_, _, joint) in CHAPTER3 {
             let rows = self.compare_rows(task);
             let ratio = match (&rows[0], &rows[2]) {
-                (Some(p), Some(o)) if o.0[1] > 0.0 => format!("{:.3}", p.0[1] / o.0[1]),
+                (Some(p), Some(o)) if o.0[1] > 0.0 => ratio(p.0[1] / o.0[1]),
                 _ => NONE.to_owned(),
             };
             let exc = self

@@ -257,8 +257,9 @@ fn svg_points(link: &[(f64, f64)]) -> String {
 pub fn animation_html(motion: &ArmMotion, source: &str) -> String {
     let (x0, x1, y0, y1) = motion.bounds();
     let (w, h) = (x1 - x0, y1 - y0);
-    let px_w = 720.0;
-    let px_h = (px_w * h / w).clamp(240.0, 900.0);
+    // The drawing fits 720 × 560 pixels at the motion's own aspect.
+    let scale = (720.0 / w).min(560.0 / h);
+    let (px_w, px_h) = (w * scale, h * scale);
     let frames: Vec<String> = motion
         .poses
         .iter()
