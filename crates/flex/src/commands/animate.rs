@@ -85,12 +85,19 @@ fn recorded_task(dir: &Path) -> CliResult<(PathBuf, Vec<Override>)> {
     )))
 }
 
-/// Draws the model at configuration `q` (elastic coordinates already scaled): every link's
-/// world points, m.
+/// Points per beam element of the animation's shapes (the page draws at sub-pixel precision).
+const FINE: usize = 10;
+/// Points per beam element of the snapshots: plotters rounds every point to a whole pixel, so
+/// closely spaced points on a panel a few hundred pixels wide would draw a straight beam jagged.
+const COARSE: usize = 4;
+
+/// Draws the model at configuration `q` (elastic coordinates already scaled) with `per_element`
+/// points per beam element: every link's world points, m.
 fn shape(
     model: &Model,
     ws: &mut flex_multibody::Workspace,
     q: &[f64],
+    per_element: usize,
 ) -> CliResult<Vec<Vec<[f64; 3]>>> {
     (0..model.n_rigid())
         .map(|link| {
@@ -98,7 +105,7 @@ fn shape(
                 .beams()
                 .iter()
                 .find(|b| b.link == link)
-                .map_or(2, |b| 4 * b.fem.elements + 7);
+                .map_or(2, |b| per_element * b.fem.elements + 1);
             model
                 .link_polyline(ws, q, link, points)
                 .map(|pts| pts.iter().map(|p| [p.x, p.y, p.z]).collect())
@@ -149,7 +156,7 @@ pub fn run(args: Args) -> CliResult {
         .copied()
         .chain(std::iter::repeat_n(0.0, model.n_elastic()))
         .collect();
-    let start_shape = shape(&model, &mut ws, &rest)?;
+    let start_shape = shape(&model, &mut ws, &rest, COARSE)?;
     let length: f64 = start_shape
         .iter()
         .flat_map(|l| l.windows(2))
@@ -158,8 +165,8 @@ pub fn run(args: Args) -> CliResult {
     let mut deflection = 0.0f64;
     let mut z_extent = 0.0f64;
     for q in &conf.q {
-        let bent = shape(&model, &mut ws, q)?;
-        let straight = shape(&model, &mut ws, &scaled(q, m, 0.0))?;
+        let bent = shape(&model, &mut ws, q, FINE)?;
+        let straight = shape(&model, &mut ws, &scaled(q, m, 0.0), FINE)?;
         for (a, b) in bent.iter().flatten().zip(straight.iter().flatten()) {
             deflection = deflection.max(dist(*a, *b));
             z_extent = z_extent.max(a[2].abs());
@@ -186,22 +193,28 @@ pub fn run(args: Args) -> CliResult {
             .min_by(|a, b| (a.1 - t).abs().total_cmp(&(b.1 - t).abs()))
             .map_or(0, |(k, _)| k)
     };
-    let mut pose_at = |k: usize| -> CliResult<Pose> {
+    let mut pose_at = |k: usize, per_element: usize| -> CliResult<Pose> {
         Ok(Pose {
             t: conf.t[k],
-            links: project(shape(&model, &mut ws, &scaled(&conf.q[k], m, factor))?),
+            links: project(shape(
+                &model,
+                &mut ws,
+                &scaled(&conf.q[k], m, factor),
+                per_element,
+            )?),
         })
     };
     let frames = ((t_end * FPS).round() as usize).clamp(2, MAX_FRAMES);
     let mut poses = Vec::with_capacity(frames + 1);
     for f in 0..=frames {
-        poses.push(pose_at(row_at(t_end * f as f64 / frames as f64))?);
+        poses.push(pose_at(row_at(t_end * f as f64 / frames as f64), FINE)?);
     }
     let mut snaps = Vec::with_capacity(args.snapshots);
     for s in 0..args.snapshots {
-        snaps.push(pose_at(row_at(
-            t_end * s as f64 / (args.snapshots - 1) as f64,
-        ))?);
+        snaps.push(pose_at(
+            row_at(t_end * s as f64 / (args.snapshots - 1) as f64),
+            COARSE,
+        )?);
     }
     let goal: Vec<f64> = task
         .goal
@@ -216,7 +229,7 @@ pub fn run(args: Args) -> CliResult {
         },
         Pose {
             t: t_end,
-            links: project(shape(&model, &mut ws, &goal)?),
+            links: project(shape(&model, &mut ws, &goal, COARSE)?),
         },
     );
     let motion = |poses| ArmMotion {
