@@ -450,6 +450,10 @@ pub fn sci(v: f64) -> String {
     format!("{v:.2e}")
 }
 
+/// One row of compare.json: costs [final, strain, inputs, total] (1), max strain energy (J),
+/// iterations, wall time (s).
+type CompareRow = ([f64; 4], f64, u64, f64);
+
 /// A ratio: three significant digits, scientific from 1000 on.
 fn ratio(v: f64) -> String {
     if v >= 1000.0 {
@@ -507,9 +511,8 @@ impl Context<'_> {
         .collect()
     }
 
-    /// compare.json's rows of `task`: (costs [final, strain, inputs, total], max strain
-    /// energy J, iterations, wall s) per kind.
-    fn compare_rows(&self, task: &str) -> Vec<Option<([f64; 4], f64, u64, f64)>> {
+    /// compare.json's rows of `task`, per kind.
+    fn compare_rows(&self, task: &str) -> Vec<Option<CompareRow>> {
         let v = read_json(&self.out.join(task).join("compare.json"));
         KIND_NAMES
             .iter()

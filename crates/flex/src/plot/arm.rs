@@ -128,7 +128,7 @@ fn tidy_factor(f: f64) -> String {
 
 /// The largest 1, 2 or 5 × 10ᵏ not above `x` (x > 0), and 1 for x ≤ 1.
 pub fn round_factor(x: f64) -> f64 {
-    if !(x > 1.0) || !x.is_finite() {
+    if x.is_nan() || x <= 1.0 || !x.is_finite() {
         return 1.0;
     }
     let k = x.log10().floor();
