@@ -45,7 +45,7 @@ enum Command {
     Animate(commands::animate::Args),
     /// Every thesis experiment of chapters 3–4 that flex covers, in one report (HTML and Markdown).
     Reproduce(commands::reproduce::Args),
-    /// Shell completions on stdout: `flex completions bash > /etc/bash_completion.d/flex`.
+    /// Shell completions on stdout: `flex completions bash > flex.bash`, then source it.
     Completions {
         /// The shell.
         #[arg(value_enum)]

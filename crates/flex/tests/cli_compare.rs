@@ -134,6 +134,20 @@ fn compare_writes_three_rows_whose_costs_are_reproducible() {
             );
         }
         assert!(row["iterations"].as_u64().unwrap() >= 1, "{sub}: {row}");
+        // Whether it converged, and why its last level stopped (5 iterations: not converged).
+        assert_eq!(row["converged"], false, "{sub}: {row}");
+        assert!(
+            row["stop"].as_str().is_some_and(|s| !s.is_empty()),
+            "{sub}: {row}"
+        );
     }
+    assert!(
+        rows[0].get("converged").is_none(),
+        "the Polynomial is not optimised"
+    );
+    assert!(
+        md.contains("Converged: Constrained no (last level: ") && md.contains("; Optimal no"),
+        "{md}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -364,3 +364,49 @@ fn animate_draws_the_model_at_every_frame() {
     assert_eq!(o.status.code(), Some(2), "no result there: {}", stderr(&o));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Lists are comma-separated: `--path a.csv,b.csv` draws both paths on the Coupling Map, as two
+/// `--path`s do.
+#[test]
+fn coupling_map_paths_are_a_comma_list() {
+    let dir = temp_dir("paths");
+    let mut paths = Vec::new();
+    for (name, samples) in [("a", "11"), ("b", "21")] {
+        let out = dir.join(name);
+        ok(&[
+            "simulate",
+            "tasks/testbed-task1.toml",
+            "--trajectory",
+            "polynomial",
+            "--samples",
+            samples,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        paths.push(out.join("trajectory.csv").to_str().unwrap().to_owned());
+    }
+    let legend = |args: &[&str]| -> usize {
+        let out = dir.join("map");
+        let mut a = vec![
+            "coupling-map",
+            "tasks/testbed-task1.toml",
+            "--joints",
+            "1,2",
+            "--grid",
+            "21",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        a.extend(args);
+        ok(&a);
+        let svg = std::fs::read_to_string(out.join("coupling_map.svg")).unwrap();
+        assert!(out.join("coupling_map.png").exists());
+        svg.matches("/trajectory").count()
+    };
+    let joined = paths.join(",");
+    let comma = legend(&["--path", &joined]);
+    let repeated = legend(&["--path", &paths[0], "--path", &paths[1]]);
+    assert_eq!(comma, 2, "two paths in the legend");
+    assert_eq!(comma, repeated);
+    let _ = std::fs::remove_dir_all(&dir);
+}
