@@ -477,7 +477,7 @@ fn highest_frequency(problem: &Problem) -> f64 {
 /// s̈ of the quintic from 0 to 1 on the line), plus, on every moving joint whose start equals
 /// its goal, a small acceleration 0.02·a_max·sin(2πt/T) (a_max the largest quintic
 /// acceleration) that breaks the symmetry which would otherwise keep such a joint still
-/// (shared/benchmarks.md, REMSPATIAL note).
+/// (docs/benchmarks.md, REMSPATIAL note).
 pub fn initial_guess(
     problem: &Problem,
     knots: usize,
@@ -520,7 +520,7 @@ fn quintic_knots(problem: &Problem, basis: &SplineBasis) -> Result<Vec<f64>, Opt
     Ok(quintic_knot_accelerations(basis, &q0, &qd)?)
 }
 
-/// The moving joints about which the task is mirror-symmetric (shared/benchmarks.md, the
+/// The moving joints about which the task is mirror-symmetric (docs/benchmarks.md, the
 /// REMSPATIAL note): joints that end where they start and along which J does not change to
 /// first order at the unperturbed quintic, i.e. whose block of ∂J/∂U there is zero (below
 /// 1e-9 of the whole gradient; by symmetry it is zero up to round-off, ~1e-16). The straight
