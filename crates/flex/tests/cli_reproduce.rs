@@ -242,3 +242,27 @@ fn the_html_report_loads_in_a_browser() {
     );
     let _ = std::fs::remove_dir_all(&profile);
 }
+
+/// The runs name the repository's files by relative paths: elsewhere the command refuses at
+/// once (exit 2), as it does a bad `--jobs`.
+#[test]
+fn reproduce_refuses_to_run_outside_the_repository() {
+    let dir = temp_dir("reproduce-elsewhere");
+    let o = Command::new(env!("CARGO_BIN_EXE_flex"))
+        .args(["reproduce", "--quick", "--out", "out"])
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("repository's root"), "{}", stderr(&o));
+    assert!(!dir.join("out").exists());
+    let o = flex(&[
+        "reproduce",
+        "--jobs",
+        "0",
+        "--out",
+        dir.join("x").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let _ = std::fs::remove_dir_all(&dir);
+}
