@@ -15,14 +15,15 @@
 //! dual-number passes of f. Its forward sweep costs almost nothing: every quantity it needs is
 //! linear in q̈ and w, so it follows from the kinematics f already ran.
 
-use crate::kinematics::{c, cv, frame_axes, frame_offset, Data, FrameAxes};
+use crate::kinematics::{c, cv, frame_offset, Data};
 use crate::model::Model;
 use nalgebra::{Matrix3, RealField, Vector3};
 
 /// The reverse-mode gradient of the virtual power
 ///
-/// s(q, q̇) = wᵀ [M(q) q̈ + h(q, q̇) + K q]_e
-///         = Σ_bodies m V·(a − g) + Ω·(I_w α + ω × I_w ω) + Σ_points m V·(a − g) + wᵀ K q_e,
+/// s(q, q̇) = wᵀ [M(q) q̈ + h(q, q̇) + K q + D q̇]_e
+///         = Σ_bodies m V·(a − g) + Ω·(I_w α + ω × I_w ω) + Σ_points m V·(a − g)
+///           + wᵀ K q_e + wᵀ D q̇_e,
 ///
 /// the power (W) of the inertial, gravity and elastic forces in the virtual velocity `w_full`
 /// (length m + s, zero on the joints; V, Ω the velocities it gives each body) at fixed
@@ -122,7 +123,7 @@ pub(crate) fn virtual_power_gradient<S: RealField + Copy>(
         let k = p.frame;
         let (mut wdef, mut wdot, mut wddot, mut wvirt) =
             (S::zero(), S::zero(), S::zero(), S::zero());
-        for &(idx, coef) in &p.shape[..p.nshape] {
+        for &(idx, coef) in &p.shape {
             let coef: S = c(coef);
             wdef += d.q[idx] * coef;
             wdot += d.qd[idx] * coef;
@@ -156,21 +157,31 @@ pub(crate) fn virtual_power_gradient<S: RealField + Copy>(
         bw_bar += rho_bar * wdef;
         let wdef_bar = rho_bar.dot(&bw);
         d.bar_rot[k] += rho_bar * axial.transpose() + bw_bar * bend.transpose();
-        for &(idx, coef) in &p.shape[..p.nshape] {
+        for &(idx, coef) in &p.shape {
             let coef: S = c(coef);
             q_bar[idx] += coef * wdef_bar;
             qd_bar[idx] += coef * wdot_bar;
         }
     }
-    // wᵀ K q_e (every entry: a dual number's real part may be zero where its derivative is not)
+    // wᵀ K q_e + wᵀ D q̇_e
     let (m, s) = (model.n_rigid(), model.n_elastic());
     let stiff = model.stiffness();
+    let damp = model.damping();
+    // Every entry: a dual number's real part may be zero where its derivative is not.
     for a in 0..s {
         let wa = w_full[m + a];
         for b in 0..s {
             let kab = stiff[(a, b)];
             if kab != 0.0 {
                 q_bar[m + b] += wa * c::<S>(kab);
+            }
+        }
+        if model.damped {
+            for b in 0..s {
+                let dab = damp[(a, b)];
+                if dab != 0.0 {
+                    qd_bar[m + b] += wa * c::<S>(dab);
+                }
             }
         }
     }
@@ -180,13 +191,14 @@ pub(crate) fn virtual_power_gradient<S: RealField + Copy>(
             Some(p) => (d.rot[p], d.omega[p], d.alpha[p], d.omega_virt[p]),
             None => (Matrix3::identity(), z, z, z),
         };
-        let FrameAxes {
-            axis,
-            turn: rate,
-            slide: lin,
-        } = frame_axes(fr);
-        let axis = cv::<S>(&axis);
+        // The frame turns by Σ c·q over `fr.turn` and slides by Σ c·q over its slide terms
+        // (one unit term for a joint, a hinge or a nodal beam tip): the adjoint of each
+        // combination spreads its bar over the terms.
+        let axis = cv::<S>(&fr.axis);
+        let turn = fr.turn.terms();
         let local = frame_offset::<S>(fr, &d.q);
+        let (qd_turn, qdd_turn, w_turn) =
+            (fr.turn.eval(&d.qd), fr.turn.eval(qdd), fr.turn.eval(w_full));
         let (rb, wb, alb, ab, wvb, vvb) = (
             d.bar_rot[k],
             d.bar_omega[k],
@@ -201,18 +213,27 @@ pub(crate) fn virtual_power_gradient<S: RealField + Copy>(
         let mut rp_bar = rb * rl.transpose();
         // R_k = R_p rl(θ): ∂rl/∂θ = [axis]× rl.
         let rl_bar = rp.transpose() * rb;
-        q_bar[rate] += rl_bar.dot(&(fr.turn_k.map(c::<S>) * rl));
+        let angle_bar = rl_bar.dot(&(fr.turn_k.map(c::<S>) * rl));
+        for &(i, cf) in turn {
+            q_bar[i] += c::<S>(cf) * angle_bar;
+        }
         // ω_k = ω_p + A q̇
         let mut wp_bar = wb;
-        let mut ax_bar = wb * d.qd[rate];
-        qd_bar[rate] += wb.dot(&ax);
+        let mut ax_bar = wb * qd_turn;
+        let rate_bar = wb.dot(&ax);
+        for &(i, cf) in turn {
+            qd_bar[i] += c::<S>(cf) * rate_bar;
+        }
         // α_k = α_p + ω_p × (A q̇) + A q̈
         let mut ap_bar = alb;
-        let rel_w = ax * d.qd[rate];
+        let rel_w = ax * qd_turn;
         wp_bar += rel_w.cross(&alb);
         let rel_w_bar = alb.cross(&wp);
-        ax_bar += rel_w_bar * d.qd[rate] + alb * qdd[rate];
-        qd_bar[rate] += rel_w_bar.dot(&ax);
+        ax_bar += rel_w_bar * qd_turn + alb * qdd_turn;
+        let rate_bar = rel_w_bar.dot(&ax);
+        for &(i, cf) in turn {
+            qd_bar[i] += c::<S>(cf) * rate_bar;
+        }
         // a_k = a_p + α_p × d + ω_p × (ω_p × d) [+ 2 ω_p × B q̇_w + B q̈_w]
         let aap_bar = ab;
         ap_bar += dv.cross(&ab);
@@ -223,18 +244,24 @@ pub(crate) fn virtual_power_gradient<S: RealField + Copy>(
         dv_bar += nu_bar.cross(&wp);
         // Ω_k = Ω_p + A w_virt, V_k = V_p + Ω_p × d [+ B w_virt]
         let wvp_bar = wvb + dv.cross(&vvb);
-        ax_bar += wvb * w_full[rate];
+        ax_bar += wvb * w_turn;
         dv_bar += vvb.cross(&wvp);
-        if let Some((bend, wi)) = lin {
-            let bend = cv::<S>(&bend);
+        if let Some((bend, slide)) = &fr.slide {
+            let bend = cv::<S>(bend);
             let bv = rp * bend;
-            let rel_v = bv * d.qd[wi];
+            let qd_w = slide.eval(&d.qd);
+            let rel_v = bv * qd_w;
             wp_bar += rel_v.cross(&ab) * two;
             let rel_v_bar = ab.cross(&wp) * two;
-            let bv_bar = rel_v_bar * d.qd[wi] + ab * qdd[wi] + vvb * w_full[wi];
-            qd_bar[wi] += rel_v_bar.dot(&bv);
-            // d = R_p local with local ∋ bend·q_w
-            q_bar[wi] += dv_bar.dot(&bv);
+            let bv_bar = rel_v_bar * qd_w + ab * slide.eval(qdd) + vvb * slide.eval(w_full);
+            let rate_bar = rel_v_bar.dot(&bv);
+            // d = R_p local with local ∋ bend·w
+            let w_bar = dv_bar.dot(&bv);
+            for &(i, cf) in slide.terms() {
+                let cf: S = c(cf);
+                qd_bar[i] += cf * rate_bar;
+                q_bar[i] += cf * w_bar;
+            }
             rp_bar += bv_bar * bend.transpose();
         }
         rp_bar += dv_bar * local.transpose() + ax_bar * axis.transpose();

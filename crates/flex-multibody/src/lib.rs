@@ -37,13 +37,16 @@
 mod adjoint;
 pub mod desc;
 mod dynamics;
+mod equilibrium;
 pub mod file;
 mod kinematics;
 mod model;
 mod modes;
+pub mod params;
+mod reduction;
 mod workspace;
 
 pub use dynamics::DynamicsError;
 pub use model::{BeamInfo, Model};
-pub use modes::{GravityStiffness, Modes};
+pub use modes::{GravityStiffness, Modes, ShapeSample};
 pub use workspace::{Energy, Workspace};

@@ -27,13 +27,17 @@
 
 pub mod bfgs;
 pub mod costate;
+pub mod evaluator;
 pub mod formats;
 pub mod input;
 pub mod optimize;
 pub mod problem;
 pub mod quintic;
+pub mod robustness;
 pub mod sensitivity;
+pub mod shaping;
 pub mod simulate;
 pub mod spline;
+pub mod starts;
 pub mod task;
 pub mod trust_region;

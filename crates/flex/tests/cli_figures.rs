@@ -103,7 +103,7 @@ fn every_axis_of_every_figure_has_distinct_tick_labels() {
         "--knots",
         "15",
         "--max-iters",
-        "40",
+        "5",
         "--out",
         &s(&opt),
     ]);
@@ -113,7 +113,7 @@ fn every_axis_of_every_figure_has_distinct_tick_labels() {
         "--knots",
         "15",
         "--max-iters",
-        "10",
+        "3",
         "--out",
         &s(&cmp),
     ]);
@@ -128,8 +128,9 @@ fn every_axis_of_every_figure_has_distinct_tick_labels() {
         &s(&exp),
     ]);
     let files = svgs(&dir);
-    // optimize 7, compare 1 + 3 × 7, run-experiment 2.
-    assert_eq!(files.len(), 7 + 22 + 2, "{files:?}");
+    // optimize 7; compare 1 + 7 for each of its six rows (Polynomial, ZV, ZVD, EI,
+    // Constrained, Optimal); run-experiment 2.
+    assert_eq!(files.len(), 7 + (1 + 6 * 7) + 2, "{files:?}");
     for f in &files {
         let svg = std::fs::read_to_string(f).unwrap();
         let groups = axes(&svg);

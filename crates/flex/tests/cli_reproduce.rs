@@ -68,7 +68,10 @@ fn the_reports_numbers_are_the_result_files() {
                 .map(|k| sci(&cost[k]))
                 .collect();
             if task.starts_with("testbed") {
-                // Ours | thesis, in tables 4.5 and 4.7.
+                // Ours | thesis, in tables 4.5 and 4.7, for the thesis's three trajectories.
+                if !["Polynomial", "Constrained", "Optimal"].contains(&name) {
+                    continue;
+                }
                 let table = if task == "testbed-task1" {
                     "Table 4.5"
                 } else {

@@ -42,7 +42,9 @@ fn files(dir: &Path, out: &mut Vec<PathBuf>) {
         } else if ["rs", "md", "toml", "sh", "expected"]
             .iter()
             .any(|x| p.extension().is_some_and(|e| e == *x))
-            || p.parent().is_some_and(|d| d.ends_with(".ci"))
+            || p.parent()
+                .and_then(Path::file_name)
+                .is_some_and(|d| d == ".ci")
         {
             out.push(p);
         }

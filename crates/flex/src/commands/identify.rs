@@ -11,9 +11,9 @@ use crate::plot::Drawn;
 use flex_experiment::gauges::GaugeEstimator;
 use flex_experiment::identify::{analyse_record, identify, measure, model_frequencies, FreeParam};
 use flex_experiment::model_toml::to_model_toml;
-use flex_experiment::params::Param;
 use flex_experiment::records::read_gauge_record;
 use flex_multibody::file::load_model_with;
+use flex_multibody::params::{with_measured_damping, Param};
 use flex_multibody::Model;
 use std::path::PathBuf;
 
@@ -155,14 +155,27 @@ pub fn run(args: Args) -> CliResult {
     let id = if free.is_empty() {
         None
     } else {
-        Some(identify(&desc, &analyses, &free, &q_r)?)
+        let id = identify(&desc, &analyses, &free, &q_r)?;
+        // The measured damping goes into the identified model as its last link's structural
+        // damping (the ratio that gives the model's first mode the measured one).
+        let identified = with_measured_damping(&id.desc, id.damping_ratio, &q_r)?;
+        let link_damping = identified
+            .joints
+            .iter()
+            .rev()
+            .find_map(|j| match &j.link {
+                flex_multibody::desc::LinkDesc::Flexible(f) => Some(f.damping_ratio),
+                flex_multibody::desc::LinkDesc::Rigid(_) => None,
+            })
+            .unwrap_or(0.0);
+        Some((id, identified, link_damping))
     };
     let m = measure(&analyses)?;
     let model_hz = model_frequencies(&desc, &q_r)?;
     ensure_dir(&args.out)?;
     let mut figures = Drawn::default();
     figures.add(args.out.join("psd.svg"), &slope_spectra(&spectra))?;
-    let Some(id) = id else {
+    let Some((id, identified, link_damping)) = id else {
         let summary = serde_json::json!({
             "model_file": args.model.display().to_string(),
             "set": args.overrides.texts(),
@@ -183,7 +196,7 @@ pub fn run(args: Args) -> CliResult {
         return Ok(());
     };
     let comment = format!(
-        "Identified by `flex identify` from {} record(s) ({}); base model {}.\nFitted: {}.",
+        "Identified by `flex identify` from {} record(s) ({}); base model {}.\nFitted: {}; damping_ratio {:.6} (measured first-mode ratio {:.6}).",
         args.data.len(),
         args.data
             .iter()
@@ -195,11 +208,13 @@ pub fn run(args: Args) -> CliResult {
             .iter()
             .map(|(n, b, a, _)| format!("{n} {b} -> {a}"))
             .collect::<Vec<_>>()
-            .join(", ")
+            .join(", "),
+        link_damping,
+        id.damping_ratio
     );
     write_atomic(
         &args.out.join("identified.toml"),
-        to_model_toml(&id.desc, &comment).as_bytes(),
+        to_model_toml(&identified, &comment).as_bytes(),
     )?;
     let params: serde_json::Map<String, serde_json::Value> = id
         .parameters
@@ -216,6 +231,7 @@ pub fn run(args: Args) -> CliResult {
         "set": args.overrides.texts(),
         "measured_frequencies_hz": id.measured_frequencies_hz,
         "damping_ratio": id.damping_ratio,
+        "link_damping_ratio": link_damping,
         "model_frequencies_hz_before": id.model_frequencies_hz_before,
         "model_frequencies_hz_after": id.model_frequencies_hz_after,
         "parameters": params,

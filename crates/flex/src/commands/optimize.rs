@@ -150,6 +150,8 @@ fn settings(args: &Args, problem: &Problem) -> CliResult<Settings> {
     s.refine = !args.no_refine;
     s.transfer_hessian = args.transfer_hessian;
     s.coarse_max_iters = args.max_iters;
+    // `--max-iters` bounds every level, the trust-region Newton levels too.
+    s.newton.max_iters = args.max_iters;
     Ok(s)
 }
 
@@ -171,7 +173,11 @@ pub fn load_problem(
             task.path.display()
         )));
     }
-    Problem::new(task.clone()).map_err(|e| failed(&task.path, e))
+    let problem = Problem::new(task.clone()).map_err(|e| failed(&task.path, e))?;
+    if let Some(w) = flex_pmp::simulate::integration_warning(&problem) {
+        eprintln!("warning: {}: {w}", task.model_path.display());
+    }
+    Ok(problem)
 }
 
 fn read_checkpoint(dir: &Path, problem: &Problem, s: &Settings) -> CliResult<Start> {

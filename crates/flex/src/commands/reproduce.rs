@@ -8,7 +8,7 @@
 //! Maps of figs. 3.5, 3.14, 3.24 and 4.8 with the optimal paths drawn on them; the vibration
 //! tests of the emulated testbed and the identification of its hinge (§4.2.3); every testbed
 //! trajectory on the emulated plant (§4.3); an animation of each optimal motion. `--quick`
-//! optimises with 15 knots and 20 iterations per level (for tests of the report itself; its
+//! optimises with 15 knots and 5 iterations per level (for tests of the report itself; its
 //! optimal rows are far from optimal).
 
 use crate::error::{CliError, CliResult};
@@ -27,7 +27,7 @@ pub struct Args {
     /// Output directory: report.md, report.html, one directory per run, logs/.
     #[arg(long)]
     pub out: PathBuf,
-    /// Short optimisations (15 knots, 20 iterations per level) and coarse maps: a check of the
+    /// Short optimisations (15 knots, 5 iterations per level) and coarse maps: a check of the
     /// pipeline and the report in about a minute, not the thesis's results.
     #[arg(long)]
     pub quick: bool,
@@ -167,8 +167,13 @@ fn steps(out: &Path, quick: bool) -> Vec<Step> {
         let task_file = format!("tasks/{task}.toml");
         let dir = o(task);
         let mut a = vec!["compare", &task_file, "--out", &dir];
+        // The testbed's rows also on hinges 20 % softer and stiffer (compare.md's robustness
+        // table; docs/results.md discusses it).
+        if task.starts_with("testbed") {
+            a.extend(["--perturb", "elbow.hinge.stiffness=±20%"]);
+        }
         if quick {
-            a.extend(["--knots", "15", "--max-iters", "20"]);
+            a.extend(["--knots", "15", "--max-iters", "5"]);
         }
         s.push(step(format!("compare-{task}"), 1, &a));
     }
@@ -513,12 +518,38 @@ impl Context<'_> {
 
     /// compare.json's rows of `task`, per kind.
     fn compare_rows(&self, task: &str) -> Vec<Option<CompareRow>> {
+        self.compare_rows_named(task, &KIND_NAMES)
+    }
+
+    /// The names of compare.json's rows of `task`, in its order (the thesis's three and the
+    /// input-shaped baselines between them); the thesis's three when the file is missing.
+    fn row_names(&self, task: &str) -> Vec<String> {
+        read_json(&self.out.join(task).join("compare.json"))
+            .and_then(|v| {
+                Some(
+                    v["trajectories"]
+                        .as_array()?
+                        .iter()
+                        .filter_map(|r| r["name"].as_str().map(str::to_owned))
+                        .collect(),
+                )
+            })
+            .unwrap_or_else(|| KIND_NAMES.map(String::from).to_vec())
+    }
+
+    /// compare.json's rows `names` of `task`.
+    fn compare_rows_named<S: AsRef<str>>(
+        &self,
+        task: &str,
+        names: &[S],
+    ) -> Vec<Option<CompareRow>> {
         let v = read_json(&self.out.join(task).join("compare.json"));
-        KIND_NAMES
+        names
             .iter()
             .map(|name| {
+                let name = name.as_ref();
                 let rows = v.as_ref()?.get("trajectories")?.as_array()?;
-                let r = rows.iter().find(|r| r["name"] == *name)?;
+                let r = rows.iter().find(|r| r["name"] == name)?;
                 let c = &r["cost"];
                 Some((
                     [
@@ -552,10 +583,11 @@ impl Context<'_> {
                 })
                 .unwrap_or_else(|| NONE.to_owned())
         };
+        let names = self.row_names(task);
         let rows = self
-            .compare_rows(task)
+            .compare_rows_named(task, &names)
             .iter()
-            .zip(KIND_NAMES)
+            .zip(&names)
             .map(|(r, name)| match r {
                 Some((c, e, it, w)) => vec![
                     name.to_owned(),
@@ -613,7 +645,7 @@ impl Context<'_> {
         ];
         if self.quick {
             b.push(Block::Text(
-                "**Quick run** (`--quick`): the optimisations stop after 20 iterations at 15 knots, so their Constrained and Optimal rows are far from the optima; this run checks the pipeline and the report, not the thesis's results.".into(),
+                "**Quick run** (`--quick`): the optimisations stop after 5 iterations at 15 knots, so their Constrained and Optimal rows are far from the optima; this run checks the pipeline and the report, not the thesis's results.".into(),
             ));
         }
         let failed: Vec<String> = self

@@ -1,7 +1,7 @@
-//! `flex simulate TASK --trajectory polynomial|FILE.csv --out DIR [--samples N] [--knots N]
-//! [--set KEY=VALUE]...`: integrates a
-//! task's dynamics along the quintic of thesis eq. (4.1) or along a knot file's splines, and
-//! writes the trajectory, its costs and two figures.
+//! `flex simulate TASK --trajectory polynomial|zv|zvd|ei|FILE.csv --out DIR [--samples N]
+//! [--knots N] [--set KEY=VALUE]...`: integrates a task's dynamics along the quintic of thesis
+//! eq. (4.1), the quintic shaped by a ZV, ZVD or EI shaper, or a knot file's splines, and writes
+//! the trajectory, its costs and two figures.
 
 use crate::commands::SetArgs;
 use crate::error::{CliError, CliResult};
@@ -11,6 +11,8 @@ use crate::trajectory_out::{compute, failed, trajectory_table, Computed};
 use flex_pmp::formats::knots::read_knots;
 use flex_pmp::input::{QuinticInput, SplineInput};
 use flex_pmp::problem::Problem;
+use flex_pmp::shaping::{ShaperKind, ShapingDesign, ShapingError};
+use flex_pmp::simulate::integration_warning;
 use flex_pmp::spline::SplineBasis;
 use flex_pmp::task::load_task_with;
 use std::path::{Path, PathBuf};
@@ -24,7 +26,9 @@ const POLYNOMIAL: &str = "polynomial";
 pub struct Args {
     /// Task file (TOML).
     pub task: PathBuf,
-    /// `polynomial` (the quintic of thesis eq. 4.1 on every moving joint) or a knot CSV file
+    /// `polynomial` (the quintic of thesis eq. 4.1 on every moving joint), `zv`, `zvd` or `ei`
+    /// (that quintic, shortened, convolved with the input shaper designed for the model's
+    /// modes at the start, so that it still takes the task's duration), or a knot CSV file
     /// (`t,<joint>,...` at the task's N interior knots, rad/s²).
     #[arg(long)]
     pub trajectory: String,
@@ -60,20 +64,53 @@ pub fn run(args: Args) -> CliResult {
     if let Some(n) = args.knots {
         task.knots = n;
     }
+    let shaper = ShaperKind::from_keyword(&args.trajectory);
+    let keyword = args.trajectory == POLYNOMIAL || shaper.is_some();
+    // A bare word that is no file (`zvx`) is a mistyped keyword rather than a missing file.
+    let path = Path::new(&args.trajectory);
+    let bare_word = path.extension().is_none() && path.components().count() == 1;
+    if !keyword && bare_word && !path.exists() {
+        return Err(CliError::Input(format!(
+            "--trajectory: `{}` is none of {POLYNOMIAL}, {}, and no such knot file exists",
+            args.trajectory,
+            ShaperKind::ALL.map(ShaperKind::keyword).join(", ")
+        )));
+    }
     // Read the knot file before any computation, so a bad file costs nothing and writes nothing.
-    let knots = if args.trajectory == POLYNOMIAL {
+    let knots = if keyword {
         None
     } else {
         Some(read_knots(Path::new(&args.trajectory), &task)?)
     };
     let problem = Problem::new(task).map_err(|e| failed(&args.task, e))?;
+    if let Some(w) = integration_warning(&problem) {
+        eprintln!("warning: {}: {w}", problem.task.model_path.display());
+    }
     let started = Instant::now();
-    let result = match &knots {
-        None => {
+    let mut shaping = None;
+    let result = match (&knots, shaper) {
+        (None, None) => {
             let input = QuinticInput::new(&problem).map_err(|e| failed(&args.task, e))?;
             compute(&problem, &input, args.samples)?
         }
-        Some(values) => {
+        (None, Some(kind)) => {
+            let shaping_error = |e: ShapingError| match e {
+                ShapingError::DoesNotFit { .. } => {
+                    CliError::Input(format!("--trajectory {}: {e}", kind.keyword()))
+                }
+                e => failed(&args.task, e),
+            };
+            let design = ShapingDesign::for_problem(&problem).map_err(shaping_error)?;
+            let input = design.input(&problem, kind).map_err(shaping_error)?;
+            let result = compute(&problem, &input, args.samples)?;
+            shaping = Some(serde_json::json!({
+                "design": design,
+                "impulses": input.shaper().impulses(),
+                "base_duration_s": input.base_duration(),
+            }));
+            result
+        }
+        (Some(values), _) => {
             let basis = SplineBasis::new(problem.task.duration, problem.task.knots)
                 .map_err(|e| failed(&args.task, e))?;
             let input = SplineInput::new(&problem, basis, values)
@@ -82,12 +119,18 @@ pub fn run(args: Args) -> CliResult {
         }
     };
     let wall = started.elapsed().as_secs_f64();
-    write_results(&args, &problem, &result, wall)?;
+    write_results(&args, &problem, &result, shaping, wall)?;
     let c = &result.analysis.costs;
     eprintln!(
         "{} along {}: cost final {:.6e}, strain {:.6e}, inputs {:.6e}, total {:.6e}",
         problem.task.name, args.trajectory, c.final_, c.strain, c.inputs, c.total
     );
+    if problem.model.is_damped() {
+        eprintln!(
+            "work dissipated by structural damping {:.6e} J",
+            result.analysis.dissipated_work
+        );
+    }
     eprintln!(
         "max strain energy {:.6e} J, energy check {:.2e}; {} steps, {} rhs, {} jac evaluations; {:.3} s wall ({:.0}× real time)",
         result.analysis.max_strain_energy,
@@ -116,6 +159,7 @@ fn summary(args: &Args, problem: &Problem, result: &Computed, wall: f64) -> serd
         "max_strain_energy": a.max_strain_energy,
         "energy_check_max_rel_error": a.energy_check_max_rel_error,
         "wall_s": wall,
+        "dissipated_work": a.dissipated_work,
         "integrator": {
             "steps": st.steps,
             "rhs_evals": st.rhs_evals,
@@ -124,7 +168,14 @@ fn summary(args: &Args, problem: &Problem, result: &Computed, wall: f64) -> serd
     })
 }
 
-fn write_results(args: &Args, problem: &Problem, result: &Computed, wall: f64) -> CliResult {
+/// Writes the files; `shaping` (the shaper's design and impulses) goes into summary.json.
+fn write_results(
+    args: &Args,
+    problem: &Problem,
+    result: &Computed,
+    shaping: Option<serde_json::Value>,
+    wall: f64,
+) -> CliResult {
     let a = &result.analysis;
     let numbers = [
         a.costs.final_,
@@ -133,6 +184,7 @@ fn write_results(args: &Args, problem: &Problem, result: &Computed, wall: f64) -
         a.costs.total,
         a.max_strain_energy,
         a.energy_check_max_rel_error,
+        a.dissipated_work,
     ];
     if numbers.iter().any(|v| !v.is_finite()) {
         return Err(failed(
@@ -141,7 +193,10 @@ fn write_results(args: &Args, problem: &Problem, result: &Computed, wall: f64) -
         ));
     }
     let table = trajectory_table(problem, a)?;
-    let json = summary(args, problem, result, wall);
+    let mut json = summary(args, problem, result, wall);
+    if let Some(s) = shaping {
+        json["shaping"] = s;
+    }
 
     let dir = &args.out;
     ensure_dir(dir)?;

@@ -1,7 +1,7 @@
 //! Figures of the experiment side: a run on the plant (thesis figs. 4.10–4.12 and 4.14) and
 //! the spectra of vibration records (fig. 4.3).
 
-use super::{joint_colour, Axis, LineChart, Series, PALETTE, TRAJECTORY_COLOURS};
+use super::{joint_colour, Axis, LineChart, Series, PALETTE};
 use flex_experiment::identify::RecordAnalysis;
 use flex_experiment::run::Analysis;
 use flex_experiment::trajectory::DesiredTrajectory;
@@ -50,7 +50,7 @@ pub fn strain_energy(task: &str, analysis: &Analysis, model: Option<Vec<(f64, f6
     let mut energy = vec![Series::new(
         "experiment (gauges, eq. 4.5)",
         analysis.strain_energy.clone(),
-        TRAJECTORY_COLOURS[1],
+        PALETTE[1],
     )];
     if let Some(model) = model {
         energy.push(Series::new("model", model, PALETTE[0]));

@@ -10,7 +10,7 @@
 //! Conventions shared by every figure: ticks chosen for the data's range with labels that
 //! differ ([`ticks`]), legends in a strip to the right of the plot (never over the data), a
 //! colour per joint ([`joint_colour`], by the joint's index in chain order) and per compared
-//! trajectory ([`TRAJECTORY_COLOURS`]), log axes where values span decades.
+//! trajectory ([`trajectory_colour`]), log axes where values span decades.
 
 pub mod arm;
 pub mod coupling_map;
@@ -37,14 +37,24 @@ pub const PALETTE: [RGBColor; 8] = [
     RGBColor(227, 119, 194),
 ];
 
-/// Colours of the compared trajectories, in the order Polynomial, Constrained, Optimal (and
-/// further ones): grey, orange, blue, so Optimal is the same in every figure.
-pub const TRAJECTORY_COLOURS: [RGBColor; 4] = [
-    RGBColor(110, 110, 110),
-    RGBColor(255, 127, 14),
-    RGBColor(31, 119, 180),
-    RGBColor(148, 103, 189),
+/// Colours of the compared trajectories by name, the same in every figure: Polynomial grey,
+/// ZV green, ZVD purple, EI brown, Constrained orange, Optimal blue.
+pub const TRAJECTORY_COLOURS: [(&str, RGBColor); 6] = [
+    ("Polynomial", RGBColor(110, 110, 110)),
+    ("ZV", RGBColor(44, 160, 44)),
+    ("ZVD", RGBColor(148, 103, 189)),
+    ("EI", RGBColor(140, 86, 75)),
+    ("Constrained", RGBColor(255, 127, 14)),
+    ("Optimal", RGBColor(31, 119, 180)),
 ];
+
+/// The colour of the compared trajectory `name` ([`TRAJECTORY_COLOURS`]; pink for others).
+pub fn trajectory_colour(name: &str) -> RGBColor {
+    TRAJECTORY_COLOURS
+        .iter()
+        .find(|(n, _)| *n == name)
+        .map_or(RGBColor(227, 119, 194), |(_, c)| *c)
+}
 
 /// The colour of joint `j` (chain order) in every figure.
 pub fn joint_colour(j: usize) -> RGBColor {

@@ -2,7 +2,7 @@
 //! figures of an optimised motion (thesis §3.4, figs. 3.3–3.10), and `flex compare`'s strain
 //! energies overlaid on a log axis (thesis fig. 4.13).
 
-use super::{joint_colour, Axis, Drawn, LineChart, Marker, Series, PALETTE, TRAJECTORY_COLOURS};
+use super::{joint_colour, trajectory_colour, Axis, Drawn, LineChart, Marker, Series, PALETTE};
 use crate::error::CliResult;
 use crate::trajectory_out::Computed;
 use flex_pmp::problem::Problem;
@@ -69,7 +69,7 @@ pub fn simulation_figures(
 
 /// `path` (and its PNG): the strain energies of several trajectories of the task `task`
 /// overlaid on a log axis (an optimum's is orders of magnitude below the others), one curve per
-/// (label, analysis) in the colours of [`TRAJECTORY_COLOURS`], drawn to temporary names.
+/// (label, analysis) in the label's colour ([`trajectory_colour`]), drawn to temporary names.
 pub fn strain_energy_overlay(
     path: &Path,
     task: &str,
@@ -77,14 +77,7 @@ pub fn strain_energy_overlay(
 ) -> CliResult<Drawn> {
     let series: Vec<Series> = runs
         .iter()
-        .enumerate()
-        .map(|(k, (label, a))| {
-            Series::new(
-                *label,
-                strain_energy(a),
-                TRAJECTORY_COLOURS[k % TRAJECTORY_COLOURS.len()],
-            )
-        })
+        .map(|(label, a)| Series::new(*label, strain_energy(a), trajectory_colour(label)))
         .collect();
     let mut drawn = Drawn::default();
     drawn.add(
