@@ -148,7 +148,7 @@ pub fn run(args: Args) -> CliResult {
         s.mode = mode;
         s.bfgs.max_iters = args.max_iters;
         s.coarse_max_iters = args.max_iters;
-        s.newton.max_iters = args.max_iters;
+        s.newton.max_iters = s.newton.max_iters.min(args.max_iters);
         let dir = args.out.join(sub);
         ensure_dir(&dir)?;
         // The same initial guess as `flex optimize`'s default (`--init auto`).

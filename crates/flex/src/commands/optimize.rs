@@ -150,8 +150,8 @@ fn settings(args: &Args, problem: &Problem) -> CliResult<Settings> {
     s.refine = !args.no_refine;
     s.transfer_hessian = args.transfer_hessian;
     s.coarse_max_iters = args.max_iters;
-    // `--max-iters` bounds every level, the trust-region Newton levels too.
-    s.newton.max_iters = args.max_iters;
+    // `--max-iters` also bounds the trust-region Newton levels (never raising their own limit).
+    s.newton.max_iters = s.newton.max_iters.min(args.max_iters);
     Ok(s)
 }
 
