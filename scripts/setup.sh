@@ -19,6 +19,9 @@ command -v cmake >/dev/null 2>&1 || missing="$missing cmake"
 # (grep without -q reads all of ldconfig's output, so pipefail never sees a SIGPIPE'd ldconfig.)
 { command -v clang >/dev/null 2>&1 && ldconfig -p | grep -E 'libclang(-[0-9.]+)?\.so' >/dev/null; } || missing="$missing clang"
 command -v chromium >/dev/null 2>&1 || missing="$missing chromium"
+# The tests that kill a run at each file-system call of its commit (crates/flex/tests/cli_results.rs)
+# do it with strace's fault injection.
+command -v strace >/dev/null 2>&1 || missing="$missing strace"
 
 if [ -n "$missing" ]; then
     echo "setup.sh: installing:$missing"
@@ -28,5 +31,5 @@ if [ -n "$missing" ]; then
     DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $missing
     echo "setup.sh: installed:$missing"
 else
-    echo "setup.sh: cmake, clang and chromium already present; nothing to install"
+    echo "setup.sh: cmake, clang, chromium and strace already present; nothing to install"
 fi

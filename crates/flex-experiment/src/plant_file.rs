@@ -4,6 +4,7 @@
 use crate::emulated::{EmulatedConfig, SensorConfig};
 use crate::plant::GaugeSite;
 use flex_multibody::desc::{ChainDesc, LinkDesc};
+use flex_multibody::file::limits::{read_input, MAX_TOML_BYTES};
 use flex_multibody::file::source::{KeyPath, Source};
 use flex_multibody::file::{load_referenced_model, FileError};
 use flex_multibody::params::Param;
@@ -13,6 +14,20 @@ use std::path::Path;
 
 /// The testbed controller's rate (thesis §4.2.4), Hz.
 pub const DEFAULT_CONTROL_RATE: f64 = 4000.0;
+
+/// Highest control rate, Hz (`control_rate`; also the highest sample rate of a vibration
+/// test): 25 times the testbed's. Every control period costs at least one RK4 step of the
+/// truth model.
+pub const MAX_CONTROL_RATE: f64 = 100_000.0;
+
+/// Lowest control rate, Hz: a slower loop is no controller (and 1/rate of a rate near the
+/// smallest double is no period).
+pub const MIN_CONTROL_RATE: f64 = 1.0;
+
+/// Largest sensor noise (standard deviation) in each sensor's unit (`angle_noise` rad,
+/// `rate_noise` rad/s, `gauge_noise` N·m): far above any real sensor's, and low enough that
+/// the squares of the gauge readings (the strain-energy estimate) stay finite.
+pub const MAX_NOISE: f64 = 1e3;
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -87,8 +102,7 @@ pub fn ideal_plant(desc: &ChainDesc) -> EmulatedConfig {
 
 /// Reads and validates the plant file at `path` and the model file it names.
 pub fn load_plant(path: &Path) -> Result<EmulatedConfig, FileError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| FileError::whole_file(path, format!("cannot read plant file: {e}")))?;
+    let text = read_input(path, MAX_TOML_BYTES, "plant file")?;
     parse_plant(&text, path)
 }
 
@@ -107,7 +121,17 @@ pub fn parse_plant(text: &str, path: &Path) -> Result<EmulatedConfig, FileError>
     let (_, mut truth) = load_referenced_model(&src, &model_key, &model_name)?;
 
     let rate = match raw.control_rate {
-        Some(r) => src.positive(&root.key("control_rate"), r, "Hz")?,
+        Some(r) => {
+            let k = root.key("control_rate");
+            let r = src.positive(&k, r, "Hz")?;
+            if !(MIN_CONTROL_RATE..=MAX_CONTROL_RATE).contains(&r) {
+                return Err(src.error(
+                    &k,
+                    format!("must lie in [{MIN_CONTROL_RATE}, {MAX_CONTROL_RATE}] Hz, got {r} Hz"),
+                ));
+            }
+            r
+        }
         None => DEFAULT_CONTROL_RATE,
     };
     let damping_ratio = match raw.damping_ratio {
@@ -136,7 +160,14 @@ pub fn parse_plant(text: &str, path: &Path) -> Result<EmulatedConfig, FileError>
         Some(rs) => {
             let k = root.key("sensors");
             let nn = |name: &str, v: Option<f64>, unit: &str| -> Result<f64, FileError> {
-                v.map_or(Ok(0.0), |x| src.non_negative(&k.key(name), x, unit))
+                let x = v.map_or(Ok(0.0), |x| src.non_negative(&k.key(name), x, unit))?;
+                if x > MAX_NOISE {
+                    return Err(src.error(
+                        &k.key(name),
+                        format!("a noise standard deviation of at most {MAX_NOISE} {unit}, got {x} {unit}"),
+                    ));
+                }
+                Ok(x)
             };
             if rs.encoder_counts == Some(0) {
                 return Err(src.error(
@@ -298,6 +329,10 @@ mod tests {
             ("model = \"../models/testbed.toml\"\n[[gauge]]\nlink = \"shoulder\"\nposition = 0.5\n", "gauge[0].link"),
             ("model = \"../models/testbed.toml\"\n[sensors]\nrate_noise = -1.0\n", "sensors.rate_noise"),
             ("model = \"../models/testbed.toml\"\nbogus = 1\n", "bogus"),
+            ("model = \"../models/testbed.toml\"\ncontrol_rate = 1e9\n", "control_rate: must lie in [1, 100000] Hz"),
+            ("model = \"../models/testbed.toml\"\ncontrol_rate = 1e-320\n", "control_rate: must lie in"),
+            ("model = \"../models/testbed.toml\"\n[sensors]\ngauge_noise = 1e300\n", "sensors.gauge_noise: a noise"),
+            ("model = \"../models/testbed.toml\"\n[truth]\n\"elbow.elements\" = 1000\n", "truth.elbow.elements"),
             ("model = \"../models/testbed.toml\"\n[controller]\nkp = { shoulder = 1.0, elbow = 1.0 }\nkd = { shoulder = 1.0 }\n", "controller.kd.elbow"),
         ];
         for (text, key) in cases {

@@ -7,6 +7,7 @@
 
 mod build;
 mod check;
+pub mod limits;
 pub mod overrides;
 mod raw;
 pub mod source;
@@ -71,8 +72,7 @@ pub fn load_model(path: &Path) -> Result<ChainDesc, FileError> {
 /// [`load_model`] with `overrides` applied to the file's text first ([`overrides`]; keys with
 /// or without the `model.` prefix).
 pub fn load_model_with(path: &Path, overrides: &[Override]) -> Result<ChainDesc, FileError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| FileError::whole_file(path, format!("cannot read model file: {e}")))?;
+    let text = limits::read_input(path, limits::MAX_TOML_BYTES, "model file")?;
     parse_model_with(&text, path, &Override::for_model_file(overrides))
 }
 
@@ -101,12 +101,18 @@ pub fn load_referenced_model_with(
         .parent()
         .unwrap_or_else(|| Path::new(""))
         .join(model_name);
-    let text = std::fs::read_to_string(&model_path).map_err(|e| {
-        src.error(
-            key,
-            format!("cannot read model file {}: {e}", model_path.display()),
-        )
-    })?;
+    let text =
+        limits::read_input(&model_path, limits::MAX_TOML_BYTES, "model file").map_err(|e| {
+            src.error(
+                key,
+                // "cannot read model file: …" → "cannot read model file <path>: …".
+                e.message.replacen(
+                    "model file",
+                    &format!("model file {}", model_path.display()),
+                    1,
+                ),
+            )
+        })?;
     let model = parse_model_with(&text, &model_path, overrides)?;
     Ok((model_path, model))
 }

@@ -31,6 +31,7 @@ type Result<T> = std::result::Result<T, ParamError>;
 fn input(msg: impl Into<String>) -> ParamError {
     ParamError(msg.into())
 }
+use crate::file::limits::{MAX_ELASTIC_COORDINATES, MAX_ELEMENTS};
 
 /// Which scalar of a link a parameter is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -87,7 +88,9 @@ impl ParamKind {
     fn admissible(self, v: f64) -> bool {
         match self {
             ParamKind::HingeRadius => v.is_finite() && v >= 0.0,
-            ParamKind::Elements => v.is_finite() && v >= 1.0 && v.fract() == 0.0 && v <= 1000.0,
+            ParamKind::Elements => {
+                v.is_finite() && v >= 1.0 && v.fract() == 0.0 && v <= MAX_ELEMENTS as f64
+            }
             _ => v.is_finite() && v > 0.0,
         }
     }
@@ -231,7 +234,7 @@ impl Param {
         if self.kind == ParamKind::Elements {
             let name = self.full_name(desc);
             if let LinkDesc::Flexible(f) = &mut desc.joints[self.joint].link {
-                // admissible() guarantees a whole number in [1, 1000].
+                // admissible() guarantees a whole number in [1, MAX_ELEMENTS].
                 let elements = value as usize;
                 if let Some(k) = f.modes.filter(|&k| k > 2 * elements) {
                     return Err(input(format!(
@@ -240,6 +243,20 @@ impl Param {
                     )));
                 }
                 f.elements = elements;
+            }
+            let elastic: usize = desc
+                .joints
+                .iter()
+                .map(|j| match &j.link {
+                    LinkDesc::Flexible(f) => 2 * f.elements + usize::from(f.hinge.is_some()),
+                    LinkDesc::Rigid(_) => 0,
+                })
+                .sum();
+            if elastic > MAX_ELASTIC_COORDINATES {
+                return Err(input(format!(
+                    "parameter {}: {value} elements make {elastic} elastic coordinates, above the ceiling of {MAX_ELASTIC_COORDINATES}",
+                    self.full_name(desc)
+                )));
             }
             return Ok(());
         }

@@ -20,7 +20,8 @@ pub struct StartSettings {
     /// The Coupling Map's least-coupling path, for free mode with two or more moving joints.
     pub coupling_map: bool,
     /// Swing amplitudes (rad, > 0) of the bump starts; each is tried with both signs on every
-    /// moving joint. Empty: no bump starts.
+    /// moving joint that ends where it starts (on every moving joint if none does). Empty: no
+    /// bump starts.
     pub amplitudes: Vec<f64>,
 }
 
@@ -125,7 +126,20 @@ pub fn family(
     let basis = SplineBasis::new(problem.task.duration, knots)?;
     let m = problem.moving.len();
     let names: Vec<&str> = problem.model.joint_names().collect();
-    for (c, &j) in problem.moving.iter().enumerate() {
+    // A joint that returns to where it started is free to swing on the way (its quintic does
+    // not move it at all); a joint that travels already swings. On the benchmark tasks the
+    // better optima swing the returning joint (the elbow) by 90–270°.
+    let task = &problem.task;
+    let returning: Vec<usize> = (0..m)
+        .filter(|&c| task.start[problem.moving[c]] == task.goal[problem.moving[c]])
+        .collect();
+    let swung: Vec<usize> = if returning.is_empty() {
+        (0..m).collect()
+    } else {
+        returning
+    };
+    for &c in &swung {
+        let j = problem.moving[c];
         for &a in &settings.amplitudes {
             for sign in [1.0, -1.0] {
                 let mut values = base.clone();
@@ -199,15 +213,12 @@ mod tests {
         let problem = Problem::new(crate::task::load_task(&path).unwrap()).unwrap();
         let f = family(&problem, 7, Mode::Free, &StartSettings::default()).unwrap();
         let labels: Vec<String> = f.iter().map(|g| g.kind.label()).collect();
+        // The elbow returns to 0°, the shoulder travels: bumps on the elbow alone.
         assert_eq!(
             labels,
             [
                 "polynomial",
                 "coupling-map",
-                "shoulder+90",
-                "shoulder-90",
-                "shoulder+180",
-                "shoulder-180",
                 "elbow+90",
                 "elbow-90",
                 "elbow+180",
@@ -215,7 +226,7 @@ mod tests {
             ]
         );
         // A bump changes only its own channel.
-        let (poly, bump) = (&f[0].values, &f[6].values);
+        let (poly, bump) = (&f[0].values, &f[2].values);
         for k in 0..7 {
             assert_eq!(poly[2 * k], bump[2 * k]);
         }
@@ -224,4 +235,95 @@ mod tests {
         let line = family(&problem, 7, Mode::Line, &StartSettings::default()).unwrap();
         assert_eq!(line.len(), 1);
     }
+}
+
+/// How a run chooses its start: `flex optimize --init`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StartChoice {
+    /// The family of [`StartSettings`], screened on the first level (the default).
+    Family,
+    /// The quintic alone.
+    Polynomial,
+    /// The Coupling Map's least-coupling path alone.
+    CouplingMap,
+    /// The Coupling Map's path for a task mirror-symmetric in a joint (free mode, two or more
+    /// moving joints: the straight line is then a stationary point of J,
+    /// [`crate::optimize::symmetric_joints`]), the quintic otherwise — the thesis-method
+    /// default before the family.
+    Auto,
+}
+
+impl StartChoice {
+    /// The choice named `family`, `polynomial`, `coupling-map` or `auto`.
+    pub fn parse(name: &str) -> Option<StartChoice> {
+        Some(match name {
+            "family" => StartChoice::Family,
+            "polynomial" => StartChoice::Polynomial,
+            "coupling-map" => StartChoice::CouplingMap,
+            "auto" => StartChoice::Auto,
+            _ => return None,
+        })
+    }
+}
+
+/// A start that cannot be made.
+#[derive(Debug, thiserror::Error)]
+pub enum StartError {
+    /// The Coupling Map's path was asked for where there is none.
+    #[error("{0}")]
+    NotApplicable(String),
+    #[error("{0}")]
+    Optimize(#[from] OptimizeError),
+    #[error("coupling-map initial guess: {0}")]
+    CouplingMap(#[from] flex_coupling::CouplingError),
+}
+
+/// What `choice` makes of `settings`: the settings' family of starts (only the quintic unless
+/// [`StartChoice::Family`]) and, for a single given start, that start at the first level.
+pub fn apply_choice(
+    problem: &Problem,
+    settings: &mut crate::optimize::Settings,
+    choice: StartChoice,
+) -> Result<Option<crate::optimize::Start>, StartError> {
+    if choice != StartChoice::Family {
+        settings.starts = StartSettings::polynomial_only();
+    }
+    let coupling = match choice {
+        StartChoice::Family | StartChoice::Polynomial => false,
+        StartChoice::CouplingMap => true,
+        StartChoice::Auto => {
+            problem.moving.len() >= 2
+                && crate::optimize::polynomial_start_on_plateau(
+                    problem,
+                    settings.mode,
+                    settings.levels()[0],
+                )?
+        }
+    };
+    if !coupling {
+        return Ok(None);
+    }
+    if settings.mode == Mode::Line {
+        return Err(StartError::NotApplicable(
+            "the constrained mode has no path to plan on the Coupling Map".into(),
+        ));
+    }
+    if problem.moving.len() < 2 {
+        return Err(StartError::NotApplicable(format!(
+            "{} moves fewer than two joints: no Coupling Map to plan on",
+            problem.task.path.display()
+        )));
+    }
+    let task = &problem.task;
+    let knots = settings.levels()[0];
+    let basis = SplineBasis::new(task.duration, knots).map_err(OptimizeError::from)?;
+    let values = flex_coupling::least_coupling_start(
+        &problem.model,
+        &task.start,
+        &task.goal,
+        &problem.moving,
+        task.duration,
+        &basis.interior_knot_times(),
+    )?;
+    Ok(Some(crate::optimize::Start { knots, values }))
 }

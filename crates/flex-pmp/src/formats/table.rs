@@ -7,6 +7,7 @@
 //! Writing refuses non-finite values: a failed computation must not be written as a number.
 
 use super::WriteError;
+use flex_multibody::file::limits::{read_input, MAX_CSV_BYTES};
 use flex_multibody::file::FileError;
 use std::path::{Path, PathBuf};
 
@@ -159,8 +160,7 @@ impl Table {
 
     /// Reads the CSV file at `path` (see the module documentation).
     pub fn read(path: &Path) -> Result<Table, FileError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| FileError::whole_file(path, format!("cannot read: {e}")))?;
+        let text = read_input(path, MAX_CSV_BYTES, "CSV file")?;
         Table::parse(&text, path)
     }
 
@@ -201,11 +201,15 @@ impl Table {
             counted.0 = byte;
             counted.1
         };
+        // The csv crate's own errors (a malformed quote, bad UTF-8) know their line.
         let csv_error = |e: csv::Error| FileError {
             path: path.to_owned(),
-            line: None,
+            line: e.position().map(|p| p.line() as usize),
             key: String::new(),
-            message: e.to_string(),
+            message: match e.kind() {
+                csv::ErrorKind::Utf8 { err, .. } => format!("not UTF-8 text: {err}"),
+                _ => e.to_string(),
+            },
         };
         // A line of spaces reads as one empty field: it carries no row.
         let blank = |r: &csv::StringRecord| r.len() == 1 && r.get(0) == Some("");

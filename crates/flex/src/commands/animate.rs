@@ -8,6 +8,7 @@
 //! (`task_file`, with its `set` overrides) — or, for a sub-directory of `flex compare`, the
 //! compare.json above it — unless `--task` names another.
 
+use crate::cancel::Cancel;
 use crate::commands::SetArgs;
 use crate::error::{CliError, CliResult};
 use crate::output::{ensure_dir, write_atomic};
@@ -122,7 +123,7 @@ fn scaled(q: &[f64], m: usize, factor: f64) -> Vec<f64> {
 }
 
 /// Runs `flex animate`.
-pub fn run(args: Args) -> CliResult {
+pub fn run(args: Args, cancel: &Cancel) -> CliResult {
     if args.snapshots < 2 {
         return Err(CliError::Input(format!(
             "--snapshots: need at least 2 (t = 0 and t = T), got {}",
@@ -242,6 +243,7 @@ pub fn run(args: Args) -> CliResult {
     let (animation, strip) = (motion(poses), motion(snaps));
 
     let out = args.out.clone().unwrap_or_else(|| args.result.clone());
+    cancel.check()?;
     ensure_dir(&out)?;
     let mut figures = Drawn::default();
     figures.add(

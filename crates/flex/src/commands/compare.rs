@@ -2,12 +2,13 @@
 //! quintics ZV, ZVD and EI, Constrained and Optimal for one task (thesis §4.3.2, tables 4.5 and
 //! 4.7, fig. 4.13), and every one of them on models with a parameter changed.
 
+use crate::cancel::Cancel;
 use crate::commands::optimize::{
     initial_start, joint_knot_values, load_problem, run_optimizer, simulate_result,
 };
 use crate::commands::SetArgs;
 use crate::error::{CliError, CliResult};
-use crate::output::{ensure_dir, write_atomic, write_json, write_knots, WriteTable};
+use crate::output::{write_atomic, write_json, write_knots, ResultDir, WriteTable};
 use crate::plot::trajectory::draw_figures;
 use crate::plot::trajectory::strain_energy_overlay;
 use crate::trajectory_out::{compute, failed, trajectory_table, Computed};
@@ -30,12 +31,15 @@ pub struct Args {
     /// trajectory (polynomial/, zv/, zvd/, ei/, constrained/, optimal/) with its trajectory.csv.
     #[arg(long)]
     pub out: PathBuf,
+    /// Replace an existing --out that is not a flex result.
+    #[arg(long)]
+    pub force: bool,
     /// Interior knots of the optimised trajectories (default: the task's).
     #[arg(long)]
     pub knots: Option<usize>,
-    /// Iteration limit of each knot level.
-    #[arg(long, default_value_t = 300)]
-    pub max_iters: usize,
+    /// Iteration limit of each knot level (default: 200 for Newton levels, 300 for BFGS).
+    #[arg(long)]
+    pub max_iters: Option<usize>,
     /// Also evaluate every trajectory on models with a parameter changed by −X, −X/2, 0, +X/2
     /// and +X per cent, e.g. `elbow.hinge.stiffness=±20%` (`+-` for `±`; parameters as
     /// `flex identify --free` names them). Repeat for several parameters, one table each.
@@ -62,7 +66,6 @@ fn write_one(
     sim: &Computed,
     knots: Option<(&Problem, &flex_pmp::optimize::OptimizeResult)>,
 ) -> CliResult {
-    ensure_dir(dir)?;
     let figures = draw_figures(dir, problem, sim)?;
     trajectory_table(problem, &sim.analysis)?.write(&dir.join("trajectory.csv"))?;
     if let Some((p, res)) = knots {
@@ -75,15 +78,16 @@ fn write_one(
 
 /// A row that is simulated, not optimised: `input`'s costs, its files in `out/sub`.
 fn baseline_row(
-    out: &Path,
+    out: &ResultDir,
     problem: &Problem,
     name: &'static str,
     sub: &str,
     input: impl JointInput + 'static,
+    cancel: &Cancel,
 ) -> CliResult<Row> {
     let t0 = Instant::now();
-    let sim = compute(problem, &input, 1001)?;
-    write_one(&out.join(sub), problem, &sim, None)?;
+    let sim = compute(problem, &input, 1001, cancel)?;
+    write_one(&out.subdir(sub)?, problem, &sim, None)?;
     Ok(Row {
         name,
         costs: sim.analysis.costs,
@@ -96,9 +100,9 @@ fn baseline_row(
 }
 
 /// Runs `flex compare`.
-pub fn run(args: Args) -> CliResult {
+pub fn run(args: Args, cancel: &Cancel) -> CliResult {
     let problem = load_problem(&args.task, &args.overrides.set, args.knots, false)?;
-    if args.max_iters == 0 {
+    if args.max_iters == Some(0) {
         return Err(CliError::Input("--max-iters: must be at least 1".into()));
     }
     let sweeps = args
@@ -109,16 +113,17 @@ pub fn run(args: Args) -> CliResult {
                 .map_err(|e| CliError::Input(format!("--perturb: {e}")))
         })
         .collect::<CliResult<Vec<_>>>()?;
-    ensure_dir(&args.out)?;
+    let out = ResultDir::create(&args.out, args.force, "compare")?;
     // Whether each optimised row converged, and why its last level stopped.
     let mut convergence: Vec<(&str, bool, String)> = Vec::new();
     let input = QuinticInput::new(&problem).map_err(|e| failed(&problem.task.path, e))?;
     let mut rows = vec![baseline_row(
-        &args.out,
+        &out,
         &problem,
         "Polynomial",
         "polynomial",
         input,
+        cancel,
     )?];
     // The shaped quintics; a shaper longer than the task is left out and said so.
     let design = ShapingDesign::for_problem(&problem).map_err(|e| failed(&problem.task.path, e))?;
@@ -126,11 +131,12 @@ pub fn run(args: Args) -> CliResult {
     for kind in ShaperKind::ALL {
         match design.input(&problem, kind) {
             Ok(input) => rows.push(baseline_row(
-                &args.out,
+                &out,
                 &problem,
                 kind.label(),
                 kind.keyword(),
                 input,
+                cancel,
             )?),
             Err(e @ ShapingError::DoesNotFit { .. }) => {
                 not_applicable.push((kind.label(), e.to_string()))
@@ -146,21 +152,32 @@ pub fn run(args: Args) -> CliResult {
         let t0 = Instant::now();
         let mut s = Settings::for_problem(&problem);
         s.mode = mode;
-        s.bfgs.max_iters = args.max_iters;
-        s.coarse_max_iters = args.max_iters;
-        s.newton.max_iters = s.newton.max_iters.min(args.max_iters);
-        let dir = args.out.join(sub);
-        ensure_dir(&dir)?;
-        // The same initial guess as `flex optimize`'s default (`--init auto`).
-        let start = initial_start(&problem, &s, "auto")?;
-        let r = run_optimizer(
+        if let Some(n) = args.max_iters {
+            s.bfgs.max_iters = n;
+            s.coarse_max_iters = n;
+            s.newton.max_iters = n;
+        }
+        let dir = out.subdir(sub)?;
+        // The same initial guesses as `flex optimize`'s default (`--init family`).
+        let start = initial_start(&problem, &mut s, "family")?;
+        // The checkpoints go to the staging directory: `compare` has no --resume, and an
+        // interrupted comparison writes nothing.
+        let (r, _) = run_optimizer(
             &problem,
             &s,
             start,
+            None,
             &dir,
             &format!("{} {}", problem.task.name, name),
-        )?;
-        let sim = simulate_result(&problem, &r)?;
+            cancel,
+        )
+        .map_err(|e| match e {
+            CliError::Interrupted(_) => {
+                CliError::Interrupted("interrupted; nothing was written".into())
+            }
+            e => e,
+        })?;
+        let sim = simulate_result(&problem, &r, cancel)?;
         write_one(&dir, &problem, &sim, Some((&problem, &r)))?;
         let stop = r
             .levels
@@ -262,14 +279,11 @@ pub fn run(args: Args) -> CliResult {
         }
     }
     let runs: Vec<(&str, &_)> = rows.iter().map(|r| (r.name, &r.sim.analysis)).collect();
-    let figure = strain_energy_overlay(
-        &args.out.join("strain_energy.svg"),
-        &problem.task.name,
-        &runs,
-    )?;
-    write_json(&args.out.join("compare.json"), &json)?;
-    write_atomic(&args.out.join("compare.md"), md.as_bytes())?;
+    let figure = strain_energy_overlay(&out.join("strain_energy.svg"), &problem.task.name, &runs)?;
+    write_json(&out.join("compare.json"), &json)?;
+    write_atomic(&out.join("compare.md"), md.as_bytes())?;
     figure.place()?;
+    out.commit(cancel)?;
     eprint!("{md}");
     Ok(())
 }

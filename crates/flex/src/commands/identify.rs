@@ -3,9 +3,10 @@
 //! them, and with `--free` the fit of the model's free parameters to the measured first
 //! frequency (thesis §4.2.3).
 
+use crate::cancel::Cancel;
 use crate::commands::SetArgs;
 use crate::error::{CliError, CliResult};
-use crate::output::{ensure_dir, write_atomic, write_json};
+use crate::output::{write_atomic, write_json, ResultDir};
 use crate::plot::experiment::slope_spectra;
 use crate::plot::Drawn;
 use flex_experiment::gauges::GaugeEstimator;
@@ -25,9 +26,12 @@ pub struct Args {
     /// The model whose parameters are fitted (TOML).
     #[arg(long)]
     pub model: PathBuf,
-    /// Output directory (created if needed).
+    /// Output directory (created if needed; replaced as a whole).
     #[arg(long)]
     pub out: PathBuf,
+    /// Replace an existing --out that is not a flex result.
+    #[arg(long)]
+    pub force: bool,
     /// Free parameters to fit, comma-separated: hinge.stiffness, hinge.inertia, hinge.radius,
     /// ei, mass_per_length, mass (prefix `<joint>.` when ambiguous). Without it the command
     /// only measures frequencies and damping and lists the model's frequencies beside them.
@@ -46,7 +50,7 @@ pub struct Args {
     pub overrides: SetArgs,
 }
 
-pub fn run(args: Args) -> CliResult {
+pub fn run(args: Args, cancel: &Cancel) -> CliResult {
     let desc = load_model_with(&args.model, &args.overrides.set)?;
     if args.gauges.len() != 2
         || args
@@ -121,12 +125,18 @@ pub fn run(args: Args) -> CliResult {
         args.gauges[0] * beam.length,
         args.gauges[1] * beam.length,
     )?;
+    let read = args
+        .data
+        .iter()
+        .map(|path| Ok((path, read_gauge_record(path)?)))
+        .collect::<CliResult<Vec<_>>>()?;
     let mut analyses = Vec::new();
-    for path in &args.data {
-        let rec = read_gauge_record(path)?;
-        let a = analyse_record(&rec, &est).map_err(|e| prefix(path, e))?;
+    for (path, rec) in &read {
+        cancel.check()?;
+        let a = analyse_record(rec, &est).map_err(|e| prefix(path, e))?;
         analyses.push(a);
     }
+    cancel.check()?;
     let records: Vec<serde_json::Value> = args
         .data
         .iter()
@@ -172,9 +182,9 @@ pub fn run(args: Args) -> CliResult {
     };
     let m = measure(&analyses)?;
     let model_hz = model_frequencies(&desc, &q_r)?;
-    ensure_dir(&args.out)?;
+    let out = ResultDir::create(&args.out, args.force, "identify")?;
     let mut figures = Drawn::default();
-    figures.add(args.out.join("psd.svg"), &slope_spectra(&spectra))?;
+    figures.add(out.join("psd.svg"), &slope_spectra(&spectra))?;
     let Some((id, identified, link_damping)) = id else {
         let summary = serde_json::json!({
             "model_file": args.model.display().to_string(),
@@ -185,8 +195,9 @@ pub fn run(args: Args) -> CliResult {
             "parameters": {},
             "records": records,
         });
-        write_json(&args.out.join("summary.json"), &summary)?;
+        write_json(&out.join("summary.json"), &summary)?;
         figures.place()?;
+        out.commit(cancel)?;
         println!(
             "measured frequencies {} Hz, damping ratio {:.4}; model {} Hz (no --free: nothing fitted)",
             list_hz(&m.measured_frequencies_hz),
@@ -213,7 +224,7 @@ pub fn run(args: Args) -> CliResult {
         id.damping_ratio
     );
     write_atomic(
-        &args.out.join("identified.toml"),
+        &out.join("identified.toml"),
         to_model_toml(&identified, &comment).as_bytes(),
     )?;
     let params: serde_json::Map<String, serde_json::Value> = id
@@ -237,8 +248,9 @@ pub fn run(args: Args) -> CliResult {
         "parameters": params,
         "records": records,
     });
-    write_json(&args.out.join("summary.json"), &summary)?;
+    write_json(&out.join("summary.json"), &summary)?;
     figures.place()?;
+    out.commit(cancel)?;
     println!(
         "measured first frequency {:.4} Hz, damping ratio {:.4}; model {:.4} → {:.4} Hz; {}",
         id.measured_frequencies_hz

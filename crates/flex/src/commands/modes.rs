@@ -1,9 +1,10 @@
 //! `flex modes MODEL [--at DEG,DEG,...] [--json] [--out DIR]`: natural frequencies, damping
 //! ratios and (with `--out`) mode shapes with the joints locked.
 
+use crate::cancel::Cancel;
 use crate::commands::SetArgs;
 use crate::error::{CliError, CliResult};
-use crate::output::{ensure_dir, write_atomic};
+use crate::output::{write_atomic, ResultDir};
 use crate::plot::{Axis, LineChart, Series, PALETTE};
 use flex_multibody::file::load_model_with;
 use flex_multibody::{GravityStiffness, Model, Modes};
@@ -36,11 +37,14 @@ pub struct Args {
     /// and modes.svg (the first mode shapes) into this directory (created if needed).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Replace an existing --out that is not a flex result.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// Runs `flex modes`: exit 2 ([`CliError::Input`]) for a broken model or a bad `--at`, exit 1
 /// ([`CliError::Failed`]) if the eigenproblem fails (e.g. the linearised arm buckles).
-pub fn run(args: Args) -> CliResult {
+pub fn run(args: Args, cancel: &Cancel) -> CliResult {
     let desc = load_model_with(&args.model, &args.overrides.set)?;
     let m = desc.joints.len();
     let at = args.at.unwrap_or_else(|| vec![0.0; m]);
@@ -86,8 +90,11 @@ pub fn run(args: Args) -> CliResult {
     let modes = model
         .natural_modes(&mut ws, &q, gravity)
         .map_err(|e| CliError::Failed(format!("{}: {e}", args.model.display())))?;
+    cancel.check()?;
     if let Some(dir) = &args.out {
-        write_shapes(dir, &model, &modes, &at)?;
+        let out = ResultDir::create(dir, args.force, "modes")?;
+        write_shapes(out.path(), &model, &modes, &at)?;
+        out.commit(cancel)?;
     }
     if args.json {
         let out = serde_json::json!({
@@ -179,7 +186,6 @@ fn write_shapes(dir: &Path, model: &Model, modes: &Modes, at: &[f64]) -> CliResu
     let bytes = w
         .into_inner()
         .map_err(|e| CliError::Failed(format!("{}: {e}", dir.display())))?;
-    ensure_dir(dir)?;
     write_atomic(&dir.join("modes.csv"), &bytes)?;
     crate::plot::save(
         &dir.join("modes.svg"),

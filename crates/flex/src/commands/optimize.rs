@@ -2,24 +2,24 @@
 //! (thesis ch. 3), with progress on stderr, atomic checkpoints, `--resume`, result files and the
 //! figures of thesis §3.4.
 
+use crate::cancel::Cancel;
 use crate::commands::SetArgs;
 use crate::error::{CliError, CliResult};
-use crate::output::{ensure_dir, write_json, write_knots, WriteTable};
+use crate::output::{write_json, write_knots, ResultDir, WriteTable};
 use crate::plot::trajectory::draw_figures;
 use crate::trajectory_out::{compute, failed, trajectory_table, Computed};
 use flex_multibody::file::overrides::Override;
 use flex_pmp::bfgs;
+use flex_pmp::driver::{Checkpoint, Control, Driver};
 use flex_pmp::input::{LineInput, SplineInput};
-use flex_pmp::optimize::{
-    optimize, polynomial_start_on_plateau, GradientKind, Mode, OptimizeResult, Settings, Start,
-};
+use flex_pmp::optimize::Progress;
+use flex_pmp::optimize::{GradientKind, Method, Mode, OptimizeResult, Settings, Start};
 use flex_pmp::problem::Problem;
 use flex_pmp::spline::SplineBasis;
+use flex_pmp::starts::{apply_choice, StartChoice, StartError, StartSettings};
 use flex_pmp::task::load_task_with;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
 use std::time::Instant;
 
 /// The options of `flex optimize`.
@@ -27,9 +27,12 @@ use std::time::Instant;
 pub struct Args {
     /// Task file (TOML).
     pub task: PathBuf,
-    /// Output directory (created if needed).
+    /// Output directory (created if needed; replaced as a whole).
     #[arg(long)]
     pub out: PathBuf,
+    /// Replace an existing --out that is not a flex result.
+    #[arg(long)]
+    pub force: bool,
     /// Interior knots of the final solution (default: the task's `knots`).
     #[arg(long)]
     pub knots: Option<usize>,
@@ -39,9 +42,22 @@ pub struct Args {
     /// `exact` (∫ ∂H/∂u φ_k dt) or `thesis` (Δt ∂H/∂u(t_k), eq. 3.24).
     #[arg(long, default_value = "exact", value_parser = ["exact", "thesis"])]
     pub gradient: String,
-    /// Iteration limit of each knot level (MAXITERS).
-    #[arg(long, default_value_t = 300)]
-    pub max_iters: usize,
+    /// The local method of the knot levels: `newton` (trust-region Newton with the exact
+    /// Hessian on levels of at most 256 unknowns, BFGS above) or `bfgs` (preconditioned BFGS on
+    /// every level, the thesis's method).
+    #[arg(long, default_value = "newton", value_parser = ["newton", "bfgs"])]
+    pub method: String,
+    /// Iteration limit of each knot level (default: 200 for Newton levels, 300 for BFGS).
+    #[arg(long)]
+    pub max_iters: Option<usize>,
+    /// Stop the last Newton level when a Newton step would lower J by less than this fraction
+    /// of J (at a positive-definite exact Hessian).
+    #[arg(long, default_value_t = flex_pmp::optimize::FINAL_DECREASE_TOL)]
+    pub decrease_tol: f64,
+    /// Threads for the first level's starts (default: one per core; the result does not depend
+    /// on it).
+    #[arg(long)]
+    pub threads: Option<usize>,
     /// Stop the last level when J falls by less than this fraction per iteration, on average
     /// over the last `--tol-window` iterations (the default: 0.1 % over 50).
     #[arg(long, default_value_t = flex_pmp::optimize::FINAL_TOL)]
@@ -69,29 +85,18 @@ pub struct Args {
     /// Continue from the checkpoint in this directory (written by an earlier run).
     #[arg(long)]
     pub resume: Option<PathBuf>,
-    /// Initial guess: `polynomial` (the quintic's accelerations, the symmetry broken by a small
-    /// elbow perturbation), `coupling-map` (the least-coupling path of the first two moving
+    /// Initial guess: `family` (the first level runs from the quintic, the Coupling Map's
+    /// least-coupling path and bumps of ±90° and ±180° on every moving joint, and the best
+    /// continues), `polynomial` (the quintic's accelerations, the symmetry broken by a small
+    /// perturbation), `coupling-map` (the least-coupling path of the first two moving
     /// joints' Coupling Map, with the quintic's speed along it, at rest at its corners), or
     /// `auto`: the Coupling Map for a symmetric task (a moving joint ends where it starts, so
     /// the straight line is a stationary point of J) with two or more moving joints in free
     /// mode, the polynomial otherwise.
-    #[arg(long, default_value = "auto", value_parser = ["auto", "polynomial", "coupling-map"])]
+    #[arg(long, default_value = "family", value_parser = ["family", "auto", "polynomial", "coupling-map"])]
     pub init: String,
     #[command(flatten)]
     pub overrides: SetArgs,
-}
-
-/// What the checkpoint holds: enough to restart the optimisation where it was.
-#[derive(serde::Serialize, serde::Deserialize)]
-struct Checkpoint {
-    task: String,
-    mode: Mode,
-    gradient: GradientKind,
-    final_knots: usize,
-    knots: usize,
-    values: Vec<f64>,
-    total_iterations: usize,
-    value: f64,
 }
 
 const CHECKPOINT: &str = "checkpoint.json";
@@ -119,8 +124,17 @@ fn settings(args: &Args, problem: &Problem) -> CliResult<Settings> {
             )));
         }
     }
-    if args.max_iters == 0 {
+    if args.max_iters == Some(0) {
         return Err(input_error("--max-iters: must be at least 1".into()));
+    }
+    if !(args.decrease_tol.is_finite() && args.decrease_tol >= 0.0) {
+        return Err(input_error(format!(
+            "--decrease-tol: must be a finite number ≥ 0, got {}",
+            args.decrease_tol
+        )));
+    }
+    if args.threads == Some(0) {
+        return Err(input_error("--threads: need at least 1".into()));
     }
     if args.lbfgs == Some(0) {
         return Err(input_error(
@@ -138,8 +152,14 @@ fn settings(args: &Args, problem: &Problem) -> CliResult<Settings> {
     } else {
         GradientKind::Exact
     };
+    s.method = if args.method == "bfgs" {
+        Method::Bfgs
+    } else {
+        Method::Newton
+    };
+    let bfgs_iters = args.max_iters.unwrap_or(300);
     s.bfgs = bfgs::Settings {
-        max_iters: args.max_iters,
+        max_iters: bfgs_iters,
         tol: args.tol,
         tol_window: args.tol_window,
         gtol: args.gtol,
@@ -149,9 +169,16 @@ fn settings(args: &Args, problem: &Problem) -> CliResult<Settings> {
     };
     s.refine = !args.no_refine;
     s.transfer_hessian = args.transfer_hessian;
-    s.coarse_max_iters = args.max_iters;
-    // `--max-iters` also bounds the trust-region Newton levels (never raising their own limit).
-    s.newton.max_iters = s.newton.max_iters.min(args.max_iters);
+    s.coarse_max_iters = bfgs_iters;
+    if let Some(n) = args.max_iters {
+        s.newton.max_iters = n;
+    }
+    s.newton.decrease_tol = args.decrease_tol;
+    s.threads = args.threads;
+    if args.init != "family" {
+        // The same narrowing `initial_start` makes, so that a resumed run's options match.
+        s.starts = StartSettings::polynomial_only();
+    }
     Ok(s)
 }
 
@@ -165,7 +192,8 @@ pub fn load_problem(
 ) -> CliResult<Problem> {
     let mut task = load_task_with(task, set)?;
     if let Some(n) = knots {
-        task.knots = n;
+        task.knots =
+            flex_pmp::task::check_knots(n).map_err(|m| input_error(format!("--knots: {m}")))?;
     }
     if constrained && task.moving_joints().is_empty() {
         return Err(input_error(format!(
@@ -180,123 +208,76 @@ pub fn load_problem(
     Ok(problem)
 }
 
-fn read_checkpoint(dir: &Path, problem: &Problem, s: &Settings) -> CliResult<Start> {
-    let path = dir.join(CHECKPOINT);
-    let text = std::fs::read_to_string(&path)
-        .map_err(|e| input_error(format!("{}: cannot read checkpoint: {e}", path.display())))?;
-    let c: Checkpoint = serde_json::from_str(&text)
-        .map_err(|e| input_error(format!("{}: not a flex checkpoint: {e}", path.display())))?;
-    let channels = if s.mode == Mode::Line {
-        1
-    } else {
-        problem.moving.len()
-    };
-    if c.task != problem.task.name || c.mode != s.mode || c.final_knots != s.knots {
-        return Err(input_error(format!(
-            "{}: checkpoint is for task `{}` ({:?}, {} knots), not `{}` ({:?}, {} knots)",
-            path.display(),
-            c.task,
-            c.mode,
-            c.final_knots,
-            problem.task.name,
-            s.mode,
-            s.knots
-        )));
-    }
-    if c.values.len() != c.knots * channels
-        || c.values.iter().any(|v| !v.is_finite())
-        || c.knots == 0
-    {
-        return Err(input_error(format!(
-            "{}: checkpoint values are damaged",
-            path.display()
-        )));
-    }
-    Ok(Start {
-        knots: c.knots,
-        values: c.values,
+/// The start `--init` asks for ([`flex_pmp::starts::apply_choice`]): None for the family or
+/// the polynomial (the optimiser makes those), the Coupling Map's path otherwise; `s`'s family
+/// is narrowed to the quintic unless `init` is `family`.
+pub fn initial_start(problem: &Problem, s: &mut Settings, init: &str) -> CliResult<Option<Start>> {
+    let choice = StartChoice::parse(init)
+        .ok_or_else(|| input_error(format!("--init: unknown start `{init}`")))?;
+    apply_choice(problem, s, choice).map_err(|e| match e {
+        StartError::NotApplicable(m) => input_error(format!("--init {init}: {m}")),
+        e => failed(&problem.task.path, e),
     })
 }
 
-/// Whether `--init auto` starts `problem` from the Coupling Map: free mode, at least two moving
-/// joints, and the task mirror-symmetric in one of them ([`flex_pmp::optimize::symmetric_joints`]: the straight line
-/// is a stationary point of J). The polynomial, with its small symmetry-breaking perturbation,
-/// then starts on the plateau around that point, which BFGS leaves slowly and at a
-/// path-dependent cost, while the least-coupling path starts off it (REMSPATIAL: J 3.0e-7 in
-/// 13–15 s against 4e-7–2e-6 in 15–18 s, docs/performance.md).
-pub fn auto_uses_coupling_map(problem: &Problem, s: &Settings) -> CliResult<bool> {
-    // The Coupling Map start needs two moving joints.
-    if problem.moving.len() < 2 {
-        return Ok(false);
-    }
-    polynomial_start_on_plateau(problem, s.mode, s.levels()[0])
-        .map_err(|e| failed(&problem.task.path, e))
-}
-
-/// The initial guess `--init` asks for: None for the polynomial (the optimiser's own).
-pub fn initial_start(problem: &Problem, s: &Settings, init: &str) -> CliResult<Option<Start>> {
-    match init {
-        "coupling-map" => Ok(Some(coupling_map_start(problem, s)?)),
-        "auto" if auto_uses_coupling_map(problem, s)? => Ok(Some(coupling_map_start(problem, s)?)),
-        _ => Ok(None),
-    }
-}
-
-/// The optimiser's first level started on the Coupling Map's least-coupling path
-/// ([`flex_coupling::least_coupling_start`], the least-coupling path planner).
-pub fn coupling_map_start(problem: &Problem, s: &Settings) -> CliResult<Start> {
-    if s.mode == Mode::Line {
-        return Err(input_error(
-            "--init coupling-map: the constrained mode has no path to plan".into(),
-        ));
-    }
-    if problem.moving.len() < 2 {
-        return Err(input_error(format!(
-            "--init coupling-map: {} moves fewer than two joints",
-            problem.task.path.display()
-        )));
-    }
-    let task = &problem.task;
-    let knots = s.levels()[0];
-    let basis = SplineBasis::new(task.duration, knots).map_err(|e| failed(&task.path, e))?;
-    let values = flex_coupling::least_coupling_start(
-        &problem.model,
-        &task.start,
-        &task.goal,
-        &problem.moving,
-        task.duration,
-        &basis.interior_knot_times(),
-    )
-    .map_err(|e| failed(&task.path, format!("coupling-map initial guess: {e}")))?;
-    Ok(Start { knots, values })
-}
-
 /// Runs `flex optimize`.
-pub fn run(args: Args) -> CliResult {
+pub fn run(args: Args, cancel: &Cancel) -> CliResult {
     let problem = load_problem(
         &args.task,
         &args.overrides.set,
         args.knots,
         args.constrained,
     )?;
-    let s = settings(&args, &problem)?;
+    let mut s = settings(&args, &problem)?;
     let start = match &args.resume {
-        Some(dir) => Some(read_checkpoint(dir, &problem, &s)?),
-        None => initial_start(&problem, &s, &args.init)?,
+        Some(_) => None,
+        None => initial_start(&problem, &mut s, &args.init)?,
     };
-    let init = if start.is_some() && args.resume.is_none() {
-        "coupling-map"
-    } else if args.resume.is_some() {
+    let init = if args.resume.is_some() {
         "checkpoint"
+    } else if start.is_some() {
+        "coupling-map"
+    } else if args.init == "family" {
+        "family"
     } else {
         "polynomial"
     };
-    ensure_dir(&args.out)?;
+    let out = ResultDir::create(&args.out, args.force, "optimize")?;
+    cancel.check()?;
     let started = Instant::now();
-    let result = run_optimizer(&problem, &s, start, &args.out, &problem.task.name)?;
-    let wall = started.elapsed().as_secs_f64();
-    let final_sim = simulate_result(&problem, &result)?;
-    write_results(&args, &problem, &s, &result, &final_sim, wall, init)?;
+    let resume = match &args.resume {
+        Some(dir) => {
+            let path = dir.join(CHECKPOINT);
+            Some((
+                Checkpoint::read(&path).map_err(|e| input_error(e.to_string()))?,
+                path,
+            ))
+        }
+        None => None,
+    };
+    let (result, elapsed) = run_optimizer(
+        &problem,
+        &s,
+        start,
+        resume,
+        out.live_dir()?,
+        &problem.task.name,
+        cancel,
+    )?;
+    let wall = elapsed.max(started.elapsed().as_secs_f64());
+    let final_sim = simulate_result(&problem, &result, cancel)?;
+    write_results(
+        out.path(),
+        &args,
+        &problem,
+        &s,
+        &result,
+        &final_sim,
+        wall,
+        init,
+    )?;
+    out.carry_over(CHECKPOINT)?;
+    out.commit(cancel)?;
     let c = &result.cost;
     eprintln!(
         "{}: J {:.6e} (final {:.3e}, strain {:.3e}, inputs {:.3e}); {} iterations, {} evaluations, {:.1} s; {}",
@@ -314,22 +295,22 @@ pub fn run(args: Args) -> CliResult {
     Ok(())
 }
 
-/// Runs the optimiser with a progress bar, checkpoints into `dir`, and Ctrl-C handling: on an
-/// interrupt the checkpoint is written and the command fails with a message saying how to resume.
+/// Runs the optimiser ([`flex_pmp::driver::Driver`]) with a progress bar, checkpoints into
+/// `dir`, and Ctrl-C handling through `cancel`: on an interrupt the checkpoint is written and
+/// the command fails ([`CliError::Interrupted`]) with a message saying how to resume. With
+/// `resume`, continues the run that wrote that checkpoint (exit 2 if it was another task,
+/// model or set of options). Returns the result and the run's wall time (s, the resumed run's
+/// included).
 pub fn run_optimizer(
     problem: &Problem,
     s: &Settings,
     start: Option<Start>,
+    resume: Option<(Checkpoint, PathBuf)>,
     dir: &Path,
     label: &str,
-) -> CliResult<OptimizeResult> {
-    let interrupted = Arc::new(AtomicBool::new(false));
-    {
-        let flag = interrupted.clone();
-        // A second handler cannot be installed (flex compare runs two optimisations): the
-        // first one's flag then stays in charge, which is what we want.
-        let _ = ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst));
-    }
+    cancel: &Cancel,
+) -> CliResult<(OptimizeResult, f64)> {
+    cancel.check()?;
     let bar = ProgressBar::new_spinner();
     bar.set_style(
         ProgressStyle::with_template("{spinner} {elapsed_precise} {msg}")
@@ -338,10 +319,20 @@ pub fn run_optimizer(
     let hidden = bar.is_hidden();
     let started = Instant::now();
     let checkpoint_path = dir.join(CHECKPOINT);
-    let mut checkpoint_error: Option<CliError> = None;
-    let result = optimize(problem, s, start, |p| {
+    let driver = match resume {
+        Some((c, path)) => {
+            Driver::resume(problem, s.clone(), c, &path).map_err(|e| input_error(e.to_string()))?
+        }
+        None => Driver::new(problem, s.clone(), start),
+    };
+    let progress = |p: &Progress| {
+        let start = if p.level == 0 && p.starts > 1 {
+            format!(" start {}/{}", p.start + 1, p.starts)
+        } else {
+            String::new()
+        };
         let msg = format!(
-            "{label}: level {}/{} ({} knots) iteration {} J {:.6e} |∇J| {:.2e} evaluations {}",
+            "{label}: level {}/{} ({} knots){start} iteration {} J {:.6e} |∇J| {:.2e} evaluations {}",
             p.level + 1,
             p.levels,
             p.knots,
@@ -355,57 +346,43 @@ pub fn run_optimizer(
         }
         bar.set_message(msg);
         bar.tick();
-        let stop = interrupted.load(Ordering::SeqCst);
-        if p.iteration % CHECKPOINT_EVERY == 0 || stop {
-            let c = Checkpoint {
-                task: problem.task.name.clone(),
-                mode: s.mode,
-                gradient: s.gradient,
-                final_knots: s.knots,
-                knots: p.knots,
-                values: p.x.to_vec(),
-                total_iterations: p.total_iterations,
-                value: p.value,
-            };
-            if let Err(e) = serde_json::to_value(&c)
-                .map_err(|e| CliError::Failed(e.to_string()))
-                .and_then(|v| write_json(&checkpoint_path, &v))
-            {
-                checkpoint_error = Some(e);
-                return false;
-            }
-        }
-        !stop
-    })
-    .map_err(|e| failed(&problem.task.path, e))?;
+        Control::Continue
+    };
+    let outcome = driver
+        .observe(progress)
+        .checkpoint(&checkpoint_path, CHECKPOINT_EVERY)
+        .cancel(cancel.flag().clone())
+        .run()
+        .map_err(|e| failed(&problem.task.path, e))?;
     bar.finish_and_clear();
-    if let Some(e) = checkpoint_error {
-        return Err(e);
-    }
-    if interrupted.load(Ordering::SeqCst) {
-        return Err(CliError::Failed(format!(
+    if cancel.is_set() || outcome.interrupted {
+        return Err(CliError::Interrupted(format!(
             "interrupted; the checkpoint is in {} — continue with --resume {}",
             checkpoint_path.display(),
             dir.display()
         )));
     }
-    Ok(result)
+    Ok((outcome.result, outcome.elapsed_s))
 }
 
 /// Simulates the optimiser's final inputs for the output files.
-pub fn simulate_result(problem: &Problem, r: &OptimizeResult) -> CliResult<Computed> {
+pub fn simulate_result(
+    problem: &Problem,
+    r: &OptimizeResult,
+    cancel: &Cancel,
+) -> CliResult<Computed> {
     let basis = SplineBasis::new(problem.task.duration, r.knots)
         .map_err(|e| failed(&problem.task.path, e))?;
     match r.mode {
         Mode::Free => {
             let input = SplineInput::new(problem, basis, &r.values)
                 .map_err(|e| failed(&problem.task.path, e))?;
-            compute(problem, &input, 1001)
+            compute(problem, &input, 1001, cancel)
         }
         Mode::Line => {
             let input = LineInput::new(problem, basis, &r.values)
                 .map_err(|e| failed(&problem.task.path, e))?;
-            compute(problem, &input, 1001)
+            compute(problem, &input, 1001, cancel)
         }
     }
 }
@@ -429,7 +406,9 @@ pub fn joint_knot_values(problem: &Problem, r: &OptimizeResult) -> Vec<f64> {
     }
 }
 
+#[allow(clippy::too_many_arguments)]
 fn write_results(
+    dir: &Path,
     args: &Args,
     problem: &Problem,
     s: &Settings,
@@ -438,7 +417,6 @@ fn write_results(
     wall: f64,
     init: &str,
 ) -> CliResult {
-    let dir = &args.out;
     let table = trajectory_table(problem, &sim.analysis)?;
     let mut task = problem.task.clone();
     task.knots = r.knots;
@@ -461,14 +439,34 @@ fn write_results(
         "converged": r.converged,
         "gradient_norm": r.gradient_norm,
         "knots": r.knots,
-        "levels": r.levels.iter().map(|l| serde_json::json!({
-            "knots": l.knots,
-            "total": l.cost.total,
-            "strain": l.cost.strain,
-            "iterations": l.iterations,
-            "evaluations": l.evaluations,
-            "stop": format!("{:?}", l.stop),
+        "method": if s.method == Method::Bfgs { "bfgs" } else { "newton" },
+        "stop": r.stop,
+        "starts": r.starts.iter().map(|st| serde_json::json!({
+            "start": st.kind.label(),
+            "initial_total": st.initial_cost,
+            "total": st.cost.total,
+            "strain": st.cost.strain,
+            "iterations": st.iterations,
+            "stop": st.stop,
         })).collect::<Vec<_>>(),
+        "chosen_start": r.starts.get(r.chosen_start).map_or_else(|| "given".into(), |st| st.kind.label()),
+        "levels": r.levels.iter().map(|l| {
+            let mut v = serde_json::json!({
+                "knots": l.knots,
+                "method": l.method,
+                "total": l.cost.total,
+                "strain": l.cost.strain,
+                "iterations": l.iterations,
+                "evaluations": l.evaluations,
+                "stop": l.stop,
+                "gradient_norm": l.gradient_norm,
+            });
+            // Only where defined (a Newton level ending at a positive-definite Hessian).
+            if let Some(d) = l.predicted_decrease {
+                v["predicted_decrease"] = d.into();
+            }
+            v
+        }).collect::<Vec<_>>(),
         "max_strain_energy": sim.analysis.max_strain_energy,
         "energy_check_max_rel_error": sim.analysis.energy_check_max_rel_error,
     });

@@ -11,6 +11,7 @@
 //! optimises with 15 knots and 5 iterations per level (for tests of the report itself; its
 //! optimal rows are far from optimal).
 
+use crate::cancel::Cancel;
 use crate::error::{CliError, CliResult};
 use crate::output::{ensure_dir, write_atomic};
 use crate::report::{self, Block, Figure};
@@ -366,7 +367,7 @@ fn run_stage(steps: &[&Step], jobs: usize, logs: &Path) -> CliResult<Vec<Outcome
 }
 
 /// Runs `flex reproduce`.
-pub fn run(args: Args) -> CliResult {
+pub fn run(args: Args, cancel: &Cancel) -> CliResult {
     let jobs = args
         .jobs
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
@@ -394,6 +395,8 @@ pub fn run(args: Args) -> CliResult {
         }
     }
     let wall = started.elapsed().as_secs_f64();
+    // Ctrl-C reached the runs too (one process group): no report of half the runs.
+    cancel.check()?;
     let outcomes: Vec<Outcome> = outcomes
         .into_iter()
         .map(|o| o.unwrap_or_else(|| Err("not run".into())))

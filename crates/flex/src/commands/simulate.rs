@@ -3,12 +3,14 @@
 //! eq. (4.1), the quintic shaped by a ZV, ZVD or EI shaper, or a knot file's splines, and writes
 //! the trajectory, its costs and two figures.
 
+use crate::cancel::Cancel;
 use crate::commands::SetArgs;
 use crate::error::{CliError, CliResult};
-use crate::output::{ensure_dir, write_json, WriteTable};
+use crate::output::{write_json, ResultDir, WriteTable};
 use crate::plot::trajectory::simulation_figures;
 use crate::trajectory_out::{compute, failed, trajectory_table, Computed};
 use flex_pmp::formats::knots::read_knots;
+use flex_pmp::formats::trajectory::MAX_SAMPLES;
 use flex_pmp::input::{QuinticInput, SplineInput};
 use flex_pmp::problem::Problem;
 use flex_pmp::shaping::{ShaperKind, ShapingDesign, ShapingError};
@@ -32,10 +34,13 @@ pub struct Args {
     /// (`t,<joint>,...` at the task's N interior knots, rad/s²).
     #[arg(long)]
     pub trajectory: String,
-    /// Output directory (created if needed).
+    /// Output directory (created if needed; replaced as a whole).
     #[arg(long)]
     pub out: PathBuf,
-    /// Rows of trajectory.csv, uniformly spaced over [0, T] (≥ 2).
+    /// Replace an existing --out that is not a flex result.
+    #[arg(long)]
+    pub force: bool,
+    /// Rows of trajectory.csv, uniformly spaced over [0, T] (2 to 100 000).
     #[arg(long, default_value_t = 1001)]
     pub samples: usize,
     /// Interior knots of the knot file (default: the task's `knots`), e.g. 31 for the
@@ -48,17 +53,21 @@ pub struct Args {
 
 /// Runs `flex simulate`: exit 2 ([`CliError::Input`]) for a bad task, knot file or option, exit 1
 /// ([`CliError::Failed`]) if the integration fails; nothing is written unless everything worked.
-pub fn run(args: Args) -> CliResult {
+pub fn run(args: Args, cancel: &Cancel) -> CliResult {
     if args.samples < 2 {
         return Err(CliError::Input(format!(
             "--samples: need at least 2 rows (t = 0 and t = T), got {}",
             args.samples
         )));
     }
-    if args.knots == Some(0) {
-        return Err(CliError::Input(
-            "--knots: need at least 1 interior knot".into(),
-        ));
+    if args.samples > MAX_SAMPLES {
+        return Err(CliError::Input(format!(
+            "--samples: at most {MAX_SAMPLES} rows, got {}",
+            args.samples
+        )));
+    }
+    if let Some(n) = args.knots {
+        flex_pmp::task::check_knots(n).map_err(|m| CliError::Input(format!("--knots: {m}")))?;
     }
     let mut task = load_task_with(&args.task, &args.overrides.set)?;
     if let Some(n) = args.knots {
@@ -82,6 +91,7 @@ pub fn run(args: Args) -> CliResult {
     } else {
         Some(read_knots(Path::new(&args.trajectory), &task)?)
     };
+    let out = ResultDir::create(&args.out, args.force, "simulate")?;
     let problem = Problem::new(task).map_err(|e| failed(&args.task, e))?;
     if let Some(w) = integration_warning(&problem) {
         eprintln!("warning: {}: {w}", problem.task.model_path.display());
@@ -91,7 +101,7 @@ pub fn run(args: Args) -> CliResult {
     let result = match (&knots, shaper) {
         (None, None) => {
             let input = QuinticInput::new(&problem).map_err(|e| failed(&args.task, e))?;
-            compute(&problem, &input, args.samples)?
+            compute(&problem, &input, args.samples, cancel)?
         }
         (None, Some(kind)) => {
             let shaping_error = |e: ShapingError| match e {
@@ -102,7 +112,7 @@ pub fn run(args: Args) -> CliResult {
             };
             let design = ShapingDesign::for_problem(&problem).map_err(shaping_error)?;
             let input = design.input(&problem, kind).map_err(shaping_error)?;
-            let result = compute(&problem, &input, args.samples)?;
+            let result = compute(&problem, &input, args.samples, cancel)?;
             shaping = Some(serde_json::json!({
                 "design": design,
                 "impulses": input.shaper().impulses(),
@@ -115,11 +125,12 @@ pub fn run(args: Args) -> CliResult {
                 .map_err(|e| failed(&args.task, e))?;
             let input = SplineInput::new(&problem, basis, values)
                 .map_err(|e| CliError::Input(format!("{}: {e}", args.trajectory)))?;
-            compute(&problem, &input, args.samples)?
+            compute(&problem, &input, args.samples, cancel)?
         }
     };
     let wall = started.elapsed().as_secs_f64();
-    write_results(&args, &problem, &result, shaping, wall)?;
+    write_results(&out, &args, &problem, &result, shaping, wall)?;
+    out.commit(cancel)?;
     let c = &result.analysis.costs;
     eprintln!(
         "{} along {}: cost final {:.6e}, strain {:.6e}, inputs {:.6e}, total {:.6e}",
@@ -168,8 +179,10 @@ fn summary(args: &Args, problem: &Problem, result: &Computed, wall: f64) -> serd
     })
 }
 
-/// Writes the files; `shaping` (the shaper's design and impulses) goes into summary.json.
+/// Writes the files into `out`; `shaping` (the shaper's design and impulses) goes into
+/// summary.json.
 fn write_results(
+    out: &ResultDir,
     args: &Args,
     problem: &Problem,
     result: &Computed,
@@ -198,8 +211,7 @@ fn write_results(
         json["shaping"] = s;
     }
 
-    let dir = &args.out;
-    ensure_dir(dir)?;
+    let dir = out.path();
     let figures = simulation_figures(dir, problem, a, &args.trajectory)?;
     table.write(&dir.join("trajectory.csv"))?;
     write_json(&dir.join("summary.json"), &json)?;
