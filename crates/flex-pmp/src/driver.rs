@@ -179,10 +179,12 @@ struct Tracker {
     finished: Vec<FinishedStart>,
     chosen: Option<(Vec<StartResult>, usize)>,
     levels: Vec<LevelResult>,
-    /// The last iteration: level, knots, values, iterations at that level, J, run counters,
-    /// and the number of starts.
-    last: Option<(usize, usize, Vec<f64>, usize, f64, usize, usize, usize)>,
+    last: Option<LastIteration>,
 }
+
+/// The last iteration seen: level, knots, values, iterations at that level, J, the run's
+/// iteration and evaluation counters, and the number of starts.
+type LastIteration = (usize, usize, Vec<f64>, usize, f64, usize, usize, usize);
 
 impl Tracker {
     fn resume(&self) -> Option<(Resume, f64)> {

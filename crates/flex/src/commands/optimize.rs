@@ -341,7 +341,7 @@ pub fn run_optimizer(
             p.gradient_norm,
             p.evaluations
         );
-        if hidden && p.iteration % 10 == 0 {
+        if hidden && p.iteration.is_multiple_of(10) {
             eprintln!("[{:>7.1} s] {msg}", started.elapsed().as_secs_f64());
         }
         bar.set_message(msg);
