@@ -602,6 +602,9 @@ fn run_level(
                 ls.tol_window = w;
             }
         }
+        // The inverse Hessian the level starts from (the last Newton level's exact one,
+        // prolonged), kept for the convergence test below.
+        let h_start = if ctx.last { hinv.clone() } else { None };
         let out = bfgs::minimize_from(&mut ev, x, hinv, &ls, |r| {
             report(r.iteration, r.evaluations, r.value, r.gradient_norm, r.x)
         })
@@ -609,23 +612,28 @@ fn run_level(
         let cost = ev.costs_at(&out.x)?;
         let gnorm = out.gradient.iter().map(|g| g * g).sum::<f64>().sqrt();
         // ½ gᵀHg/J with BFGS's final inverse-Hessian approximation.
-        let predicted_decrease = out.inverse_hessian.as_ref().map(|h| {
+        let relative_decrease = |h: &[f64]| {
             let n = out.gradient.len();
             let g = &out.gradient;
             let ghg: f64 = (0..n)
                 .map(|i| g[i] * (0..n).map(|j| h[i * n + j] * g[j]).sum::<f64>())
                 .sum();
             0.5 * ghg / cost.total.abs().max(f64::MIN_POSITIVE)
-        });
+        };
+        let mut predicted_decrease = out.inverse_hessian.as_deref().map(relative_decrease);
         let mut stop = LevelStop::from(out.stop);
-        // A line search that failed at J's noise where the model predicts no worthwhile
-        // decrease has found the minimum to J's accuracy.
-        if ctx.last
-            && stop == LevelStop::LineSearchFailed
-            && settings.bfgs_decrease_tol > 0.0
-            && predicted_decrease.is_some_and(|d| d <= settings.bfgs_decrease_tol)
-        {
-            stop = LevelStop::Converged;
+        if ctx.last && stop == LevelStop::LineSearchFailed && settings.bfgs_decrease_tol > 0.0 {
+            // A line search that failed at J's noise where the model predicts no worthwhile
+            // decrease has found the minimum to J's accuracy. After the failure BFGS has
+            // restarted from its preconditioner, a poor model; the exact Hessian the level
+            // started from (the last Newton level's at its minimum, prolonged: positive
+            // definite) is the better one, and its prediction is the one recorded.
+            if let Some(h) = h_start.as_deref() {
+                predicted_decrease = Some(relative_decrease(h));
+            }
+            if predicted_decrease.is_some_and(|d| d <= settings.bfgs_decrease_tol) {
+                stop = LevelStop::Converged;
+            }
         }
         Ok(LevelOutcome {
             result: LevelResult {

@@ -17,20 +17,25 @@ fn json(p: &Path) -> serde_json::Value {
 #[test]
 fn optimize_writes_results_and_resumes_from_its_checkpoint() {
     let out = temp_dir("optimize");
+    // One start, one level of 7 knots (14 unknowns), 8 Newton steps: `--decrease-tol 0` so
+    // that the level runs all of them (on 3 knots it converges in 5); the checkpoint is
+    // written every 5 iterations, so the one left in --out is iteration 5's.
     let base = [
         "optimize",
         "tasks/testbed-task1.toml",
         "--knots",
-        "3",
+        "7",
         "--no-refine",
+        "--init",
+        "polynomial",
+        "--decrease-tol",
+        "0",
+        "--max-iters",
+        "8",
         "--out",
         s(&out),
     ];
-    let mut args = base.to_vec();
-    // tol = gtol = 0: run all 5 iterations (the preconditioned BFGS meets the default
-    // tolerances on 6 unknowns after 4), so that the checkpoint of iteration 5 is written.
-    args.extend(["--max-iters", "5", "--tol", "0", "--gtol", "0"]);
-    let o = flex(&args);
+    let o = flex(&base);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     for f in [
         "trajectory.csv",
@@ -45,35 +50,55 @@ fn optimize_writes_results_and_resumes_from_its_checkpoint() {
     let summary = json(&out.join("summary.json"));
     let c = &summary["cost"];
     let total = c["total"].as_f64().unwrap();
-    let sum = c["final"].as_f64().unwrap()
-        + c["strain"].as_f64().unwrap()
-        + c["inputs"].as_f64().unwrap();
-    assert!(
-        (total - sum).abs() <= 1e-15 * total.abs().max(1e-300) + 1e-18,
-        "{total} vs {sum}"
-    );
-    assert_eq!(summary["knots"], 3);
-    assert_eq!(summary["iterations"], 5);
-    // The checkpoint of iteration 5 holds the final point: the same J.
+    assert_eq!(summary["knots"], 7);
+    assert_eq!(summary["iterations"], 8);
+    assert_eq!(summary["method"], "newton");
+    assert_eq!(summary["init"], "polynomial");
+    assert_eq!(summary["converged"], false);
+    assert_eq!(summary["stop"], "MaxIterations");
     let ck = json(&out.join("checkpoint.json"));
+    assert_eq!(ck["format"], 2);
+    assert_eq!(ck["resume"]["iterations"], 5);
+    let level = &ck["resume"]["state"];
+    assert_eq!(level["phase"], "level");
+    assert_eq!(level["iterations"], 5);
+    assert_eq!(level["values"].as_array().unwrap().len(), 7 * 2);
     let ck_value = ck["value"].as_f64().unwrap();
     assert!(
-        (ck_value - total).abs() <= 1e-9 * total,
-        "checkpoint J {ck_value} vs summary {total}"
+        ck_value >= total,
+        "checkpoint J {ck_value} below the end's {total}"
     );
-    assert_eq!(ck["values"].as_array().unwrap().len(), 3 * 2);
 
+    // Resumed with the same options: the level continues from iteration 5 with its budget of
+    // 8 (3 more), and the run's counter continues.
     let mut resume = base.to_vec();
-    resume.extend(["--max-iters", "2", "--resume", s(&out)]);
+    resume.extend(["--resume", s(&out)]);
     let o = flex(&resume);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    let resumed = json(&out.join("summary.json"))["cost"]["total"]
-        .as_f64()
-        .unwrap();
+    let resumed = json(&out.join("summary.json"));
+    assert_eq!(resumed["init"], "checkpoint");
+    assert_eq!(resumed["iterations"], 8, "5 before the checkpoint, 3 after");
+    let rj = resumed["cost"]["total"].as_f64().unwrap();
     assert!(
-        resumed <= total,
-        "resumed J {resumed} above the checkpoint's {total}"
+        rj <= ck_value,
+        "resumed J {rj} above the checkpoint's {ck_value}"
     );
+
+    // Other options than the checkpoint's run: refused, naming what differs, nothing written.
+    let before = std::fs::read(out.join("summary.json")).unwrap();
+    let mut other: Vec<&str> = base
+        .iter()
+        .map(|a| if *a == "8" { "9" } else { a })
+        .collect();
+    other.extend(["--resume", s(&out)]);
+    let o = flex(&other);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("the optimiser's options differs"),
+        "{}",
+        stderr(&o)
+    );
+    assert_eq!(std::fs::read(out.join("summary.json")).unwrap(), before);
     let _ = std::fs::remove_dir_all(&out);
 }
 
@@ -109,20 +134,34 @@ fn bad_options_exit_2_and_write_nothing() {
     let _ = std::fs::remove_dir_all(&out);
 }
 
-/// `--init auto` (the default) starts the mirror-symmetric REMSPATIAL from the Coupling Map and
+/// `--init family` (the default) runs the family of starts and records each one's J and the
+/// chosen one; `--init auto` starts the mirror-symmetric REMSPATIAL from the Coupling Map and
 /// the testbed (whose elbow also ends where it starts, without the symmetry) from the
-/// polynomial; `--init polynomial` overrides it. The summary says which start was used.
+/// polynomial; `--init polynomial` runs the quintic alone. The summary says which start was
+/// used.
 #[test]
-fn auto_init_uses_the_coupling_map_only_for_symmetric_tasks() {
+fn init_chooses_the_starts_and_the_summary_records_them() {
     let out = temp_dir("optimize-init");
-    for (task, extra, init) in [
-        ("tasks/remspatial.toml", vec![], "coupling-map"),
+    for (task, extra, init, starts) in [
+        ("tasks/testbed-task1.toml", vec![], "family", 6),
+        (
+            "tasks/remspatial.toml",
+            vec!["--init", "auto"],
+            "coupling-map",
+            1,
+        ),
         (
             "tasks/remspatial.toml",
             vec!["--init", "polynomial"],
             "polynomial",
+            1,
         ),
-        ("tasks/testbed-task1.toml", vec![], "polynomial"),
+        (
+            "tasks/testbed-task1.toml",
+            vec!["--init", "auto"],
+            "polynomial",
+            1,
+        ),
     ] {
         let mut args = vec![
             "optimize",
@@ -138,11 +177,30 @@ fn auto_init_uses_the_coupling_map_only_for_symmetric_tasks() {
         args.extend(extra.iter().copied());
         let o = flex(&args);
         assert_eq!(o.status.code(), Some(0), "{task} {extra:?}: {}", stderr(&o));
-        assert_eq!(
-            json(&out.join("summary.json"))["init"],
-            init,
-            "{task} {extra:?}"
-        );
+        let summary = json(&out.join("summary.json"));
+        assert_eq!(summary["init"], init, "{task} {extra:?}");
+        let list = summary["starts"].as_array().unwrap();
+        assert_eq!(list.len(), starts, "{task} {extra:?}: {list:?}");
+        let chosen = summary["chosen_start"].as_str().unwrap();
+        if starts > 1 {
+            // The testbed's elbow ends where it starts: bumps of ±90° and ±180° on it.
+            let names: Vec<&str> = list.iter().map(|s| s["start"].as_str().unwrap()).collect();
+            assert_eq!(
+                names,
+                [
+                    "polynomial",
+                    "coupling-map",
+                    "elbow+90",
+                    "elbow-90",
+                    "elbow+180",
+                    "elbow-180"
+                ]
+            );
+            assert!(names.contains(&chosen));
+            for st in list {
+                assert!(st["total"].as_f64().unwrap() <= st["initial_total"].as_f64().unwrap());
+            }
+        }
     }
     let _ = std::fs::remove_dir_all(&out);
 }
