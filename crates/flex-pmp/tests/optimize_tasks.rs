@@ -1,6 +1,7 @@
-//! The thesis's qualitative results from full optimisations of the benchmark tasks. They take
-//! minutes each (docs/results.md), so they are `#[ignore]`d: run them with
-//! `cargo test --release -p flex-pmp --test optimize_tasks -- --ignored`.
+//! The thesis's qualitative results from full optimisations of the benchmark tasks, and the
+//! optimum the default pipeline must reach: within 2 % of the best J known for the same
+//! objective. They take a minute or more each (docs/results.md), so they are `#[ignore]`d: run
+//! them with `cargo test --release -p flex-pmp --test optimize_tasks -- --ignored`.
 
 use flex_cvode::Integrator;
 use flex_pmp::input::{QuinticInput, SplineInput};
@@ -10,6 +11,46 @@ use flex_pmp::simulate::{costs, integrator_options, simulate};
 use flex_pmp::spline::SplineBasis;
 use flex_pmp::task::load_task;
 use std::path::PathBuf;
+
+/// The best J known for each task's objective (same model, same clamped-spline inputs on the
+/// task's knots): optima of an independent direct-collocation NLP solved by IPOPT with the
+/// exact Hessian, whose knot values re-simulated by `flex simulate` (CVODE at rtol 1e-11) give
+/// these values (docs/results.md).
+const BEST_KNOWN: [(&str, f64); 3] = [
+    ("testbed-task1", 2.75064e-7),
+    ("testbed-task2", 1.13576e-7),
+    ("remspatial", 1.89880e-7),
+];
+
+/// The default pipeline's J may exceed the best known by this factor (the bound).
+const WITHIN: f64 = 1.02;
+
+fn best_known(name: &str) -> f64 {
+    BEST_KNOWN.iter().find(|(n, _)| *n == name).unwrap().1
+}
+
+/// The optimum of the default pipeline: converged on a first-order test, and within
+/// [`WITHIN`] of the best known J.
+fn check_optimum(name: &str, r: &OptimizeResult) {
+    let best = best_known(name);
+    eprintln!(
+        "{name}: J {:.6e} = {:.4} x best known; converged {} ({:?}); |grad J| {:.3e}; {} iterations",
+        r.cost.total,
+        r.cost.total / best,
+        r.converged,
+        r.stop,
+        r.gradient_norm,
+        r.iterations
+    );
+    assert!(r.converged, "{name}: stopped on {:?}", r.stop);
+    assert!(r.cost.total.is_finite() && r.gradient_norm.is_finite());
+    assert!(
+        r.cost.total <= WITHIN * best,
+        "{name}: J {:.6e} is {:.3} x the best known {best:.6e}",
+        r.cost.total,
+        r.cost.total / best
+    );
+}
 
 fn problem(name: &str) -> Problem {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -38,7 +79,9 @@ fn testbed_optimal_beats_constrained_beats_polynomial() {
         let p = problem(name);
         let poly = polynomial(&p);
         let line = run(&p, Mode::Line).cost;
-        let free = run(&p, Mode::Free).cost;
+        let r = run(&p, Mode::Free);
+        check_optimum(name, &r);
+        let free = r.cost;
         eprintln!("{name}: polynomial {poly:?}\n constrained {line:?}\n optimal {free:?}");
         assert!(
             free.strain < line.strain && line.strain < poly.strain,
@@ -47,11 +90,6 @@ fn testbed_optimal_beats_constrained_beats_polynomial() {
         assert!(
             free.total < line.total && line.total < poly.total,
             "{name}: total order"
-        );
-        assert!(
-            poly.strain >= 50.0 * free.strain,
-            "{name}: strain ratio {}",
-            poly.strain / free.strain
         );
     }
 }
@@ -62,11 +100,8 @@ fn remspatial_rolls_the_elbow_before_slewing() {
     let p = problem("remspatial");
     let poly = polynomial(&p);
     let r = run(&p, Mode::Free);
-    assert!(
-        poly.strain >= 100.0 * r.cost.strain,
-        "strain ratio {}",
-        poly.strain / r.cost.strain
-    );
+    check_optimum("remspatial", &r);
+    assert!(r.cost.strain < poly.strain && r.cost.total < poly.total);
     let basis = SplineBasis::new(p.task.duration, r.knots).unwrap();
     let input = SplineInput::new(&p, basis, &r.values).unwrap();
     let mut integ = Integrator::new(p.model.n_state(), integrator_options(&p)).unwrap();
