@@ -51,7 +51,11 @@ fn the_result_does_not_depend_on_the_thread_count() {
     let p = problem(15);
     let one = run(&p, settings(&p, 1));
     let two = run(&p, settings(&p, 2));
-    assert!(one.starts.len() >= 4, "a family of starts: {:?}", one.starts);
+    assert!(
+        one.starts.len() >= 4,
+        "a family of starts: {:?}",
+        one.starts
+    );
     assert_eq!(one.chosen_start, two.chosen_start);
     assert_eq!(one.cost.total.to_bits(), two.cost.total.to_bits());
     assert_eq!(one.values, two.values);
@@ -101,7 +105,14 @@ fn a_stopped_run_resumes_from_its_checkpoint() {
         panic!("expected a checkpoint on a level: {:?}", c.resume.state);
     };
     assert_eq!((*level, *iterations), (1, 2));
-    assert_eq!(c.value, stopped.result.cost.total);
+    // The result's costs are evaluated again at the same point: equal to round-off.
+    let rel = (c.value - stopped.result.cost.total).abs() / c.value;
+    assert!(
+        rel <= 1e-12,
+        "checkpoint J {} vs result {}",
+        c.value,
+        stopped.result.cost.total
+    );
 
     let resumed = Driver::resume(&p, settings(&p, 2), c.clone(), &path)
         .unwrap()
@@ -138,7 +149,10 @@ fn a_checkpoint_refuses_another_run() {
         .cancel(cancel)
         .run()
         .unwrap();
-    assert!(out.interrupted, "a set flag stops the run at its first iteration");
+    assert!(
+        out.interrupted,
+        "a set flag stops the run at its first iteration"
+    );
     let c = Checkpoint::read(&path).unwrap();
 
     let mut other = settings(&p, 1);

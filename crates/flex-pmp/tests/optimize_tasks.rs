@@ -22,7 +22,8 @@ const BEST_KNOWN: [(&str, f64); 3] = [
     ("remspatial", 1.89880e-7),
 ];
 
-/// The default pipeline's J may exceed the best known by this factor (the bound).
+/// The default pipeline's J may exceed the best known by this factor (2 %, the optimiser's
+/// accuracy target, docs/results.md).
 const WITHIN: f64 = 1.02;
 
 fn best_known(name: &str) -> f64 {

@@ -353,7 +353,9 @@ fn a_run_replaces_the_whole_result_directory() {
         entries(&out),
         [
             ".flex-result",
+            "joints.png",
             "joints.svg",
+            "strain_energy.png",
             "strain_energy.svg",
             "summary.json",
             "trajectory.csv"
