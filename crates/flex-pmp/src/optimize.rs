@@ -502,6 +502,7 @@ fn run_level(
     knots: usize,
     x: &[f64],
     hinv: Option<Vec<f64>>,
+    coarse_model: Option<Vec<f64>>,
     ctx: LevelContext,
     shared: &Shared,
 ) -> Result<LevelOutcome, OptimizeError> {
@@ -602,9 +603,6 @@ fn run_level(
                 ls.tol_window = w;
             }
         }
-        // The inverse Hessian the level starts from (the last Newton level's exact one,
-        // prolonged), kept for the convergence test below.
-        let h_start = if ctx.last { hinv.clone() } else { None };
         let out = bfgs::minimize_from(&mut ev, x, hinv, &ls, |r| {
             report(r.iteration, r.evaluations, r.value, r.gradient_norm, r.x)
         })
@@ -625,10 +623,12 @@ fn run_level(
         if ctx.last && stop == LevelStop::LineSearchFailed && settings.bfgs_decrease_tol > 0.0 {
             // A line search that failed at J's noise where the model predicts no worthwhile
             // decrease has found the minimum to J's accuracy. After the failure BFGS has
-            // restarted from its preconditioner, a poor model; the exact Hessian the level
-            // started from (the last Newton level's at its minimum, prolonged: positive
-            // definite) is the better one, and its prediction is the one recorded.
-            if let Some(h) = h_start.as_deref() {
+            // restarted from its preconditioner, a poor model. The better one is the exact
+            // Hessian of the last Newton level at its minimum, on that level's splines
+            // (`coarse_model` = P H_c⁻¹ Pᵀ, positive definite there): ½ gᵀP H_c⁻¹ Pᵀg is the
+            // decrease of the best step the coarser splines can represent. That prediction is
+            // the one recorded.
+            if let Some(h) = coarse_model.as_deref() {
                 predicted_decrease = Some(relative_decrease(h));
             }
             if predicted_decrease.is_some_and(|d| d <= settings.bfgs_decrease_tol) {
@@ -863,6 +863,8 @@ pub fn optimize_run(
     let mut stopped = stopped0;
     let mut x = x0;
     let mut hinv = hinv0;
+    // The last Newton level's inverse Hessian on its own splines, prolonged (see run_level).
+    let mut coarse_model: Option<Vec<f64>> = None;
     let mut current = current0;
     while li0 < nlevels && !stopped {
         let knots = levels[li0];
@@ -870,6 +872,10 @@ pub fn optimize_run(
             let from_newton = results.last().is_some_and(|r| r.method == Method::Newton);
             hinv = match hinv.take() {
                 Some(h) if settings.transfer_hessian || from_newton => {
+                    if from_newton {
+                        coarse_model =
+                            coarse_space_inverse_hessian(problem, current, &h, channels, knots)?;
+                    }
                     transfer_inverse_hessian(problem, current, &h, channels, knots)?
                 }
                 _ => None,
@@ -888,6 +894,7 @@ pub fn optimize_run(
             knots,
             &x,
             hinv.take(),
+            coarse_model.take(),
             LevelContext {
                 level: li0,
                 levels: nlevels,
@@ -1106,6 +1113,7 @@ fn first_level(
                 first,
                 &r.x,
                 None,
+                None,
                 LevelContext {
                     level: 0,
                     levels: nlevels,
@@ -1291,6 +1299,30 @@ fn transfer_inverse_hessian(
     for i in 0..nf {
         for j in 0..nf {
             out[i * nf + j] = 0.5 * (h[(i, j)] + h[(j, i)]);
+        }
+    }
+    Ok(Some(out))
+}
+
+/// P H_c Pᵀ (row-major, to·channels square): a coarse level's inverse Hessian acting on the
+/// fine gradient through the prolongation P — the Newton model restricted to the coarse
+/// splines, without the fine directions' filler of [`transfer_inverse_hessian`].
+fn coarse_space_inverse_hessian(
+    problem: &Problem,
+    from: usize,
+    h_coarse: &[f64],
+    channels: usize,
+    to: usize,
+) -> Result<Option<Vec<f64>>, OptimizeError> {
+    let nc = from * channels;
+    let p = prolongation_matrix(problem, from, channels, to)?;
+    let hc = DMatrix::from_row_slice(nc, nc, h_coarse);
+    let a = &p * hc * p.transpose();
+    let nf = to * channels;
+    let mut out = vec![0.0; nf * nf];
+    for i in 0..nf {
+        for j in 0..nf {
+            out[i * nf + j] = 0.5 * (a[(i, j)] + a[(j, i)]);
         }
     }
     Ok(Some(out))
