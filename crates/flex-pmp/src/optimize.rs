@@ -502,7 +502,6 @@ fn run_level(
     knots: usize,
     x: &[f64],
     hinv: Option<Vec<f64>>,
-    coarse_model: Option<Vec<f64>>,
     ctx: LevelContext,
     shared: &Shared,
 ) -> Result<LevelOutcome, OptimizeError> {
@@ -610,30 +609,23 @@ fn run_level(
         let cost = ev.costs_at(&out.x)?;
         let gnorm = out.gradient.iter().map(|g| g * g).sum::<f64>().sqrt();
         // ½ gᵀHg/J with BFGS's final inverse-Hessian approximation.
-        let relative_decrease = |h: &[f64]| {
+        let predicted_decrease = out.inverse_hessian.as_ref().map(|h| {
             let n = out.gradient.len();
             let g = &out.gradient;
             let ghg: f64 = (0..n)
                 .map(|i| g[i] * (0..n).map(|j| h[i * n + j] * g[j]).sum::<f64>())
                 .sum();
             0.5 * ghg / cost.total.abs().max(f64::MIN_POSITIVE)
-        };
-        let mut predicted_decrease = out.inverse_hessian.as_deref().map(relative_decrease);
+        });
         let mut stop = LevelStop::from(out.stop);
-        if ctx.last && stop == LevelStop::LineSearchFailed && settings.bfgs_decrease_tol > 0.0 {
-            // A line search that failed at J's noise where the model predicts no worthwhile
-            // decrease has found the minimum to J's accuracy. After the failure BFGS has
-            // restarted from its preconditioner, a poor model. The better one is the exact
-            // Hessian of the last Newton level at its minimum, on that level's splines
-            // (`coarse_model` = P H_c⁻¹ Pᵀ, positive definite there): ½ gᵀP H_c⁻¹ Pᵀg is the
-            // decrease of the best step the coarser splines can represent. That prediction is
-            // the one recorded.
-            if let Some(h) = coarse_model.as_deref() {
-                predicted_decrease = Some(relative_decrease(h));
-            }
-            if predicted_decrease.is_some_and(|d| d <= settings.bfgs_decrease_tol) {
-                stop = LevelStop::Converged;
-            }
+        // A line search that failed at J's noise where the model predicts no worthwhile
+        // decrease has found the minimum to J's accuracy.
+        if ctx.last
+            && stop == LevelStop::LineSearchFailed
+            && settings.bfgs_decrease_tol > 0.0
+            && predicted_decrease.is_some_and(|d| d <= settings.bfgs_decrease_tol)
+        {
+            stop = LevelStop::Converged;
         }
         Ok(LevelOutcome {
             result: LevelResult {
@@ -863,8 +855,6 @@ pub fn optimize_run(
     let mut stopped = stopped0;
     let mut x = x0;
     let mut hinv = hinv0;
-    // The last Newton level's inverse Hessian on its own splines, prolonged (see run_level).
-    let mut coarse_model: Option<Vec<f64>> = None;
     let mut current = current0;
     while li0 < nlevels && !stopped {
         let knots = levels[li0];
@@ -872,10 +862,6 @@ pub fn optimize_run(
             let from_newton = results.last().is_some_and(|r| r.method == Method::Newton);
             hinv = match hinv.take() {
                 Some(h) if settings.transfer_hessian || from_newton => {
-                    if from_newton {
-                        coarse_model =
-                            coarse_space_inverse_hessian(problem, current, &h, channels, knots)?;
-                    }
                     transfer_inverse_hessian(problem, current, &h, channels, knots)?
                 }
                 _ => None,
@@ -894,7 +880,6 @@ pub fn optimize_run(
             knots,
             &x,
             hinv.take(),
-            coarse_model.take(),
             LevelContext {
                 level: li0,
                 levels: nlevels,
@@ -1113,7 +1098,6 @@ fn first_level(
                 first,
                 &r.x,
                 None,
-                None,
                 LevelContext {
                     level: 0,
                     levels: nlevels,
@@ -1299,30 +1283,6 @@ fn transfer_inverse_hessian(
     for i in 0..nf {
         for j in 0..nf {
             out[i * nf + j] = 0.5 * (h[(i, j)] + h[(j, i)]);
-        }
-    }
-    Ok(Some(out))
-}
-
-/// P H_c Pᵀ (row-major, to·channels square): a coarse level's inverse Hessian acting on the
-/// fine gradient through the prolongation P — the Newton model restricted to the coarse
-/// splines, without the fine directions' filler of [`transfer_inverse_hessian`].
-fn coarse_space_inverse_hessian(
-    problem: &Problem,
-    from: usize,
-    h_coarse: &[f64],
-    channels: usize,
-    to: usize,
-) -> Result<Option<Vec<f64>>, OptimizeError> {
-    let nc = from * channels;
-    let p = prolongation_matrix(problem, from, channels, to)?;
-    let hc = DMatrix::from_row_slice(nc, nc, h_coarse);
-    let a = &p * hc * p.transpose();
-    let nf = to * channels;
-    let mut out = vec![0.0; nf * nf];
-    for i in 0..nf {
-        for j in 0..nf {
-            out[i * nf + j] = 0.5 * (a[(i, j)] + a[(j, i)]);
         }
     }
     Ok(Some(out))
