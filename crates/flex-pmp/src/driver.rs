@@ -77,8 +77,9 @@ fn fnv1a(bytes: &[u8]) -> String {
 
 impl Fingerprint {
     /// The fingerprint of `problem` (its task and model files as read now; their parsed form
-    /// where the files cannot be read) optimised with `settings`. The options' hash leaves out
-    /// what does not change the result: the thread count.
+    /// where the files cannot be read) optimised with `settings`. The options' hash covers the
+    /// settings and the parsed task (so `--set`, `--robust` and the limits count) and leaves
+    /// out what does not change the result: the thread count and the files' paths.
     pub fn new(problem: &Problem, settings: &Settings) -> Self {
         let task = std::fs::read(&problem.task.path)
             .unwrap_or_else(|_| format!("{:?}", problem.task).into_bytes());
@@ -86,15 +87,13 @@ impl Fingerprint {
             .unwrap_or_else(|_| format!("{:?}", problem.task.model).into_bytes());
         let mut options = settings.clone();
         options.threads = None;
-        // The task's knots and the options that change J (also the knot count, in settings),
-        // and the objective's options that need not come from the task file (`--robust`).
-        let mut text = format!("{options:?}");
-        if let Some(r) = &problem.task.robust {
-            text.push_str(&format!(" robust {:?}", r.specs));
-        }
-        if !problem.task.limits.is_empty() {
-            text.push_str(&format!(" limits {:?}", problem.task.limits));
-        }
+        // The options that change J (also the knot count, in settings), and the task as the
+        // optimiser sees it — after `--set` overrides, with `--robust`'s variants and the
+        // limits — but for where its files are.
+        let mut parsed = problem.task.clone();
+        parsed.path = PathBuf::new();
+        parsed.model_path = PathBuf::new();
+        let text = format!("{options:?} {parsed:?}");
         Fingerprint {
             task: fnv1a(&task),
             model: fnv1a(&model),
@@ -188,22 +187,20 @@ impl Checkpoint {
     }
 }
 
-/// The last iteration: level, knots, values, iterations at that level, J, run counters, and
-/// the number of starts.
-type LastIteration = (usize, usize, Vec<f64>, usize, f64, usize, usize, usize);
-
 /// The record a checkpointing run keeps of where it is.
 #[derive(Default)]
 struct Tracker {
     finished: Vec<FinishedStart>,
     chosen: Option<(Vec<StartResult>, usize)>,
     levels: Vec<LevelResult>,
-    /// The last iteration: level, knots, values, iterations at that level, J, run counters,
-    /// and the number of starts.
     last: Option<LastIteration>,
     /// The penalty weight of the current stage.
     weight: Option<f64>,
 }
+
+/// The last iteration seen: level, knots, values, iterations at that level, J, the run's
+/// iteration and evaluation counters, and the number of starts.
+type LastIteration = (usize, usize, Vec<f64>, usize, f64, usize, usize, usize);
 
 impl Tracker {
     fn resume(&self) -> Option<(Resume, f64)> {

@@ -5,13 +5,13 @@
 
 use crate::cancel::Cancel;
 use crate::commands::optimize::{
-    draw_figures, initial_start, joint_knot_values, load_problem, run_optimizer, simulate_result,
-    with_robust,
+    initial_start, joint_knot_values, load_problem, run_optimizer, simulate_result, with_robust,
 };
+use crate::commands::SetArgs;
 use crate::error::{CliError, CliResult};
 use crate::output::{write_atomic, write_json, write_knots, ResultDir, WriteTable};
+use crate::plot::trajectory::draw_figures;
 use crate::plot::trajectory::strain_energy_overlay;
-use crate::plot::Drawn;
 use crate::trajectory_out::{compute, failed, trajectory_table, Computed};
 use flex_multibody::params::Sweep;
 use flex_pmp::input::{JointInput, KnotInput, QuinticInput};
@@ -53,6 +53,8 @@ pub struct Args {
     /// the Optimal row's knots.
     #[arg(long, value_name = "KEY=±X%")]
     pub robust: Vec<String>,
+    #[command(flatten)]
+    pub overrides: SetArgs,
 }
 
 struct Row {
@@ -74,7 +76,7 @@ fn write_one(
     sim: &Computed,
     knots: Option<(&Problem, &flex_pmp::optimize::OptimizeResult)>,
 ) -> CliResult {
-    let figures = Drawn::from(draw_figures(dir, problem, sim)?);
+    let figures = draw_figures(dir, problem, sim)?;
     trajectory_table(problem, &sim.analysis)?.write(&dir.join("trajectory.csv"))?;
     if let Some((p, res)) = knots {
         let mut task = p.task.clone();
@@ -110,7 +112,7 @@ fn baseline_row(
 
 /// Runs `flex compare`.
 pub fn run(args: Args, cancel: &Cancel) -> CliResult {
-    let loaded = load_problem(&args.task, args.knots, false)?;
+    let loaded = load_problem(&args.task, &args.overrides.set, args.knots, false)?;
     // The robust objective, if any, is the Robust row's; every other row is planned on the
     // nominal model.
     let robust = if args.robust.is_empty() {
@@ -140,6 +142,8 @@ pub fn run(args: Args, cancel: &Cancel) -> CliResult {
         })
         .collect::<CliResult<Vec<_>>>()?;
     let out = ResultDir::create(&args.out, args.force, "compare")?;
+    // Whether each optimised row converged, and why its last level stopped.
+    let mut convergence: Vec<(&str, bool, String)> = Vec::new();
     let input = QuinticInput::new(&problem).map_err(|e| failed(&problem.task.path, e))?;
     let mut rows = vec![baseline_row(
         &out,
@@ -203,6 +207,11 @@ pub fn run(args: Args, cancel: &Cancel) -> CliResult {
         })?;
         let sim = simulate_result(&problem, &r, cancel)?;
         write_one(&dir, &problem, &sim, Some((&problem, &r)))?;
+        let stop = r
+            .levels
+            .last()
+            .map_or_else(String::new, |l| format!("{:?}", l.stop));
+        convergence.push((name, r.converged, stop));
         let input = SplineBasis::new(problem.task.duration, r.knots)
             .and_then(|basis| KnotInput::new(&problem, r.mode, basis, &r.values))
             .map_err(|e| failed(&problem.task.path, e))?;
@@ -316,6 +325,17 @@ pub fn run(args: Args, cancel: &Cancel) -> CliResult {
         poly / strain_of("Optimal"),
         poly / strain_of("Constrained")
     ));
+    md.push_str(&format!(
+        "Converged: {}.\n",
+        convergence
+            .iter()
+            .map(|(n, c, stop)| format!(
+                "{n} {} (last level: {stop})",
+                if *c { "yes" } else { "no" }
+            ))
+            .collect::<Vec<_>>()
+            .join("; ")
+    ));
     md.push_str(&shaping_note(&design, &not_applicable));
     if let Some(r) = robust_problem.as_ref().and_then(|p| p.task.robust.as_ref()) {
         md.push_str(&format!(
@@ -327,8 +347,11 @@ pub fn run(args: Args, cancel: &Cancel) -> CliResult {
     for t in &tables {
         md.push_str(&t.markdown());
     }
-    let json = serde_json::json!({
+    let mut json = serde_json::json!({
         "task": problem.task.name,
+        "task_file": args.task.display().to_string(),
+        "set": args.overrides.texts(),
+        "knots": problem.task.knots,
         "trajectories": rows.iter().map(|r| serde_json::json!({
             "name": r.name,
             "cost": r.costs,
@@ -343,6 +366,14 @@ pub fn run(args: Args, cancel: &Cancel) -> CliResult {
         },
         "robustness": tables,
     });
+    if let Some(list) = json["trajectories"].as_array_mut() {
+        for t in list {
+            if let Some((_, c, stop)) = convergence.iter().find(|(n, _, _)| t["name"] == *n) {
+                t["converged"] = serde_json::json!(c);
+                t["stop"] = serde_json::json!(stop);
+            }
+        }
+    }
     let runs: Vec<(&str, &_)> = rows.iter().map(|r| (r.name, &r.sim.analysis)).collect();
     let figure = strain_energy_overlay(&out.join("strain_energy.svg"), &problem.task.name, &runs)?;
     write_json(&out.join("compare.json"), &json)?;

@@ -2,10 +2,11 @@
 //! ratios and (with `--out`) mode shapes with the joints locked.
 
 use crate::cancel::Cancel;
+use crate::commands::SetArgs;
 use crate::error::{CliError, CliResult};
 use crate::output::{write_atomic, ResultDir};
-use crate::plot::{line_chart, Series};
-use flex_multibody::file::load_model;
+use crate::plot::{Axis, LineChart, Series, PALETTE};
+use flex_multibody::file::load_model_with;
 use flex_multibody::{GravityStiffness, Model, Modes};
 use std::path::{Path, PathBuf};
 
@@ -30,6 +31,8 @@ pub struct Args {
     /// Print `{"frequencies_hz": [...], "damping_ratios": [...]}` on stdout instead of a table.
     #[arg(long)]
     pub json: bool,
+    #[command(flatten)]
+    pub overrides: SetArgs,
     /// Also write modes.csv (frequencies, damping ratios and shape samples along every beam)
     /// and modes.svg (the first mode shapes) into this directory (created if needed).
     #[arg(long)]
@@ -42,7 +45,7 @@ pub struct Args {
 /// Runs `flex modes`: exit 2 ([`CliError::Input`]) for a broken model or a bad `--at`, exit 1
 /// ([`CliError::Failed`]) if the eigenproblem fails (e.g. the linearised arm buckles).
 pub fn run(args: Args, cancel: &Cancel) -> CliResult {
-    let desc = load_model(&args.model)?;
+    let desc = load_model_with(&args.model, &args.overrides.set)?;
     let m = desc.joints.len();
     let at = args.at.unwrap_or_else(|| vec![0.0; m]);
     if at.len() != m {
@@ -175,7 +178,8 @@ fn write_shapes(dir: &Path, model: &Model, modes: &Modes, at: &[f64]) -> CliResu
                     .filter(|p| p.beam == b)
                     .map(|p| (p.x, p.displacement))
                     .collect();
-                series.push(Series::new(label, pts));
+                let colour = PALETTE[series.len() % PALETTE.len()];
+                series.push(Series::new(label, pts, colour));
             }
         }
     }
@@ -183,18 +187,20 @@ fn write_shapes(dir: &Path, model: &Model, modes: &Modes, at: &[f64]) -> CliResu
         .into_inner()
         .map_err(|e| CliError::Failed(format!("{}: {e}", dir.display())))?;
     write_atomic(&dir.join("modes.csv"), &bytes)?;
-    line_chart(
+    crate::plot::save(
         &dir.join("modes.svg"),
-        &format!(
-            "{}: mode shapes at ({}) deg",
-            model.desc().name,
-            at.iter()
-                .map(|a| a.to_string())
-                .collect::<Vec<_>>()
-                .join(", ")
+        &LineChart::new(
+            format!(
+                "{}: mode shapes at ({}) deg",
+                model.desc().name,
+                at.iter()
+                    .map(|a| a.to_string())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+            Axis::linear("position along the beam (m)"),
+            Axis::linear("displacement (normalised)"),
+            series,
         ),
-        "position along the beam (m)",
-        "displacement (normalised)",
-        &series,
     )
 }

@@ -3,10 +3,12 @@
 //! figures of thesis §3.4.
 
 use crate::cancel::Cancel;
+use crate::commands::SetArgs;
 use crate::error::{CliError, CliResult};
 use crate::output::{write_json, write_knots, ResultDir, WriteTable};
-use crate::plot::{draw_to_temp, line_chart, Series};
+use crate::plot::trajectory::draw_figures;
 use crate::trajectory_out::{compute, failed, trajectory_table, Computed};
+use flex_multibody::file::overrides::Override;
 use flex_pmp::bfgs;
 use flex_pmp::driver::{Checkpoint, Control, Driver, DriverError, RunOutcome};
 use flex_pmp::input::{LineInput, SplineInput};
@@ -18,7 +20,7 @@ use flex_pmp::problem::Problem;
 use flex_pmp::robust::{variant_costs, Robust};
 use flex_pmp::spline::SplineBasis;
 use flex_pmp::starts::{apply_choice, StartChoice, StartError, StartSettings};
-use flex_pmp::task::load_task;
+use flex_pmp::task::load_task_with;
 use flex_pmp::terms::Term;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
@@ -109,6 +111,8 @@ pub struct Args {
     /// cent, e.g. `elbow.hinge.stiffness=±20%` (repeatable; replaces the task's `[robust]`).
     #[arg(long, value_name = "KEY=±X%")]
     pub robust: Vec<String>,
+    #[command(flatten)]
+    pub overrides: SetArgs,
 }
 
 const CHECKPOINT: &str = "checkpoint.json";
@@ -218,9 +222,15 @@ fn settings(args: &Args, problem: &Problem) -> CliResult<Settings> {
     Ok(s)
 }
 
-/// Loads the task, applying `--knots`, and checks that the line mode has a line to follow.
-pub fn load_problem(task: &Path, knots: Option<usize>, constrained: bool) -> CliResult<Problem> {
-    let mut task = load_task(task)?;
+/// Loads the task with its `--set` overrides, applying `--knots`, and checks that the line
+/// mode has a line to follow.
+pub fn load_problem(
+    task: &Path,
+    set: &[Override],
+    knots: Option<usize>,
+    constrained: bool,
+) -> CliResult<Problem> {
+    let mut task = load_task_with(task, set)?;
     if let Some(n) = knots {
         task.knots =
             flex_pmp::task::check_knots(n).map_err(|m| input_error(format!("--knots: {m}")))?;
@@ -252,7 +262,12 @@ pub fn initial_start(problem: &Problem, s: &mut Settings, init: &str) -> CliResu
 
 /// Runs `flex optimize`.
 pub fn run(args: Args, cancel: &Cancel) -> CliResult {
-    let problem = load_problem(&args.task, args.knots, args.constrained)?;
+    let problem = load_problem(
+        &args.task,
+        &args.overrides.set,
+        args.knots,
+        args.constrained,
+    )?;
     let problem = with_robust(problem, &args.robust)?;
     let mut s = settings(&args, &problem)?;
     // Limits no move of the task's duration can meet fail before anything is written.
@@ -303,6 +318,7 @@ pub fn run(args: Args, cancel: &Cancel) -> CliResult {
     let extra = objective_json(&problem, &outcome)?;
     write_results(
         out.path(),
+        &args,
         &problem,
         &s,
         &result,
@@ -519,6 +535,7 @@ fn run_min_time(args: &Args, problem: Problem, s: Settings, cancel: &Cancel) -> 
     );
     write_results(
         out.path(),
+        args,
         p,
         &s,
         &found.result,
@@ -697,6 +714,7 @@ pub fn joint_knot_values(problem: &Problem, r: &OptimizeResult) -> Vec<f64> {
 #[allow(clippy::too_many_arguments)]
 fn write_results(
     dir: &Path,
+    args: &Args,
     problem: &Problem,
     s: &Settings,
     r: &OptimizeResult,
@@ -710,6 +728,8 @@ fn write_results(
     task.knots = r.knots;
     let summary = serde_json::json!({
         "task": problem.task.name,
+        "task_file": args.task.display().to_string(),
+        "set": args.overrides.texts(),
         "mode": if s.mode == Mode::Line { "constrained" } else { "optimal" },
         "gradient": if s.gradient == GradientKind::Thesis { "thesis" } else { "exact" },
         "init": init,
@@ -756,166 +776,12 @@ fn write_results(
         m.extend(extra);
     }
     let figures = draw_figures(dir, problem, sim)?;
-    let written = table
-        .write(&dir.join("trajectory.csv"))
-        .and_then(|()| {
-            write_knots(
-                &dir.join("knots.csv"),
-                &task,
-                &joint_knot_values(problem, r),
-            )
-        })
-        .and_then(|()| write_json(&dir.join("summary.json"), &summary))
-        .and_then(|()| {
-            for (tmp, path) in &figures {
-                std::fs::rename(tmp, path).map_err(|e| {
-                    CliError::Failed(format!("{}: cannot write: {e}", path.display()))
-                })?;
-            }
-            Ok(())
-        });
-    if written.is_err() {
-        for (tmp, _) in &figures {
-            let _ = std::fs::remove_file(tmp);
-        }
-    }
-    written
-}
-
-/// The figures of thesis §3.4 (figs. 3.3–3.10): joint path with path speed, joint angles,
-/// rates and accelerations, elastic coordinates and strain energy. Drawn to temporary names;
-/// returns (temporary, final) paths.
-pub fn draw_figures(
-    dir: &Path,
-    problem: &Problem,
-    sim: &Computed,
-) -> CliResult<Vec<(PathBuf, PathBuf)>> {
-    let a = &sim.analysis;
-    let model = &problem.model;
-    let (m, nc) = (model.n_rigid(), model.n_coords());
-    let names: Vec<String> = model.joint_names().map(str::to_owned).collect();
-    let elastic = flex_pmp::formats::trajectory::elastic_names(model.desc());
-    let name = &problem.task.name;
-    let per_joint = |f: &dyn Fn(&flex_pmp::simulate::Sample, usize) -> f64| -> Vec<Series> {
-        problem
-            .moving
-            .iter()
-            .map(|&j| {
-                Series::new(
-                    names[j].clone(),
-                    a.samples.iter().map(|s| (s.t, f(s, j))).collect(),
-                )
-            })
-            .collect()
-    };
-    let mut figs: Vec<(String, String, String, Vec<Series>)> = vec![
-        (
-            "joint_angles.svg".into(),
-            "joint angle (°)".into(),
-            "joint angles".into(),
-            per_joint(&|s, j| s.x[j].to_degrees()),
-        ),
-        (
-            "joint_rates.svg".into(),
-            "joint rate (rad/s)".into(),
-            "joint rates".into(),
-            per_joint(&|s, j| s.x[nc + j]),
-        ),
-        (
-            "joint_accelerations.svg".into(),
-            "joint acceleration (rad/s²)".into(),
-            "joint accelerations".into(),
-            per_joint(&|s, j| s.u[j]),
-        ),
-        (
-            "elastic.svg".into(),
-            "elastic coordinate (m or rad)".into(),
-            "elastic coordinates".into(),
-            elastic
-                .iter()
-                .enumerate()
-                .map(|(e, en)| {
-                    Series::new(
-                        en.clone(),
-                        a.samples.iter().map(|s| (s.t, s.x[m + e])).collect(),
-                    )
-                })
-                .collect(),
-        ),
-        (
-            "strain_energy.svg".into(),
-            "strain energy (J)".into(),
-            "strain energy".into(),
-            vec![Series::new(
-                "",
-                a.samples.iter().map(|s| (s.t, s.strain_energy)).collect(),
-            )],
-        ),
-    ];
-    // Path speed ‖q̇_r‖ over time, and the path in the plane of the first two moving joints.
-    figs.push((
-        "path_speed.svg".into(),
-        "joint-space path speed (rad/s)".into(),
-        "path speed".into(),
-        vec![Series::new(
-            "",
-            a.samples
-                .iter()
-                .map(|s| {
-                    (
-                        s.t,
-                        problem
-                            .moving
-                            .iter()
-                            .map(|&j| s.x[nc + j].powi(2))
-                            .sum::<f64>()
-                            .sqrt(),
-                    )
-                })
-                .collect(),
-        )],
-    ));
-    let mut out = Vec::new();
-    let cleanup = |out: &Vec<(PathBuf, PathBuf)>| {
-        for (tmp, _) in out {
-            let _ = std::fs::remove_file(tmp);
-        }
-    };
-    for (file, ylabel, title, series) in &figs {
-        let path = dir.join(file);
-        match draw_to_temp(&path, |p| {
-            line_chart(p, &format!("{name}: {title}"), "t (s)", ylabel, series)
-        }) {
-            Ok(tmp) => out.push((tmp, path)),
-            Err(e) => {
-                cleanup(&out);
-                return Err(e);
-            }
-        }
-    }
-    if problem.moving.len() >= 2 {
-        let (i, j) = (problem.moving[0], problem.moving[1]);
-        let path = dir.join("joint_path.svg");
-        let pts: Vec<(f64, f64)> = a
-            .samples
-            .iter()
-            .map(|s| (s.x[i].to_degrees(), s.x[j].to_degrees()))
-            .collect();
-        match draw_to_temp(&path, |p| {
-            line_chart(
-                p,
-                &format!("{name}: joint path"),
-                &format!("{} (°)", names[i]),
-                &format!("{} (°)", names[j]),
-                &[Series::new("", pts)],
-            )
-        }) {
-            Ok(tmp) => out.push((tmp, path)),
-            Err(e) => {
-                cleanup(&out);
-                return Err(e);
-            }
-        }
-    }
-    Ok(out)
+    table.write(&dir.join("trajectory.csv"))?;
+    write_knots(
+        &dir.join("knots.csv"),
+        &task,
+        &joint_knot_values(problem, r),
+    )?;
+    write_json(&dir.join("summary.json"), &summary)?;
+    figures.place()
 }

@@ -6,9 +6,11 @@
 //! free-vibration test with the motors off (§4.2.3), written as `DIR/<test>.csv` (t, M1, M2).
 
 use crate::cancel::Cancel;
+use crate::commands::SetArgs;
 use crate::error::{CliError, CliResult};
 use crate::output::{write_json, ResultDir, WriteTable};
 use crate::plot::experiment::{joint_rates, strain_energy};
+use crate::plot::Drawn;
 use crate::progress::Progress;
 use flex_experiment::controller::THESIS_SET_POINTS;
 use flex_experiment::emulated::EmulatedConfig;
@@ -19,7 +21,7 @@ use flex_experiment::vibration::{
     check_record_length as record_length, vibration_test_watched, Excitation,
 };
 use flex_pmp::formats::trajectory::read_joint_history;
-use flex_pmp::task::load_task;
+use flex_pmp::task::load_task_with;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -58,6 +60,8 @@ pub struct Args {
     /// Length of a vibration record, s.
     #[arg(long, default_value_t = 20.0)]
     pub duration: f64,
+    #[command(flatten)]
+    pub overrides: SetArgs,
 }
 
 fn plant_config(
@@ -92,7 +96,11 @@ pub fn run(args: Args, cancel: &Cancel) -> CliResult {
 fn run_test(args: &Args, test: &str, cancel: &Cancel) -> CliResult {
     let excitation: Excitation = test.parse()?;
     check_record_length(args.duration, args.rate)?;
-    let task = args.task.as_ref().map(|t| load_task(t)).transpose()?;
+    let task = args
+        .task
+        .as_ref()
+        .map(|t| load_task_with(t, &args.overrides.set))
+        .transpose()?;
     let (config, _) = plant_config(args, task.as_ref().map(|t| &t.model))?;
     let q_r = match &task {
         Some(t) if t.start.len() == config.truth.joints.len() => t.start.clone(),
@@ -133,7 +141,7 @@ fn run_motion(args: &Args, traj_path: &Path, cancel: &Cancel) -> CliResult {
         log_rate: args.rate,
     };
     options.check()?;
-    let task = load_task(task_path)?;
+    let task = load_task_with(task_path, &args.overrides.set)?;
     let (config, plant_name) = plant_config(args, Some(&task.model))?;
     let experiment = MotionExperiment::new(task, config)?;
     experiment.check_options(&options)?;
@@ -158,10 +166,21 @@ fn run_motion(args: &Args, traj_path: &Path, cancel: &Cancel) -> CliResult {
     let analysis = &run.analysis;
     let task = &experiment.problem().task;
 
+    let mut figures = Drawn::default();
+    figures.add(
+        out.join("rates.svg"),
+        &joint_rates(&task.name, &names, &desired, analysis),
+    )?;
+    figures.add(
+        out.join("strain_energy.svg"),
+        &strain_energy(&task.name, analysis, model_strain),
+    )?;
     run.log.to_table().write(&out.join("log.csv"))?;
     let (max_v, max_t) = analysis.peak_strain_energy();
     let summary = serde_json::json!({
         "task": task.name,
+        "task_file": task_path.display().to_string(),
+        "set": args.overrides.texts(),
         "trajectory": traj_path.display().to_string(),
         "plant": plant_name,
         "joints": names,
@@ -178,19 +197,7 @@ fn run_motion(args: &Args, traj_path: &Path, cancel: &Cancel) -> CliResult {
         "cost": analysis.costs,
     });
     write_json(&out.join("summary.json"), &summary)?;
-    joint_rates(
-        &out.join("rates.svg"),
-        &task.name,
-        &names,
-        &desired,
-        analysis,
-    )?;
-    strain_energy(
-        &out.join("strain_energy.svg"),
-        &task.name,
-        analysis,
-        model_strain,
-    )?;
+    figures.place()?;
     out.commit(cancel)?;
     println!(
         "{}: max angle errors {:?} deg, strain cost {:.3e}, total {:.3e} ({wall:.2} s)",
