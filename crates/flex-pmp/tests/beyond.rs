@@ -127,15 +127,25 @@ fn torque_limit_at_half_the_optimum_peak_is_respected() {
 #[test]
 #[ignore]
 fn elbow_angle_limit_is_respected() {
-    // From the ±180° swings of the elbow, where the unconstrained optimum swings past 180°.
+    // From the −180° swing of the elbow, where the unconstrained optimum swings past −180°.
     let swings = StartSettings {
         polynomial: false,
         coupling_map: false,
         amplitudes: vec![std::f64::consts::PI],
     };
     let free = Problem::new(task()).unwrap();
-    let s = settings(&free, swings);
-    let o = run(&free, &s, None);
+    let s = settings(&free, StartSettings::polynomial_only());
+    let first = s.levels()[0];
+    let guess = flex_pmp::starts::family(&free, first, Mode::Free, &swings)
+        .unwrap()
+        .into_iter()
+        .find(|g| g.kind.label() == "elbow-180")
+        .expect("the elbow's −180° swing");
+    let start = Start {
+        knots: first,
+        values: guess.values,
+    };
+    let o = run(&free, &s, Some(start.clone()));
     let (lo, hi) = extremes(&free, &o, LimitKind::Angle, 1);
     eprintln!(
         "unconstrained J {:.4e}: elbow [{:.2}°, {:.2}°]",
@@ -153,7 +163,7 @@ fn elbow_angle_limit_is_respected() {
         hi: 170f64.to_radians(),
     }];
     let limited = Problem::new(t).unwrap();
-    let ol = run(&limited, &s, None);
+    let ol = run(&limited, &s, Some(start));
     let (llo, lhi) = extremes(&limited, &ol, LimitKind::Angle, 1);
     eprintln!(
         "limited J {:.4e} (physical {:.4e}): elbow [{:.3}°, {:.3}°], stages {:?}",
