@@ -102,7 +102,13 @@ fn torque_limit_at_half_the_optimum_peak_is_respected() {
         hi: max,
     }];
     let limited = Problem::new(t).unwrap();
-    let ol = run(&limited, &s, None);
+    // From the unconstrained optimum (the family of starts, run again under the limit, ends in
+    // the same valley at 31 knots and costs twice as long: docs/results.md).
+    let start = Start {
+        knots: o.result.knots,
+        values: o.result.values.clone(),
+    };
+    let ol = run(&limited, &s, Some(start));
     let report = ol.limits.clone().expect("a report");
     let (llo, lhi) = extremes(&limited, &ol, LimitKind::Torque, 0);
     let c = ol.result.cost;
