@@ -173,15 +173,17 @@ impl Checkpoint {
     }
 }
 
+/// The last iteration seen: level, knots, values, iterations at that level, J, run
+/// iterations, run evaluations, and the number of starts.
+type LastIteration = (usize, usize, Vec<f64>, usize, f64, usize, usize, usize);
+
 /// The record a checkpointing run keeps of where it is.
 #[derive(Default)]
 struct Tracker {
     finished: Vec<FinishedStart>,
     chosen: Option<(Vec<StartResult>, usize)>,
     levels: Vec<LevelResult>,
-    /// The last iteration: level, knots, values, iterations at that level, J, run counters,
-    /// and the number of starts.
-    last: Option<(usize, usize, Vec<f64>, usize, f64, usize, usize, usize)>,
+    last: Option<LastIteration>,
 }
 
 impl Tracker {

@@ -32,6 +32,7 @@ pub mod evaluator;
 pub mod formats;
 pub mod input;
 pub mod optimize;
+pub mod options;
 pub mod problem;
 pub mod quintic;
 pub mod robustness;

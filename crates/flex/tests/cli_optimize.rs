@@ -21,14 +21,20 @@ fn optimize_writes_results_and_resumes_from_its_checkpoint() {
         "optimize",
         "tasks/testbed-task1.toml",
         "--knots",
-        "3",
+        "7",
         "--no-refine",
+        // One start (the family's screening would run several) and BFGS (Newton converges in
+        // 3 iterations here): the iteration count below.
+        "--init",
+        "polynomial",
+        "--method",
+        "bfgs",
         "--out",
         s(&out),
     ];
     let mut args = base.to_vec();
-    // tol = gtol = 0: run all 5 iterations (the preconditioned BFGS meets the default
-    // tolerances on 6 unknowns after 4), so that the checkpoint of iteration 5 is written.
+    // tol = gtol = 0: run all 5 iterations (the preconditioned BFGS meets its decrease test on
+    // 6 unknowns after 3, on 14 not within 5), so that the checkpoint of iteration 5 is written.
     args.extend(["--max-iters", "5", "--tol", "0", "--gtol", "0"]);
     let o = flex(&args);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
@@ -52,7 +58,7 @@ fn optimize_writes_results_and_resumes_from_its_checkpoint() {
         (total - sum).abs() <= 1e-15 * total.abs().max(1e-300) + 1e-18,
         "{total} vs {sum}"
     );
-    assert_eq!(summary["knots"], 3);
+    assert_eq!(summary["knots"], 7);
     assert_eq!(summary["iterations"], 5);
     // The checkpoint of iteration 5 holds the final point: the same J.
     let ck = json(&out.join("checkpoint.json"));
@@ -61,10 +67,13 @@ fn optimize_writes_results_and_resumes_from_its_checkpoint() {
         (ck_value - total).abs() <= 1e-9 * total,
         "checkpoint J {ck_value} vs summary {total}"
     );
-    assert_eq!(ck["values"].as_array().unwrap().len(), 3 * 2);
+    let values = &ck["resume"]["state"]["values"];
+    assert_eq!(values.as_array().unwrap().len(), 7 * 2, "{ck}");
 
-    let mut resume = base.to_vec();
-    resume.extend(["--max-iters", "2", "--resume", s(&out)]);
+    // The same options (a checkpoint resumes only its own run): the budget is spent, so the
+    // resumed run ends at once, at the checkpoint's J or below.
+    let mut resume = args.clone();
+    resume.extend(["--resume", s(&out)]);
     let o = flex(&resume);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let resumed = json(&out.join("summary.json"))["cost"]["total"]
@@ -109,7 +118,7 @@ fn bad_options_exit_2_and_write_nothing() {
     let _ = std::fs::remove_dir_all(&out);
 }
 
-/// `--init auto` (the default) starts the mirror-symmetric REMSPATIAL from the Coupling Map and
+/// `--init auto` (the thesis-method default before the family of starts) starts the mirror-symmetric REMSPATIAL from the Coupling Map and
 /// the testbed (whose elbow also ends where it starts, without the symmetry) from the
 /// polynomial; `--init polynomial` overrides it. The summary says which start was used.
 #[test]
@@ -136,6 +145,9 @@ fn auto_init_uses_the_coupling_map_only_for_symmetric_tasks() {
             s(&out),
         ];
         args.extend(extra.iter().copied());
+        if extra.is_empty() {
+            args.extend(["--init", "auto"]);
+        }
         let o = flex(&args);
         assert_eq!(o.status.code(), Some(0), "{task} {extra:?}: {}", stderr(&o));
         assert_eq!(

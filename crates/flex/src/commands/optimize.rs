@@ -7,14 +7,14 @@ use crate::error::{CliError, CliResult};
 use crate::output::{write_json, write_knots, ResultDir, WriteTable};
 use crate::plot::{draw_to_temp, line_chart, Series};
 use crate::trajectory_out::{compute, failed, trajectory_table, Computed};
-use flex_pmp::bfgs;
 use flex_pmp::driver::{Checkpoint, Control, Driver};
 use flex_pmp::input::{LineInput, SplineInput};
 use flex_pmp::optimize::Progress;
 use flex_pmp::optimize::{GradientKind, Method, Mode, OptimizeResult, Settings, Start};
+use flex_pmp::options::{OptimizeOptions, OptionError};
 use flex_pmp::problem::Problem;
 use flex_pmp::spline::SplineBasis;
-use flex_pmp::starts::{apply_choice, StartChoice, StartError, StartSettings};
+use flex_pmp::starts::{apply_choice, StartChoice, StartError};
 use flex_pmp::task::load_task;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
@@ -103,79 +103,45 @@ fn input_error(msg: String) -> CliError {
     CliError::Input(msg)
 }
 
-/// Validates the options and builds the optimiser settings.
-fn settings(args: &Args, problem: &Problem) -> CliResult<Settings> {
-    if args.knots == Some(0) {
-        return Err(input_error("--knots: need at least 1 interior knot".into()));
-    }
-    if args.tol_window == 0 {
-        return Err(input_error(
-            "--tol-window: need at least 1 iteration".into(),
-        ));
-    }
-    for (name, v) in [("--tol", args.tol), ("--gtol", args.gtol)] {
-        if !(v.is_finite() && v >= 0.0) {
-            return Err(input_error(format!(
-                "{name}: must be a finite number ≥ 0, got {v}"
-            )));
-        }
-    }
-    if args.max_iters == Some(0) {
-        return Err(input_error("--max-iters: must be at least 1".into()));
-    }
-    if !(args.decrease_tol.is_finite() && args.decrease_tol >= 0.0) {
-        return Err(input_error(format!(
-            "--decrease-tol: must be a finite number ≥ 0, got {}",
-            args.decrease_tol
-        )));
-    }
-    if args.threads == Some(0) {
-        return Err(input_error("--threads: need at least 1".into()));
-    }
-    if args.lbfgs == Some(0) {
-        return Err(input_error(
-            "--lbfgs: needs at least 1 correction pair".into(),
-        ));
-    }
-    let mut s = Settings::for_problem(problem);
-    s.mode = if args.constrained {
-        Mode::Line
-    } else {
-        Mode::Free
-    };
-    s.gradient = if args.gradient == "thesis" {
-        GradientKind::Thesis
-    } else {
-        GradientKind::Exact
-    };
-    s.method = if args.method == "bfgs" {
-        Method::Bfgs
-    } else {
-        Method::Newton
-    };
-    let bfgs_iters = args.max_iters.unwrap_or(300);
-    s.bfgs = bfgs::Settings {
-        max_iters: bfgs_iters,
+/// The library's options ([`OptimizeOptions`]) of these flags.
+pub fn options(args: &Args) -> CliResult<OptimizeOptions> {
+    let init = StartChoice::parse(&args.init)
+        .ok_or_else(|| input_error(format!("--init: unknown start `{}`", args.init)))?;
+    Ok(OptimizeOptions {
+        knots: args.knots,
+        constrained: args.constrained,
+        gradient: if args.gradient == "thesis" {
+            GradientKind::Thesis
+        } else {
+            GradientKind::Exact
+        },
+        method: if args.method == "bfgs" {
+            Method::Bfgs
+        } else {
+            Method::Newton
+        },
+        max_iters: args.max_iters,
+        decrease_tol: args.decrease_tol,
+        threads: args.threads,
         tol: args.tol,
         tol_window: args.tol_window,
         gtol: args.gtol,
-        memory: args.lbfgs,
+        lbfgs: args.lbfgs,
         precondition: !args.no_precondition,
-        ..bfgs::Settings::default()
-    };
-    s.refine = !args.no_refine;
-    s.transfer_hessian = args.transfer_hessian;
-    s.coarse_max_iters = bfgs_iters;
-    if let Some(n) = args.max_iters {
-        s.newton.max_iters = n;
-    }
-    s.newton.decrease_tol = args.decrease_tol;
-    s.threads = args.threads;
-    if args.init != "family" {
-        // The same narrowing `initial_start` makes, so that a resumed run's options match.
-        s.starts = StartSettings::polynomial_only();
-    }
-    Ok(s)
+        transfer_hessian: args.transfer_hessian,
+        refine: !args.no_refine,
+        init,
+    })
+}
+
+/// An option out of range, as the flag it came from: `--tol-window: ...`.
+pub fn option_error(e: OptionError) -> CliError {
+    input_error(format!("--{}: {}", e.option.replace('_', "-"), e.message))
+}
+
+/// Validates the options and builds the optimiser settings.
+fn settings(args: &Args, problem: &Problem) -> CliResult<Settings> {
+    options(args)?.settings(problem).map_err(option_error)
 }
 
 /// Loads the task, applying `--knots`, and checks that the line mode has a line to follow.
@@ -317,7 +283,7 @@ pub fn run_optimizer(
             p.gradient_norm,
             p.evaluations
         );
-        if hidden && p.iteration % 10 == 0 {
+        if hidden && p.iteration.is_multiple_of(10) {
             eprintln!("[{:>7.1} s] {msg}", started.elapsed().as_secs_f64());
         }
         bar.set_message(msg);
