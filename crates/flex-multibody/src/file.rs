@@ -10,6 +10,7 @@ mod check;
 pub mod limits;
 mod raw;
 pub mod source;
+mod urdf;
 
 use std::path::{Path, PathBuf};
 

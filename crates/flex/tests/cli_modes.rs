@@ -250,3 +250,30 @@ fn out_writes_mode_shapes_and_json_has_damping_ratios() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The testbed from its URDF (`models/testbed.urdf` under `models/testbed-urdf.toml`) has the
+/// TOML testbed's frequencies; a broken URDF exits 2 naming the URDF file, line and element.
+#[test]
+fn urdf_models_load_and_broken_urdf_exits_2_naming_file_and_element() {
+    let toml = frequencies(&flex(&["modes", "models/testbed.toml", "--json"]));
+    let o = flex(&["modes", "models/testbed-urdf.toml", "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let urdf = frequencies(&o);
+    assert_eq!(toml.len(), urdf.len());
+    for (a, b) in toml.iter().zip(&urdf) {
+        assert!((a - b).abs() <= 1e-9 * a, "{toml:?} vs {urdf:?}");
+    }
+    for (file, want) in [
+        (
+            "missing-parent",
+            "tests/broken/urdf/missing-parent.urdf:16: <joint name=\"elbow\">: parent link \"upper\" is not defined",
+        ),
+        ("truncated", "tests/broken/urdf/truncated.urdf: not a valid URDF"),
+    ] {
+        let o = flex(&["modes", &format!("tests/broken/urdf/{file}.toml")]);
+        assert_eq!(o.status.code(), Some(2), "{file}: {}", stderr(&o));
+        let err = stderr(&o);
+        assert!(err.contains(want), "{file}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+    }
+}

@@ -31,17 +31,50 @@ type Result<T> = std::result::Result<T, FileError>;
 pub(super) fn chain(src: &Source, raw: RawModel) -> Result<ChainDesc> {
     let root = KeyPath::root();
     let name = match raw.name {
-        Some(n) => non_empty(src, &root.key("name"), n)?,
-        None => src
-            .path()
-            .file_stem()
-            .map_or_else(|| "model".to_owned(), |s| s.to_string_lossy().into_owned()),
+        Some(n) => Some(non_empty(src, &root.key("name"), n)?),
+        None => None,
     };
     let gravity = match raw.gravity {
         None | Some(Gravity::Flag(false)) => [0.0; 3],
         Some(Gravity::Flag(true)) => [0.0, 0.0, -STANDARD_GRAVITY],
         Some(Gravity::Vector(g)) => src.vector(&root.key("gravity"), g, "m/s²")?,
     };
+    match (raw.urdf, raw.links) {
+        (Some(urdf), links) => {
+            if raw.joint.is_some() {
+                return Err(src.error(
+                    &root.key("joint"),
+                    "a model with `urdf` takes its joints from the URDF file: make its links flexible with [links.<link name>] tables instead of [[joint]]",
+                ));
+            }
+            let urdf_key = root.key("urdf");
+            let urdf = non_empty(src, &urdf_key, urdf)?;
+            let (robot, joints) = super::urdf::joints(
+                src,
+                &urdf_key,
+                &urdf,
+                &root.key("links"),
+                links.unwrap_or_default(),
+            )?;
+            return Ok(ChainDesc {
+                name: name.unwrap_or(robot),
+                gravity,
+                joints,
+            });
+        }
+        (None, Some(_)) => {
+            return Err(src.error(
+                &root.key("links"),
+                "[links.<name>] tables replace links of a URDF file: give `urdf = \"<file>.urdf\"` too, or write the links in [[joint]] tables",
+            ))
+        }
+        (None, None) => {}
+    }
+    let name = name.unwrap_or_else(|| {
+        src.path()
+            .file_stem()
+            .map_or_else(|| "model".to_owned(), |s| s.to_string_lossy().into_owned())
+    });
     let raw_joints = raw.joint.unwrap_or_default();
     if raw_joints.is_empty() {
         return Err(src.error(
@@ -227,7 +260,7 @@ fn only_keys(
     }
 }
 
-fn link(src: &Source, key: &KeyPath, rl: RawLink) -> Result<LinkDesc> {
+pub(super) fn link(src: &Source, key: &KeyPath, rl: RawLink) -> Result<LinkDesc> {
     let kind = src.required(
         rl.kind.clone(),
         &key.key("type"),

@@ -15,6 +15,10 @@ pub(super) struct RawModel {
     pub name: Option<String>,
     pub gravity: Option<Gravity>,
     pub joint: Option<Vec<RawJoint>>,
+    /// A URDF file (relative to the model file) giving the joints and rigid links.
+    pub urdf: Option<String>,
+    /// `[links.<URDF link name>]`: link tables replacing the URDF's links.
+    pub links: Option<std::collections::BTreeMap<String, RawLink>>,
 }
 
 /// `gravity = true | false | [gx, gy, gz]`.
