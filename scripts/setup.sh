@@ -6,8 +6,8 @@
 # bindgen, which needs libclang *and* clang's built-in headers (stddef.h ...); the `clang` package provides
 # both. Debian's libsundials-dev is not used: it pulls ~146 packages (~500 MB) and still needs libclang.
 #
-# Idempotent: when cmake, clang, libclang and strace are already present it installs nothing. Runs as root
-# (apt-get). Called by CI and by the README's fresh-machine command.
+# Idempotent: when cmake, clang, libclang, strace and the Python packages below are already present it
+# installs nothing. Runs as root (apt-get). Called by CI and by the README's fresh-machine command.
 set -euo pipefail
 
 missing=""
@@ -28,4 +28,14 @@ if [ -n "$missing" ]; then
     echo "setup.sh: installed:$missing"
 else
     echo "setup.sh: cmake, clang and strace already present; nothing to install"
+fi
+
+# The Python bindings (python/, scripts/test.sh): maturin builds them through pip, pytest runs
+# their tests, numpy carries their arrays and matplotlib draws the example's figures; all from
+# PyPI, into the machine's python3, only when one is missing.
+if ! python3 -c "import maturin, pytest, numpy, matplotlib" >/dev/null 2>&1; then
+    echo "setup.sh: installing the Python packages: maturin pytest numpy matplotlib"
+    python3 -m pip install --quiet --disable-pip-version-check --root-user-action=ignore "maturin>=1.5,<2" pytest numpy matplotlib
+else
+    echo "setup.sh: maturin, pytest, numpy and matplotlib already present"
 fi

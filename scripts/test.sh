@@ -5,3 +5,10 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 cargo test --workspace "$@"
+# The Python bindings (python/): pip builds them with maturin in the dev profile of the test
+# build above, so that only the extension itself and PyO3 compile (~1 min; the default release
+# profile would rebuild everything with fat LTO), then pytest, whose comparisons with the
+# command line run the flex binary that cargo test built.
+MATURIN_PEP517_ARGS="--profile dev" python3 -m pip install --quiet --disable-pip-version-check --root-user-action=ignore \
+    --no-build-isolation ./python
+FLEX_BIN=target/debug/flex python3 -m pytest -q python/tests
