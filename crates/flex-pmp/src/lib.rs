@@ -20,6 +20,11 @@
 //! // The independent reference's Strain for this task (tests/reference/reference.json).
 //! assert!((c.strain / 6.514590231851e-4 - 1.0).abs() < 1e-6);
 //! ```
+//!
+//! The examples (`cargo run --release -p flex-pmp --example NAME`): `simulate_task` (a task
+//! file simulated and its result read), `optimize_task` (the optimiser through
+//! [`driver::Driver`] with a progress observer, from [`options::OptimizeOptions`]) and
+//! `model_in_code` (a model and a task built without files).
 
 // Index loops mirror the indices of the equations (M_ij, h_i, x_e = x − x_d) and are kept
 // for that reason rather than rewritten as iterator chains.
