@@ -701,7 +701,7 @@ fn optimize<'py>(
             });
             rx = back;
             match wait {
-                Ok(r) => break r,
+                Ok(r) => break Some(r),
                 Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {
                     if let Err(e) = py.check_signals() {
                         raised
@@ -711,23 +711,20 @@ fn optimize<'py>(
                         cancel.store(true, Ordering::SeqCst);
                     }
                 }
-                Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => {
-                    break Err(DriverError::Optimize(
-                        flex_pmp::optimize::OptimizeError::Bfgs(
-                            "the optimiser's thread ended without a result".into(),
-                        ),
-                    ))
-                }
+                // The run's thread panicked (the scope then raises it as a PanicException).
+                Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => break None,
             }
         }
     });
     if let Some(e) = raised.into_inner().unwrap_or_else(|p| p.into_inner()) {
         return Err(e);
     }
-    let outcome = outcome.map_err(|e| match e {
-        DriverError::Optimize(e) => failed(&problem.task.path, e),
-        e => input_err(e),
-    })?;
+    let outcome = outcome
+        .ok_or_else(|| ComputationError::new_err("the optimiser's thread ended without a result"))?
+        .map_err(|e| match e {
+            DriverError::Optimize(e) => failed(&problem.task.path, e),
+            e => input_err(e),
+        })?;
     result_dict(
         py,
         &problem,

@@ -15,12 +15,14 @@ use std::collections::VecDeque;
 /// An objective for [`minimize`]. Evaluations may fail (a simulation that cannot be carried
 /// out); the optimiser then treats the trial point as rejected.
 pub trait Objective {
+    /// Why an evaluation failed.
+    type Error: std::error::Error + 'static;
     /// The number of unknowns.
     fn dim(&self) -> usize;
     /// J(x).
-    fn value(&mut self, x: &[f64]) -> Result<f64, String>;
+    fn value(&mut self, x: &[f64]) -> Result<f64, Self::Error>;
     /// J(x) and ∇J(x) into `grad`.
-    fn value_and_gradient(&mut self, x: &[f64], grad: &mut [f64]) -> Result<f64, String>;
+    fn value_and_gradient(&mut self, x: &[f64], grad: &mut [f64]) -> Result<f64, Self::Error>;
     /// A part of ∇²J known in closed form, for preconditioning (see [`KnownCurvature`]); `None`
     /// (the default): plain BFGS from a scaled identity.
     fn known_curvature(&self) -> Option<KnownCurvature> {
@@ -637,6 +639,22 @@ impl<O: Objective> Line<'_, O> {
     }
 }
 
+/// Why [`minimize`] could not run: a bad argument, or an evaluation it cannot do without (a
+/// failed trial point is only rejected). `E`: the objective's error.
+#[derive(Debug, thiserror::Error)]
+pub enum BfgsError<E: std::error::Error + 'static> {
+    #[error("initial point has {got} entries, expected {expected}")]
+    Dimension { got: usize, expected: usize },
+    #[error("the initial inverse Hessian must be {n} × {n} and finite")]
+    InitialHessian { n: usize },
+    #[error("the initial point cannot be evaluated: {0}")]
+    Initial(#[source] E),
+    #[error("the initial point gives a non-finite cost or gradient")]
+    NonFiniteStart,
+    #[error("re-evaluating an accepted point failed: {0}")]
+    Reevaluation(#[source] E),
+}
+
 /// Minimises `obj` from `x0` by BFGS (or L-BFGS) with a strong-Wolfe line search, restarting
 /// along −∇J when a line search fails and stopping when a restart's line search fails too.
 /// `callback` runs after every iteration; returning `false` stops the run.
@@ -645,7 +663,7 @@ pub fn minimize<O: Objective>(
     x0: &[f64],
     settings: &Settings,
     callback: impl FnMut(&Report) -> bool,
-) -> Result<Outcome, String> {
+) -> Result<Outcome, BfgsError<O::Error>> {
     minimize_from(obj, x0, None, settings, callback)
 }
 
@@ -659,21 +677,21 @@ pub fn minimize_from<O: Objective>(
     h0: Option<Vec<f64>>,
     settings: &Settings,
     mut callback: impl FnMut(&Report) -> bool,
-) -> Result<Outcome, String> {
+) -> Result<Outcome, BfgsError<O::Error>> {
     let n = obj.dim();
     if x0.len() != n {
-        return Err(format!(
-            "initial point has {} entries, expected {n}",
-            x0.len()
-        ));
+        return Err(BfgsError::Dimension {
+            got: x0.len(),
+            expected: n,
+        });
     }
     let mut x = x0.to_vec();
     let mut g = vec![0.0; n];
     let mut f = obj
         .value_and_gradient(&x, &mut g)
-        .map_err(|e| format!("the initial point cannot be evaluated: {e}"))?;
+        .map_err(BfgsError::Initial)?;
     if !f.is_finite() || g.iter().any(|v| !v.is_finite()) {
-        return Err("the initial point gives a non-finite cost or gradient".into());
+        return Err(BfgsError::NonFiniteStart);
     }
     let mut evaluations = 1;
     let h0_given = h0.is_some();
@@ -687,9 +705,7 @@ pub fn minimize_from<O: Objective>(
     let mut hinv = InverseHessian::new(n, settings.memory, pre);
     if let Some(h) = h0 {
         if h.len() != n * n || h.iter().any(|v| !v.is_finite()) {
-            return Err(format!(
-                "the initial inverse Hessian must be {n} × {n} and finite"
-            ));
+            return Err(BfgsError::InitialHessian { n });
         }
         hinv.start_from(h);
     }
@@ -763,7 +779,7 @@ pub fn minimize_from<O: Objective>(
         if xt != x_new {
             g_new = vec![0.0; n];
             obj.value_and_gradient(&x_new, &mut g_new)
-                .map_err(|e| format!("re-evaluating an accepted point failed: {e}"))?;
+                .map_err(BfgsError::Reevaluation)?;
             evaluations += 1;
         }
         let y: Vec<f64> = g_new.iter().zip(&g).map(|(a, b)| a - b).collect();
@@ -815,6 +831,11 @@ pub fn minimize_from<O: Objective>(
 mod tests {
     use super::*;
 
+    /// The test objectives' one failure: a point outside the region where they are defined.
+    #[derive(Debug, thiserror::Error)]
+    #[error("outside the simulable region")]
+    struct Outside;
+
     /// J = ½ xᵀ A x − bᵀ x with a known SPD A.
     struct Quadratic {
         a: Vec<f64>,
@@ -823,14 +844,15 @@ mod tests {
     }
 
     impl Objective for Quadratic {
+        type Error = Outside;
         fn dim(&self) -> usize {
             self.n
         }
-        fn value(&mut self, x: &[f64]) -> Result<f64, String> {
+        fn value(&mut self, x: &[f64]) -> Result<f64, Outside> {
             let mut g = vec![0.0; self.n];
             self.value_and_gradient(x, &mut g)
         }
-        fn value_and_gradient(&mut self, x: &[f64], g: &mut [f64]) -> Result<f64, String> {
+        fn value_and_gradient(&mut self, x: &[f64], g: &mut [f64]) -> Result<f64, Outside> {
             let n = self.n;
             let mut f = 0.0;
             for i in 0..n {
@@ -961,13 +983,14 @@ mod tests {
     }
 
     impl Objective for StiffLowRank {
+        type Error = Outside;
         fn dim(&self) -> usize {
             self.q.n
         }
-        fn value(&mut self, x: &[f64]) -> Result<f64, String> {
+        fn value(&mut self, x: &[f64]) -> Result<f64, Outside> {
             self.q.value(x)
         }
-        fn value_and_gradient(&mut self, x: &[f64], g: &mut [f64]) -> Result<f64, String> {
+        fn value_and_gradient(&mut self, x: &[f64], g: &mut [f64]) -> Result<f64, Outside> {
             self.q.value_and_gradient(x, g)
         }
         fn known_curvature(&self) -> Option<KnownCurvature> {
@@ -1145,16 +1168,17 @@ mod tests {
     }
 
     impl Objective for Rosenbrock {
+        type Error = Outside;
         fn dim(&self) -> usize {
             2
         }
-        fn value(&mut self, x: &[f64]) -> Result<f64, String> {
+        fn value(&mut self, x: &[f64]) -> Result<f64, Outside> {
             let mut g = [0.0; 2];
             self.value_and_gradient(x, &mut g)
         }
-        fn value_and_gradient(&mut self, x: &[f64], g: &mut [f64]) -> Result<f64, String> {
+        fn value_and_gradient(&mut self, x: &[f64], g: &mut [f64]) -> Result<f64, Outside> {
             if x[0].abs() > self.fail_beyond || x[1].abs() > self.fail_beyond {
-                return Err("outside the simulable region".into());
+                return Err(Outside);
             }
             let (a, b) = (1.0 - x[0], x[1] - x[0] * x[0]);
             g[0] = -2.0 * a - 400.0 * x[0] * b;

@@ -36,8 +36,30 @@ pub enum OptimizeError {
     Spline(#[from] SplineError),
     #[error("{0}")]
     Sim(#[from] SimError),
+    /// BFGS could not run (its start could not be evaluated, ...).
     #[error("{0}")]
-    Bfgs(String),
+    Bfgs(#[from] Box<crate::bfgs::BfgsError<OptimizeError>>),
+    /// Trust-region Newton was given a start of the wrong size (its evaluations' errors are
+    /// returned as they are).
+    #[error("start has {got} unknowns, the objective {expected}")]
+    StartSize { got: usize, expected: usize },
+    /// The threads of the starts could not be made.
+    #[error("thread pool: {0}")]
+    ThreadPool(#[from] rayon::ThreadPoolBuildError),
+    /// No start of the first level finished: all failed, or the run was stopped first.
+    #[error("no start finished the first level (all failed or the run was stopped first)")]
+    NoStart,
+}
+
+impl From<crate::trust_region::TrustRegionError<OptimizeError>> for OptimizeError {
+    fn from(e: crate::trust_region::TrustRegionError<OptimizeError>) -> Self {
+        match e {
+            crate::trust_region::TrustRegionError::Objective(e) => e,
+            crate::trust_region::TrustRegionError::Dimension { got, expected } => {
+                OptimizeError::StartSize { got, expected }
+            }
+        }
+    }
 }
 
 /// J(U) and ∂J/∂U for one knot grid: a forward solve, the cost quadrature, a backward costate
@@ -300,19 +322,20 @@ impl<'a> Evaluator<'a> {
 }
 
 impl crate::trust_region::SecondOrderObjective for Evaluator<'_> {
+    type Error = OptimizeError;
     fn dim(&self) -> usize {
         self.basis.knot_count() * self.channels
     }
-    fn value(&mut self, x: &[f64]) -> Result<f64, String> {
-        self.costs_at(x).map(|c| c.total).map_err(|e| e.to_string())
+    fn value(&mut self, x: &[f64]) -> Result<f64, OptimizeError> {
+        self.costs_at(x).map(|c| c.total)
     }
-    fn value_and_gradient(&mut self, x: &[f64]) -> Result<(f64, Vec<f64>), String> {
+    fn value_and_gradient(&mut self, x: &[f64]) -> Result<(f64, Vec<f64>), OptimizeError> {
         let mut g = vec![0.0; x.len()];
-        let c = self.gradient_at(x, &mut g).map_err(|e| e.to_string())?;
+        let c = self.gradient_at(x, &mut g)?;
         Ok((c.total, g))
     }
-    fn derivatives(&mut self, x: &[f64]) -> Result<(f64, Vec<f64>, DMatrix<f64>), String> {
-        let (c, d) = self.derivatives_at(x, true).map_err(|e| e.to_string())?;
+    fn derivatives(&mut self, x: &[f64]) -> Result<(f64, Vec<f64>, DMatrix<f64>), OptimizeError> {
+        let (c, d) = self.derivatives_at(x, true)?;
         Ok((c.total, d.gradient, d.hessian))
     }
     fn correction(&mut self, x: &[f64], s: &[f64]) -> Option<Vec<f64>> {
@@ -324,16 +347,15 @@ impl crate::trust_region::SecondOrderObjective for Evaluator<'_> {
 }
 
 impl Objective for Evaluator<'_> {
+    type Error = OptimizeError;
     fn dim(&self) -> usize {
         self.basis.knot_count() * self.channels
     }
-    fn value(&mut self, x: &[f64]) -> Result<f64, String> {
-        self.costs_at(x).map(|c| c.total).map_err(|e| e.to_string())
+    fn value(&mut self, x: &[f64]) -> Result<f64, OptimizeError> {
+        self.costs_at(x).map(|c| c.total)
     }
-    fn value_and_gradient(&mut self, x: &[f64], grad: &mut [f64]) -> Result<f64, String> {
-        self.gradient_at(x, grad)
-            .map(|c| c.total)
-            .map_err(|e| e.to_string())
+    fn value_and_gradient(&mut self, x: &[f64], grad: &mut [f64]) -> Result<f64, OptimizeError> {
+        self.gradient_at(x, grad).map(|c| c.total)
     }
 
     /// The final-joint-state part of J: from rest, q_j(T) = q_j(0) + ∫(T − t) u_j dt and

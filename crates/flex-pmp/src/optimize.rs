@@ -551,8 +551,7 @@ fn run_level(
         }
         let out = trust_region::minimize(&mut ev, x, &ts, |r| {
             report(r.iteration, r.evaluations, r.value, r.gradient_norm, r.x)
-        })
-        .map_err(OptimizeError::Bfgs)?;
+        })?;
         let cost = ev.costs_at(&out.x)?;
         // The exact Hessian at the level's end, inverted for the next level when positive
         // definite; its Newton decrement is the level's first-order measure.
@@ -605,7 +604,7 @@ fn run_level(
         let out = bfgs::minimize_from(&mut ev, x, hinv, &ls, |r| {
             report(r.iteration, r.evaluations, r.value, r.gradient_norm, r.x)
         })
-        .map_err(OptimizeError::Bfgs)?;
+        .map_err(Box::new)?;
         let cost = ev.costs_at(&out.x)?;
         let gnorm = out.gradient.iter().map(|g| g * g).sum::<f64>().sqrt();
         // ½ gᵀHg/J with BFGS's final inverse-Hessian approximation.
@@ -985,8 +984,7 @@ fn first_level(
     let first = levels[0];
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(settings.threads.unwrap_or(0))
-        .build()
-        .map_err(|e| OptimizeError::Bfgs(format!("thread pool: {e}")))?;
+        .build()?;
     /// A start in the race: where it is, its J after each round it ran, and how it ended.
     struct Runner {
         x: Vec<f64>,
@@ -1220,9 +1218,7 @@ fn first_level(
         })
         .map(|(k, _)| k);
     let Some(best) = best else {
-        return Err(OptimizeError::Bfgs(
-            "no start finished the first level (all failed or the run was stopped first)".into(),
-        ));
+        return Err(OptimizeError::NoStart);
     };
     let (chosen_index, f) = finished_runs.swap_remove(best);
     let chosen = starts

@@ -89,7 +89,7 @@ impl OptimizeOptions {
     /// Checks every option (before any computation, so a bad one costs nothing).
     pub fn check(&self) -> Result<(), OptionError> {
         if let Some(n) = self.knots {
-            crate::task::check_knots(n).map_err(|m| bad("knots", m))?;
+            crate::task::check_knots(n).map_err(|m| bad("knots", m.to_string()))?;
         }
         if self.tol_window == 0 {
             return Err(bad("tol_window", "need at least 1 iteration"));
@@ -158,7 +158,7 @@ impl OptimizeOptions {
     /// Sets the task's knot count to [`Self::knots`], if given.
     pub fn apply_knots(&self, task: &mut crate::task::Task) -> Result<(), OptionError> {
         if let Some(n) = self.knots {
-            task.knots = crate::task::check_knots(n).map_err(|m| bad("knots", m))?;
+            task.knots = crate::task::check_knots(n).map_err(|m| bad("knots", m.to_string()))?;
         }
         Ok(())
     }

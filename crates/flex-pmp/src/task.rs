@@ -42,16 +42,21 @@ pub const MAX_ATOL: f64 = 1e-2;
 /// Most integrator steps per integration (`max_steps`).
 pub const MAX_MAX_STEPS: usize = 10_000_000;
 
-/// Checks a knot count: between 1 and [`MAX_KNOTS`]; the message says what is wrong.
-pub fn check_knots(knots: usize) -> Result<usize, String> {
+/// A knot count out of range ([`check_knots`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum KnotCountError {
+    #[error("must be an integer ≥ 1 (interior spline knots), got {got}")]
+    TooFew { got: usize },
+    #[error("at most {max} interior spline knots, got {got}", max = MAX_KNOTS)]
+    TooMany { got: usize },
+}
+
+/// Checks a knot count: between 1 and [`MAX_KNOTS`]; the error says what is wrong.
+pub fn check_knots(knots: usize) -> Result<usize, KnotCountError> {
     if knots < 1 {
-        Err(format!(
-            "must be an integer ≥ 1 (interior spline knots), got {knots}"
-        ))
+        Err(KnotCountError::TooFew { got: knots })
     } else if knots > MAX_KNOTS {
-        Err(format!(
-            "at most {MAX_KNOTS} interior spline knots, got {knots}"
-        ))
+        Err(KnotCountError::TooMany { got: knots })
     } else {
         Ok(knots)
     }
@@ -277,7 +282,7 @@ pub fn parse_task(text: &str, path: &Path) -> Result<Task, FileError> {
         &root.key("knots"),
         "number of interior spline knots, integer ≥ 1",
     )?;
-    check_knots(knots).map_err(|m| src.error(&root.key("knots"), m))?;
+    check_knots(knots).map_err(|m| src.error(&root.key("knots"), m.to_string()))?;
     let alpha = positive(
         "alpha",
         raw.alpha,

@@ -18,14 +18,17 @@ use nalgebra::{DMatrix, DVector};
 /// An objective with its exact Hessian. Evaluations may fail (a simulation that cannot be
 /// carried out); the step is then rejected and the region shrunk.
 pub trait SecondOrderObjective {
+    /// Why an evaluation failed.
+    type Error: std::error::Error + 'static;
     /// The number of unknowns.
     fn dim(&self) -> usize;
     /// J(x).
-    fn value(&mut self, x: &[f64]) -> Result<f64, String>;
+    fn value(&mut self, x: &[f64]) -> Result<f64, Self::Error>;
     /// J(x) and ∇J(x), for the quasi-Newton updates between exact Hessians.
-    fn value_and_gradient(&mut self, x: &[f64]) -> Result<(f64, Vec<f64>), String>;
+    fn value_and_gradient(&mut self, x: &[f64]) -> Result<(f64, Vec<f64>), Self::Error>;
     /// J(x), ∇J(x) and ∇²J(x).
-    fn derivatives(&mut self, x: &[f64]) -> Result<(f64, Vec<f64>, DMatrix<f64>), String>;
+    #[allow(clippy::type_complexity)]
+    fn derivatives(&mut self, x: &[f64]) -> Result<(f64, Vec<f64>, DMatrix<f64>), Self::Error>;
     /// A second-order correction d for the step s from x (the point of the last
     /// [`Self::derivatives`]): a cheap step from x + s back towards where the quadratic model
     /// expected to land, e.g. onto the curved valley of a least-squares term (Nocedal & Wright,
@@ -285,6 +288,17 @@ fn sr1_update(h: &mut DMatrix<f64>, s: &DVector<f64>, y: &DVector<f64>) {
     }
 }
 
+/// Why [`minimize`] failed: a start of the wrong size, or an evaluation it needs (at the start,
+/// or of the derivatives at an accepted point) failed. `E`: the objective's error.
+#[derive(Debug, thiserror::Error)]
+pub enum TrustRegionError<E: std::error::Error + 'static> {
+    #[error("start has {got} unknowns, the objective {expected}")]
+    Dimension { got: usize, expected: usize },
+    /// The objective's own error, unchanged.
+    #[error("{0}")]
+    Objective(#[source] E),
+}
+
 /// Minimises `obj` from `x0`. `callback` sees every accepted iterate and may stop the run by
 /// returning `false` (the result then holds the current point, [`Stop::Interrupted`]).
 pub fn minimize<O: SecondOrderObjective>(
@@ -292,15 +306,15 @@ pub fn minimize<O: SecondOrderObjective>(
     x0: &[f64],
     settings: &Settings,
     mut callback: impl FnMut(&Report) -> bool,
-) -> Result<Outcome, String> {
+) -> Result<Outcome, TrustRegionError<O::Error>> {
     let n = obj.dim();
     if x0.len() != n {
-        return Err(format!(
-            "start has {} unknowns, the objective {n}",
-            x0.len()
-        ));
+        return Err(TrustRegionError::Dimension {
+            got: x0.len(),
+            expected: n,
+        });
     }
-    let (f0, g0, h0) = obj.derivatives(x0)?;
+    let (f0, g0, h0) = obj.derivatives(x0).map_err(TrustRegionError::Objective)?;
     let mut it = Iterate::new(x0.to_vec(), f0, g0, h0, true);
     let (mut iterations, mut evaluations, mut hessians) = (0, 1, 1);
     let mut since_exact = 0;
@@ -346,7 +360,9 @@ pub fn minimize<O: SecondOrderObjective>(
             if delta < settings.min_radius * xnorm + 1e-12 {
                 if !it.exact {
                     // Before giving up, the exact Hessian at the same point.
-                    let (f, g, h) = obj.derivatives(&it.x)?;
+                    let (f, g, h) = obj
+                        .derivatives(&it.x)
+                        .map_err(TrustRegionError::Objective)?;
                     evaluations += 1;
                     hessians += 1;
                     it = Iterate::new(it.x.clone(), f, g, h, true);
@@ -407,13 +423,17 @@ pub fn minimize<O: SecondOrderObjective>(
         iterations += 1;
         since_exact += 1;
         if since_exact >= settings.refresh {
-            let (f, g, h) = obj.derivatives(&trial)?;
+            let (f, g, h) = obj
+                .derivatives(&trial)
+                .map_err(TrustRegionError::Objective)?;
             evaluations += 1;
             hessians += 1;
             it = Iterate::new(trial, f, g, h, true);
             since_exact = 0;
         } else {
-            let (f, g) = obj.value_and_gradient(&trial)?;
+            let (f, g) = obj
+                .value_and_gradient(&trial)
+                .map_err(TrustRegionError::Objective)?;
             evaluations += 1;
             let g = DVector::from_vec(g);
             let mut h = it.h.clone();
@@ -436,18 +456,19 @@ mod tests {
         b: DVector<f64>,
     }
     impl SecondOrderObjective for Quadratic {
+        type Error = std::convert::Infallible;
         fn dim(&self) -> usize {
             self.b.len()
         }
-        fn value(&mut self, x: &[f64]) -> Result<f64, String> {
+        fn value(&mut self, x: &[f64]) -> Result<f64, Self::Error> {
             let x = DVector::from_column_slice(x);
             Ok(0.5 * x.dot(&(&self.a * &x)) - self.b.dot(&x))
         }
-        fn value_and_gradient(&mut self, x: &[f64]) -> Result<(f64, Vec<f64>), String> {
+        fn value_and_gradient(&mut self, x: &[f64]) -> Result<(f64, Vec<f64>), Self::Error> {
             let (f, g, _) = self.derivatives(x)?;
             Ok((f, g))
         }
-        fn derivatives(&mut self, x: &[f64]) -> Result<(f64, Vec<f64>, DMatrix<f64>), String> {
+        fn derivatives(&mut self, x: &[f64]) -> Result<(f64, Vec<f64>, DMatrix<f64>), Self::Error> {
             let xv = DVector::from_column_slice(x);
             let g = &self.a * &xv - &self.b;
             Ok((self.value(x)?, g.as_slice().to_vec(), self.a.clone()))
@@ -517,17 +538,21 @@ mod tests {
     fn rosenbrock() {
         struct Rosen;
         impl SecondOrderObjective for Rosen {
+            type Error = std::convert::Infallible;
             fn dim(&self) -> usize {
                 2
             }
-            fn value(&mut self, x: &[f64]) -> Result<f64, String> {
+            fn value(&mut self, x: &[f64]) -> Result<f64, Self::Error> {
                 Ok(100.0 * (x[1] - x[0] * x[0]).powi(2) + (1.0 - x[0]).powi(2))
             }
-            fn value_and_gradient(&mut self, x: &[f64]) -> Result<(f64, Vec<f64>), String> {
+            fn value_and_gradient(&mut self, x: &[f64]) -> Result<(f64, Vec<f64>), Self::Error> {
                 let (f, g, _) = self.derivatives(x)?;
                 Ok((f, g))
             }
-            fn derivatives(&mut self, x: &[f64]) -> Result<(f64, Vec<f64>, DMatrix<f64>), String> {
+            fn derivatives(
+                &mut self,
+                x: &[f64],
+            ) -> Result<(f64, Vec<f64>, DMatrix<f64>), Self::Error> {
                 let (a, b) = (x[0], x[1]);
                 let g = vec![
                     -400.0 * a * (b - a * a) - 2.0 * (1.0 - a),

@@ -275,10 +275,11 @@ fn the_model_of_the_broken_tasks_is_valid() {
 #[test]
 fn documented_task_example_loads() {
     let doc = std::fs::read_to_string(root().join("docs/model-format.md")).unwrap();
-    // The task example is the second ```toml block of the document.
+    // The task example is the first ```toml block of the task-file section.
     let block = doc
-        .split("```toml\n")
-        .nth(2)
+        .split("\n## Task file")
+        .nth(1)
+        .and_then(|section| section.split("```toml\n").nth(1))
         .and_then(|b| b.split("```").next())
         .unwrap();
     let t = parse_task(block, &root().join("tasks/example.toml")).unwrap_or_else(|e| panic!("{e}"));
