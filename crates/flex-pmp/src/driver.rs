@@ -173,10 +173,6 @@ impl Checkpoint {
     }
 }
 
-/// The last iteration seen: level, knots, values, iterations at that level, J, run
-/// iterations, run evaluations, and the number of starts.
-type LastIteration = (usize, usize, Vec<f64>, usize, f64, usize, usize, usize);
-
 /// The record a checkpointing run keeps of where it is.
 #[derive(Default)]
 struct Tracker {
@@ -185,6 +181,10 @@ struct Tracker {
     levels: Vec<LevelResult>,
     last: Option<LastIteration>,
 }
+
+/// The last iteration seen: level, knots, values, iterations at that level, J, the run's
+/// iteration and evaluation counters, and the number of starts.
+type LastIteration = (usize, usize, Vec<f64>, usize, f64, usize, usize, usize);
 
 impl Tracker {
     fn resume(&self) -> Option<(Resume, f64)> {

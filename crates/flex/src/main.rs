@@ -9,11 +9,13 @@ mod error;
 mod output;
 mod plot;
 mod progress;
+mod report;
 mod trajectory_out;
 
 use cancel::Cancel;
 use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 use error::{CliError, CliResult};
+use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(Parser)]
@@ -43,6 +45,22 @@ enum Command {
     Compare(commands::compare::Args),
     /// The Coupling Map of two joints (thesis §3.3): CSV, SVG figure, optional planned path.
     CouplingMap(commands::coupling_map::Args),
+    /// The arm moving along a result's trajectory: an HTML animation and a strip of snapshots.
+    Animate(commands::animate::Args),
+    /// Every thesis experiment of chapters 3–4 that flex covers, in one report (HTML and Markdown).
+    Reproduce(commands::reproduce::Args),
+    /// Shell completions on stdout: `flex completions bash > flex.bash`, then source it.
+    Completions {
+        /// The shell.
+        #[arg(value_enum)]
+        shell: clap_complete::Shell,
+    },
+    /// Man pages (roff): flex.1 and one flex-COMMAND.1 per command, written into --out.
+    Man {
+        /// Output directory (created if needed).
+        #[arg(long)]
+        out: PathBuf,
+    },
 }
 
 fn main() -> ExitCode {
@@ -120,7 +138,35 @@ fn run(cli: Cli, cancel: &Cancel) -> CliResult {
         Command::Optimize(args) => commands::optimize::run(args, cancel),
         Command::Compare(args) => commands::compare::run(args, cancel),
         Command::CouplingMap(args) => commands::coupling_map::run(args, cancel),
+        Command::Animate(args) => commands::animate::run(args, cancel),
+        Command::Reproduce(args) => commands::reproduce::run(args, cancel),
+        Command::Completions { shell } => {
+            clap_complete::generate(shell, &mut Cli::command(), "flex", &mut std::io::stdout());
+            Ok(())
+        }
+        Command::Man { out } => man_pages(&out),
     }
+}
+
+/// Writes `flex.1` and `flex-<command>.1` for every command into `dir` (each page atomically).
+fn man_pages(dir: &std::path::Path) -> CliResult {
+    std::fs::create_dir_all(dir)
+        .map_err(|e| CliError::Failed(format!("cannot create {}: {e}", dir.display())))?;
+    let cmd = Cli::command();
+    let render = |c: clap::Command| -> CliResult<Vec<u8>> {
+        let mut bytes = Vec::new();
+        clap_mangen::Man::new(c)
+            .render(&mut bytes)
+            .map_err(|e| CliError::Failed(format!("man page: {e}")))?;
+        Ok(bytes)
+    };
+    output::write_atomic(&dir.join("flex.1"), &render(cmd.clone())?)?;
+    for sub in cmd.get_subcommands() {
+        let name = format!("flex-{}", sub.get_name());
+        let page = sub.clone().name(name.clone());
+        output::write_atomic(&dir.join(format!("{name}.1")), &render(page)?)?;
+    }
+    Ok(())
 }
 
 #[cfg(test)]

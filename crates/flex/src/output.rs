@@ -24,6 +24,14 @@ use std::path::{Path, PathBuf};
 /// The file that marks a directory as a flex result (its first line names the command).
 pub const MARKER: &str = ".flex-result";
 
+/// Creates `dir` and its parents if needed (for the commands that add files to a directory
+/// rather than commit a whole result: `flex animate` beside the result it draws, the report of
+/// `flex reproduce` beside its runs' own committed directories).
+pub fn ensure_dir(dir: &Path) -> CliResult {
+    std::fs::create_dir_all(dir)
+        .map_err(|e| CliError::Input(format!("{}: cannot create directory: {e}", dir.display())))
+}
+
 /// The temporary name beside `path` that a file is written to before it is renamed into place.
 pub fn temp_path(path: &Path) -> PathBuf {
     let mut name = path.file_name().unwrap_or_default().to_os_string();

@@ -171,7 +171,23 @@ fn compare_writes_six_rows_whose_costs_are_reproducible() {
             );
         }
         assert!(row["iterations"].as_u64().unwrap() >= 1, "{sub}: {row}");
+        // Whether it converged, and why its last level stopped.
+        assert!(row["converged"].is_boolean(), "{sub}: {row}");
+        assert!(
+            row["stop"].as_str().is_some_and(|s| !s.is_empty()),
+            "{sub}: {row}"
+        );
     }
+    assert!(
+        rows[..4].iter().all(|r| r.get("converged").is_none()),
+        "the Polynomial and the shaped rows are not optimised"
+    );
+    assert!(
+        md.contains("Converged: Constrained ")
+            && md.contains("; Optimal ")
+            && md.contains("(last level: "),
+        "{md}"
+    );
 
     // The robustness table: every row on the five models, the nominal one repeating the
     // row's costs (the same simulation; the quadrature of the main table also splits at its

@@ -1,9 +1,10 @@
-//! `flex simulate TASK --trajectory polynomial|zv|zvd|ei|FILE.csv --out DIR [--samples N]`:
-//! integrates a task's dynamics along the quintic of thesis eq. (4.1), the quintic shaped by a
-//! ZV, ZVD or EI shaper, or a knot file's splines, and writes the trajectory, its costs and two
-//! figures.
+//! `flex simulate TASK --trajectory polynomial|zv|zvd|ei|FILE.csv --out DIR [--samples N]
+//! [--knots N] [--set KEY=VALUE]...`: integrates a task's dynamics along the quintic of thesis
+//! eq. (4.1), the quintic shaped by a ZV, ZVD or EI shaper, or a knot file's splines, and writes
+//! the trajectory, its costs and two figures.
 
 use crate::cancel::Cancel;
+use crate::commands::SetArgs;
 use crate::error::{CliError, CliResult};
 use crate::output::{write_json, ResultDir, WriteTable};
 use crate::plot::trajectory::simulation_figures;
@@ -15,7 +16,7 @@ use flex_pmp::problem::Problem;
 use flex_pmp::shaping::{ShaperKind, ShapingDesign, ShapingError};
 use flex_pmp::simulate::integration_warning;
 use flex_pmp::spline::SplineBasis;
-use flex_pmp::task::load_task;
+use flex_pmp::task::load_task_with;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -42,6 +43,12 @@ pub struct Args {
     /// Rows of trajectory.csv, uniformly spaced over [0, T] (2 to 100 000).
     #[arg(long, default_value_t = 1001)]
     pub samples: usize,
+    /// Interior knots of the knot file (default: the task's `knots`), e.g. 31 for the
+    /// knots.csv of `flex optimize --knots 31`; the same as `--set knots=N`.
+    #[arg(long)]
+    pub knots: Option<usize>,
+    #[command(flatten)]
+    pub overrides: SetArgs,
 }
 
 /// Runs `flex simulate`: exit 2 ([`CliError::Input`]) for a bad task, knot file or option, exit 1
@@ -59,7 +66,13 @@ pub fn run(args: Args, cancel: &Cancel) -> CliResult {
             args.samples
         )));
     }
-    let task = load_task(&args.task)?;
+    if let Some(n) = args.knots {
+        flex_pmp::task::check_knots(n).map_err(|m| CliError::Input(format!("--knots: {m}")))?;
+    }
+    let mut task = load_task_with(&args.task, &args.overrides.set)?;
+    if let Some(n) = args.knots {
+        task.knots = n;
+    }
     let shaper = ShaperKind::from_keyword(&args.trajectory);
     let keyword = args.trajectory == POLYNOMIAL || shaper.is_some();
     // A bare word that is no file (`zvx`) is a mistyped keyword rather than a missing file.
@@ -116,7 +129,7 @@ pub fn run(args: Args, cancel: &Cancel) -> CliResult {
         }
     };
     let wall = started.elapsed().as_secs_f64();
-    write_results(&out, &args, &problem, &result, shaping)?;
+    write_results(&out, &args, &problem, &result, shaping, wall)?;
     out.commit(cancel)?;
     let c = &result.analysis.costs;
     eprintln!(
@@ -143,15 +156,20 @@ pub fn run(args: Args, cancel: &Cancel) -> CliResult {
     Ok(())
 }
 
-fn summary(problem: &Problem, trajectory: &str, result: &Computed) -> serde_json::Value {
+fn summary(args: &Args, problem: &Problem, result: &Computed, wall: f64) -> serde_json::Value {
     let a = &result.analysis;
     let st = &result.stats;
+    let trajectory = &args.trajectory;
     serde_json::json!({
         "task": problem.task.name,
+        "task_file": args.task.display().to_string(),
+        "set": args.overrides.texts(),
+        "knots": problem.task.knots,
         "trajectory": trajectory,
         "cost": a.costs,
         "max_strain_energy": a.max_strain_energy,
         "energy_check_max_rel_error": a.energy_check_max_rel_error,
+        "wall_s": wall,
         "dissipated_work": a.dissipated_work,
         "integrator": {
             "steps": st.steps,
@@ -169,6 +187,7 @@ fn write_results(
     problem: &Problem,
     result: &Computed,
     shaping: Option<serde_json::Value>,
+    wall: f64,
 ) -> CliResult {
     let a = &result.analysis;
     let numbers = [
@@ -187,7 +206,7 @@ fn write_results(
         ));
     }
     let table = trajectory_table(problem, a)?;
-    let mut json = summary(problem, &args.trajectory, result);
+    let mut json = summary(args, problem, result, wall);
     if let Some(s) = shaping {
         json["shaping"] = s;
     }
