@@ -9,8 +9,8 @@
 # headless browser (crates/flex/tests/cli_reproduce.rs). Figures need no system fonts: the binary
 # embeds DejaVu Sans.
 #
-# Idempotent: when everything is already present it installs nothing. Runs as root
-# (apt-get). Called by CI and by the README's fresh-machine command.
+# Idempotent: when everything (the Python packages below included) is already present it installs
+# nothing. Runs as root (apt-get). Called by CI and by the README's fresh-machine command.
 set -euo pipefail
 
 missing=""
@@ -32,4 +32,14 @@ if [ -n "$missing" ]; then
     echo "setup.sh: installed:$missing"
 else
     echo "setup.sh: cmake, clang, chromium and strace already present; nothing to install"
+fi
+
+# The Python bindings (python/, scripts/test.sh): maturin builds them through pip, pytest runs
+# their tests, numpy carries their arrays and matplotlib draws the example's figures; all from
+# PyPI, into the machine's python3, only when one is missing.
+if ! python3 -c "import maturin, pytest, numpy, matplotlib" >/dev/null 2>&1; then
+    echo "setup.sh: installing the Python packages: maturin pytest numpy matplotlib"
+    python3 -m pip install --quiet --disable-pip-version-check --root-user-action=ignore "maturin>=1.5,<2" pytest numpy matplotlib
+else
+    echo "setup.sh: maturin, pytest, numpy and matplotlib already present"
 fi

@@ -11,6 +11,7 @@ pub mod limits;
 pub mod overrides;
 mod raw;
 pub mod source;
+mod urdf;
 
 use std::path::{Path, PathBuf};
 

@@ -197,7 +197,7 @@ fn min_time_within_ten_times_the_optimum_is_shorter_and_meets_its_budget() {
             .run()
             .map_err(|e| match e {
                 flex_pmp::driver::DriverError::Optimize(e) => e,
-                e => flex_pmp::optimize::OptimizeError::Bfgs(e.to_string()),
+                e => flex_pmp::optimize::OptimizeError::Run(e.to_string()),
             })?;
         Ok(RunResult {
             limits_satisfied: o.limits.is_none_or(|r| r.satisfied),

@@ -9,17 +9,17 @@ use crate::output::{write_json, write_knots, ResultDir, WriteTable};
 use crate::plot::trajectory::draw_figures;
 use crate::trajectory_out::{compute, failed, trajectory_table, Computed};
 use flex_multibody::file::overrides::Override;
-use flex_pmp::bfgs;
 use flex_pmp::driver::{Checkpoint, Control, Driver, DriverError, RunOutcome};
 use flex_pmp::input::{LineInput, SplineInput};
 use flex_pmp::min_time::{minimize_duration, RunResult as MinTimeRun, Settings as MinTimeSettings};
 use flex_pmp::optimize::OptimizeError;
 use flex_pmp::optimize::Progress;
 use flex_pmp::optimize::{GradientKind, Method, Mode, OptimizeResult, Settings, Start};
+use flex_pmp::options::{OptimizeOptions, OptionError};
 use flex_pmp::problem::Problem;
 use flex_pmp::robust::{variant_costs, Robust};
 use flex_pmp::spline::SplineBasis;
-use flex_pmp::starts::{apply_choice, StartChoice, StartError, StartSettings};
+use flex_pmp::starts::{apply_choice, StartChoice, StartError};
 use flex_pmp::task::load_task_with;
 use flex_pmp::terms::Term;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -123,35 +123,45 @@ fn input_error(msg: String) -> CliError {
     CliError::Input(msg)
 }
 
+/// The library's options ([`OptimizeOptions`]) of these flags.
+pub fn options(args: &Args) -> CliResult<OptimizeOptions> {
+    let init = StartChoice::parse(&args.init)
+        .ok_or_else(|| input_error(format!("--init: unknown start `{}`", args.init)))?;
+    Ok(OptimizeOptions {
+        knots: args.knots,
+        constrained: args.constrained,
+        gradient: if args.gradient == "thesis" {
+            GradientKind::Thesis
+        } else {
+            GradientKind::Exact
+        },
+        method: if args.method == "bfgs" {
+            Method::Bfgs
+        } else {
+            Method::Newton
+        },
+        max_iters: args.max_iters,
+        decrease_tol: args.decrease_tol,
+        threads: args.threads,
+        tol: args.tol,
+        tol_window: args.tol_window,
+        gtol: args.gtol,
+        lbfgs: args.lbfgs,
+        precondition: !args.no_precondition,
+        transfer_hessian: args.transfer_hessian,
+        refine: !args.no_refine,
+        init,
+    })
+}
+
+/// An option out of range, as the flag it came from: `--tol-window: ...`.
+pub fn option_error(e: OptionError) -> CliError {
+    input_error(format!("--{}: {}", e.option.replace('_', "-"), e.message))
+}
+
 /// Validates the options and builds the optimiser settings.
 fn settings(args: &Args, problem: &Problem) -> CliResult<Settings> {
-    if args.knots == Some(0) {
-        return Err(input_error("--knots: need at least 1 interior knot".into()));
-    }
-    if args.tol_window == 0 {
-        return Err(input_error(
-            "--tol-window: need at least 1 iteration".into(),
-        ));
-    }
-    for (name, v) in [("--tol", args.tol), ("--gtol", args.gtol)] {
-        if !(v.is_finite() && v >= 0.0) {
-            return Err(input_error(format!(
-                "{name}: must be a finite number ≥ 0, got {v}"
-            )));
-        }
-    }
-    if args.max_iters == Some(0) {
-        return Err(input_error("--max-iters: must be at least 1".into()));
-    }
-    if !(args.decrease_tol.is_finite() && args.decrease_tol >= 0.0) {
-        return Err(input_error(format!(
-            "--decrease-tol: must be a finite number ≥ 0, got {}",
-            args.decrease_tol
-        )));
-    }
-    if args.threads == Some(0) {
-        return Err(input_error("--threads: need at least 1".into()));
-    }
+    let s = options(args)?.settings(problem).map_err(option_error)?;
     match (args.min_time, args.budget) {
         (true, None) => {
             return Err(input_error(
@@ -175,49 +185,6 @@ fn settings(args: &Args, problem: &Problem) -> CliResult<Settings> {
             "--resume: continues one optimisation; a --min-time search runs many and starts afresh"
                 .into(),
         ));
-    }
-    if args.lbfgs == Some(0) {
-        return Err(input_error(
-            "--lbfgs: needs at least 1 correction pair".into(),
-        ));
-    }
-    let mut s = Settings::for_problem(problem);
-    s.mode = if args.constrained {
-        Mode::Line
-    } else {
-        Mode::Free
-    };
-    s.gradient = if args.gradient == "thesis" {
-        GradientKind::Thesis
-    } else {
-        GradientKind::Exact
-    };
-    s.method = if args.method == "bfgs" {
-        Method::Bfgs
-    } else {
-        Method::Newton
-    };
-    let bfgs_iters = args.max_iters.unwrap_or(300);
-    s.bfgs = bfgs::Settings {
-        max_iters: bfgs_iters,
-        tol: args.tol,
-        tol_window: args.tol_window,
-        gtol: args.gtol,
-        memory: args.lbfgs,
-        precondition: !args.no_precondition,
-        ..bfgs::Settings::default()
-    };
-    s.refine = !args.no_refine;
-    s.transfer_hessian = args.transfer_hessian;
-    s.coarse_max_iters = bfgs_iters;
-    if let Some(n) = args.max_iters {
-        s.newton.max_iters = n;
-    }
-    s.newton.decrease_tol = args.decrease_tol;
-    s.threads = args.threads;
-    if args.init != "family" {
-        // The same narrowing `initial_start` makes, so that a resumed run's options match.
-        s.starts = StartSettings::polynomial_only();
     }
     Ok(s)
 }
@@ -463,12 +430,12 @@ fn run_min_time(args: &Args, problem: Problem, s: Settings, cancel: &Cancel) -> 
             Ok(Err(e)) => {
                 let msg = e.to_string();
                 interrupted = Some(failed(&p.task.path, e));
-                Err(OptimizeError::Bfgs(msg))
+                Err(OptimizeError::Run(msg))
             }
             Err(e) => {
                 let msg = e.to_string();
                 interrupted = Some(e);
-                Err(OptimizeError::Bfgs(msg))
+                Err(OptimizeError::Run(msg))
             }
         }
     };
