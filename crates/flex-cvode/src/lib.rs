@@ -3,7 +3,8 @@
 //!
 //! Build an [`Integrator`] for a dimension and [`Options`], then call [`Integrator::solve`] with
 //! an [`OdeSystem`]. The returned [`Solution`] stores every internal step and interpolates
-//! between them. The crate knows ODEs only; it has no notion of robots.
+//! between them. The crate knows ODEs only; it has no notion of robots. [`OdeSolver`] is the
+//! seam its callers solve through: [`Integrator`] implements it, and so can another solver.
 //!
 //! A harmonic oscillator ÿ = −y as y' = v, v' = −y, integrated to t = 3 and read back at
 //! t = 1.5 from the dense output:
@@ -40,6 +41,7 @@ mod error;
 mod integrator;
 mod options;
 mod solution;
+mod solver;
 mod system;
 mod vector_ops;
 
@@ -47,4 +49,5 @@ pub use error::{flag_name, ls_flag_name, CallbackError, CvodeError};
 pub use integrator::Integrator;
 pub use options::{AbsTol, LinearSolver, Method, Options};
 pub use solution::{Solution, Stats};
+pub use solver::OdeSolver;
 pub use system::OdeSystem;

@@ -82,6 +82,12 @@ impl PartialEq for Solution {
 }
 
 impl Solution {
+    /// An empty solution of dimension `dim` for a solver other than CVODE to record its steps
+    /// into ([`Solution::push`]), with room for `points` points.
+    pub fn new(dim: usize, points: usize) -> Self {
+        Self::with_capacity(dim, points)
+    }
+
     /// An empty solution with room for `points` stored points, so that recording them never
     /// reallocates (each reallocation copies everything stored so far).
     pub(crate) fn with_capacity(dim: usize, points: usize) -> Self {
@@ -109,7 +115,20 @@ impl Solution {
         self.hint.store(0, Ordering::Relaxed);
     }
 
-    pub(crate) fn push(&mut self, t: f64, y: &[f64], ydot: &[f64], yddot: Option<&[f64]>) {
+    /// Records the point (t, y, ẏ) and, where the solver knows it, ÿ (then the steps between
+    /// two points with ÿ interpolate by quintic Hermite polynomials, else by cubic ones: the
+    /// type's docs). Times must follow the direction of integration, strictly.
+    ///
+    /// # Panics
+    /// If a vector's length is not [`Solution::dim`] (a solver bug).
+    pub fn push(&mut self, t: f64, y: &[f64], ydot: &[f64], yddot: Option<&[f64]>) {
+        assert!(
+            y.len() == self.dim
+                && ydot.len() == self.dim
+                && yddot.is_none_or(|a| a.len() == self.dim),
+            "Solution::push: vector lengths must equal the dimension {}",
+            self.dim
+        );
         self.times.push(t);
         self.points.extend_from_slice(y);
         self.points.extend_from_slice(ydot);
@@ -120,7 +139,8 @@ impl Solution {
         self.has_second.push(yddot.is_some());
     }
 
-    pub(crate) fn set_stats(&mut self, stats: Stats) {
+    /// Sets the solver's counters ([`Solution::stats`]).
+    pub fn set_stats(&mut self, stats: Stats) {
         self.stats = stats;
     }
 

@@ -10,7 +10,7 @@
 use crate::input::JointInput;
 use crate::problem::Problem;
 use crate::simulate::SimError;
-use flex_cvode::{CallbackError, Integrator, OdeSystem, Solution};
+use flex_cvode::{CallbackError, OdeSolver, OdeSystem, Solution};
 use flex_multibody::Workspace;
 use nalgebra::DMatrix;
 
@@ -115,12 +115,13 @@ impl<I: JointInput> OdeSystem for CostateOde<'_, I> {
     }
 }
 
-/// Integrates the costate from p(T) = P x_e back to t = 0 along `forward`.
-pub fn costate<I: JointInput>(
+/// Integrates the costate from p(T) = P x_e back to t = 0 along `forward`, by `integrator`
+/// (CVODE with [`crate::evaluator::costate_options`] in the optimiser; any [`OdeSolver`]).
+pub fn costate<I: JointInput, O: OdeSolver>(
     problem: &Problem,
     input: &I,
     forward: &Solution,
-    integrator: &mut Integrator,
+    integrator: &mut O,
 ) -> Result<Solution, SimError> {
     let mut p_t = vec![0.0; problem.model.n_state()];
     problem.final_cost_gradient(forward.final_state(), &mut p_t);

@@ -26,7 +26,7 @@ use crate::input::{JointInput, KnotInput};
 use crate::problem::Problem;
 use crate::simulate::SimError;
 use crate::spline::{Spline, SplineBasis, SplineError};
-use flex_cvode::{CallbackError, Integrator, LinearSolver, OdeSystem, Options, Solution};
+use flex_cvode::{CallbackError, LinearSolver, OdeSolver, OdeSystem, Options, Solution};
 use flex_multibody::Workspace;
 use nalgebra::DMatrix;
 
@@ -211,13 +211,14 @@ pub fn sensitivity_options(problem: &Problem) -> Options {
     o
 }
 
-/// Integrates the sensitivities from S(0) = 0 along `forward`.
-pub fn sensitivities<I: JointInput>(
+/// Integrates the sensitivities from S(0) = 0 along `forward`, by `integrator` (CVODE with
+/// [`sensitivity_options`] in the optimiser; any [`OdeSolver`]).
+pub fn sensitivities<I: JointInput, O: OdeSolver>(
     problem: &Problem,
     input: &I,
     directions: &UnitDirections,
     forward: &Solution,
-    integrator: &mut Integrator,
+    integrator: &mut O,
 ) -> Result<Solution, SimError> {
     let mut ode = SensitivityOde::new(problem, input, directions, forward);
     let y0 = vec![0.0; ode.dim()];

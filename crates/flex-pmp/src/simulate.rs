@@ -8,7 +8,9 @@ use crate::problem::{Costs, Problem};
 use crate::spline::gauss_legendre;
 /// The integrator's counters of a simulation (steps, right-hand sides, Jacobians).
 pub use flex_cvode::Stats;
-use flex_cvode::{CallbackError, CvodeError, Integrator, Method, OdeSystem, Options, Solution};
+use flex_cvode::{
+    CallbackError, CvodeError, Integrator, Method, OdeSolver, OdeSystem, Options, Solution,
+};
 use flex_multibody::desc::LinkDesc;
 use flex_multibody::{DynamicsError, GravityStiffness, Workspace};
 use nalgebra::DMatrix;
@@ -222,11 +224,13 @@ pub fn integration_warning(problem: &Problem) -> Option<String> {
     ))
 }
 
-/// Integrates the state from x(0) over [0, T] under `input`, with dense output.
-pub fn simulate<I: JointInput>(
+/// Integrates the state from x(0) over [0, T] under `input`, with dense output, by `integrator`
+/// (CVODE's [`Integrator`] with [`integrator_options`] in every command; any
+/// [`OdeSolver`]).
+pub fn simulate<I: JointInput, O: OdeSolver>(
     problem: &Problem,
     input: &I,
-    integrator: &mut Integrator,
+    integrator: &mut O,
 ) -> Result<Solution, SimError> {
     let mut ode = StateOde::new(problem, input);
     Ok(integrator.solve(&mut ode, 0.0, &problem.x0, problem.task.duration)?)
