@@ -167,23 +167,99 @@ impl Checkpoint {
     /// Writes the checkpoint atomically: a temporary file beside `path`, synced, then renamed
     /// over it, so that a kill leaves the previous checkpoint or this one, never a mix.
     pub fn write(&self, path: &Path) -> Result<(), DriverError> {
+        write_atomic(path, self)
+    }
+}
+
+/// Writes `value` as JSON to `path` atomically (a synced temporary file renamed over it).
+fn write_atomic(path: &Path, value: &impl serde::Serialize) -> Result<(), DriverError> {
+    let err = |message: String| DriverError::Checkpoint {
+        path: path.to_path_buf(),
+        message,
+    };
+    let text = serde_json::to_string(value).map_err(|e| err(e.to_string()))?;
+    let tmp = path.with_extension(format!("json.tmp.{}", std::process::id()));
+    let write = || -> std::io::Result<()> {
+        use std::io::Write;
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(text.as_bytes())?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    };
+    write().map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        err(format!("cannot write: {e}"))
+    })
+}
+
+/// A finished run's record (`finished.json`): what a job of several runs (`flex compare`'s
+/// optimised rows) keeps of each run it has done, so that resuming the job does not run it
+/// again. Accepted only for the same task, model and options, as a [`Checkpoint`] is.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Finished {
+    /// The format's version ([`CHECKPOINT_FORMAT`]).
+    pub format: u32,
+    pub fingerprint: Fingerprint,
+    /// Wall time of the run, s (the runs it resumed included).
+    pub elapsed_s: f64,
+    pub result: OptimizeResult,
+}
+
+impl Finished {
+    /// The record of `result`, a run of `problem` with `settings`.
+    pub fn new(
+        problem: &Problem,
+        settings: &Settings,
+        result: OptimizeResult,
+        elapsed_s: f64,
+    ) -> Self {
+        Finished {
+            format: CHECKPOINT_FORMAT,
+            fingerprint: Fingerprint::new(problem, settings),
+            elapsed_s,
+            result,
+        }
+    }
+
+    /// Reads the record at `path` and checks that it is a run of `problem` with `settings`;
+    /// errors name the file and, for another run's record, what differs.
+    pub fn read_for(
+        path: &Path,
+        problem: &Problem,
+        settings: &Settings,
+    ) -> Result<Finished, DriverError> {
         let err = |message: String| DriverError::Checkpoint {
             path: path.to_path_buf(),
             message,
         };
-        let text = serde_json::to_string(self).map_err(|e| err(e.to_string()))?;
-        let tmp = path.with_extension(format!("json.tmp.{}", std::process::id()));
-        let write = || -> std::io::Result<()> {
-            use std::io::Write;
-            let mut f = std::fs::File::create(&tmp)?;
-            f.write_all(text.as_bytes())?;
-            f.sync_all()?;
-            std::fs::rename(&tmp, path)
-        };
-        write().map_err(|e| {
-            let _ = std::fs::remove_file(&tmp);
-            err(format!("cannot write: {e}"))
-        })
+        let text = std::fs::read_to_string(path).map_err(|e| err(format!("cannot read: {e}")))?;
+        let f: Finished =
+            serde_json::from_str(&text).map_err(|e| err(format!("not a flex run record: {e}")))?;
+        if f.format != CHECKPOINT_FORMAT {
+            return Err(err(format!(
+                "record format {} is not this version's ({CHECKPOINT_FORMAT})",
+                f.format
+            )));
+        }
+        let r = &f.result;
+        if r.values.is_empty()
+            || !r.values.iter().all(|x| x.is_finite())
+            || !r.cost.total.is_finite()
+        {
+            return Err(err("the record's values are damaged".into()));
+        }
+        if let Some(what) = Fingerprint::new(problem, settings).difference(&f.fingerprint) {
+            return Err(DriverError::Mismatch {
+                path: path.to_path_buf(),
+                what: what.into(),
+            });
+        }
+        Ok(f)
+    }
+
+    /// Writes the record atomically (as [`Checkpoint::write`]).
+    pub fn write(&self, path: &Path) -> Result<(), DriverError> {
+        write_atomic(path, self)
     }
 }
 

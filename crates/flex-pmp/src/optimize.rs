@@ -406,7 +406,7 @@ pub struct StartResult {
 }
 
 /// The optimiser's result.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct OptimizeResult {
     /// Final knot values (knot-major, N × channels), rad/s² (1/s² for the line mode).
     pub values: Vec<f64>,

@@ -307,3 +307,98 @@ fn shapers_longer_than_the_task_are_left_out() {
     assert!(!out.join("zvd").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Reproduces: `flex compare` interrupted during its optimisations suggested a `--resume` that
+/// it did not have, and lost the rows it had optimised. Now, interrupted as soon as its
+/// Constrained row has finished, it exits 130 and keeps that row's record
+/// (`partial/constrained/finished.json`); a resume with other options, or from a directory
+/// without a `partial/`, exits 2 and leaves the record alone; `--resume OUT` takes the
+/// finished row as it is (its J to the bit, its iterations not run again) and completes the
+/// comparison, after which no `partial/` is left.
+#[test]
+fn an_interrupted_compare_resumes_from_its_finished_rows() {
+    use std::process::{Command, Stdio};
+    use std::time::{Duration, Instant};
+    let dir = temp_dir("compare-resume");
+    let task = quick_task(&dir);
+    let out = dir.join("out");
+    let args = |extra: &[&str]| {
+        let mut a = vec![
+            "compare".to_string(),
+            task.to_str().unwrap().into(),
+            "--out".into(),
+            out.to_str().unwrap().into(),
+            "--max-iters".into(),
+            "5".into(),
+        ];
+        a.extend(extra.iter().map(|s| s.to_string()));
+        a
+    };
+    let record = out.join("partial/constrained/finished.json");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_flex"))
+        .args(args(&[]))
+        .current_dir(root())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let started = Instant::now();
+    while !record.exists() {
+        assert!(child.try_wait().unwrap().is_none(), "compare ended first");
+        assert!(started.elapsed() < Duration::from_secs(600));
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    let sent = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+    let o = child.wait_with_output().unwrap();
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(130), "{err}");
+    assert!(err.contains("--resume"), "{err}");
+    assert!(!out.join("compare.json").exists());
+    let kept = json(&record);
+    // Another knot budget is another comparison; a directory without partial/ has nothing.
+    let o = flex(
+        &args(&["--resume", out.to_str().unwrap()])
+            .iter()
+            .map(|s| if s == "5" { "6" } else { s.as_str() })
+            .collect::<Vec<_>>(),
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("options"), "{}", stderr(&o));
+    let o = flex(
+        &args(&["--resume", dir.to_str().unwrap()])
+            .iter()
+            .map(String::as_str)
+            .collect::<Vec<_>>(),
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("no interrupted comparison"),
+        "{}",
+        stderr(&o)
+    );
+    assert_eq!(json(&record), kept);
+    // The resume.
+    let o = flex(
+        &args(&["--resume", out.to_str().unwrap()])
+            .iter()
+            .map(String::as_str)
+            .collect::<Vec<_>>(),
+    );
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v = json(&out.join("compare.json"));
+    let rows = v["trajectories"].as_array().unwrap();
+    let row = |name: &str| rows.iter().find(|r| r["name"] == name).unwrap().clone();
+    let c = row("Constrained");
+    assert_eq!(
+        c["cost"]["total"].as_f64(),
+        kept["result"]["cost"]["total"].as_f64()
+    );
+    assert_eq!(c["iterations"], kept["result"]["iterations"]);
+    assert!(row("Optimal")["cost"]["total"].as_f64().unwrap() > 0.0);
+    assert!(!out.join("partial").exists(), "{:?}", common::entries(&out));
+    std::fs::remove_dir_all(&dir).unwrap();
+}

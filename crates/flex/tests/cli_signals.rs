@@ -96,7 +96,7 @@ fn ctrl_c_in_the_first_milliseconds_exits_130_and_writes_nothing() {
 /// Every command writing a result, interrupted at several moments: it exits 130 with
 /// nothing written, or, when it had already finished, 0 with its complete result; at least
 /// one interrupt of each lands mid-run. `compare` interrupted during its optimisations writes
-/// no partial tree.
+/// no partial tree, only the `partial/` record its `--resume` reads.
 #[test]
 fn every_command_stops_cleanly_on_ctrl_c() {
     let scratch = temp_dir("sigint-all");
@@ -177,7 +177,14 @@ fn every_command_stops_cleanly_on_ctrl_c() {
             match code {
                 Some(130) => {
                     stopped += 1;
-                    assert!(!out.exists(), "{} after {ms} ms: {err}", args[0]);
+                    // `compare` keeps its optimised rows in `partial/` for `--resume`
+                    // (cli_compare.rs); nothing else of a result is written.
+                    if args[0] == "compare" && out.exists() {
+                        assert_eq!(entries(&out), [".flex-result", "partial"], "{err}");
+                        assert!(err.contains("--resume"), "{err}");
+                    } else {
+                        assert!(!out.exists(), "{} after {ms} ms: {err}", args[0]);
+                    }
                 }
                 Some(0) => assert!(out.join(file).exists() && out.join(".flex-result").exists()),
                 other => panic!("{} after {ms} ms: exit {other:?}: {err}", args[0]),

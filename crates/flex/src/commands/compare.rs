@@ -6,18 +6,20 @@
 use crate::cancel::Cancel;
 use crate::commands::optimize::{
     initial_start, joint_knot_values, load_problem, run_optimizer, simulate_result, with_robust,
+    CHECKPOINT,
 };
 use crate::commands::SetArgs;
 use crate::error::{CliError, CliResult};
-use crate::output::{write_atomic, write_json, write_knots, ResultDir, WriteTable};
+use crate::output::{ensure_dir, write_atomic, write_json, write_knots, ResultDir, WriteTable};
 use crate::plot::trajectory::draw_figures;
 use crate::plot::trajectory::strain_energy_overlay;
 use crate::trajectory_out::{compute, failed, trajectory_table, Computed};
 use flex_multibody::params::Sweep;
+use flex_pmp::driver::{Checkpoint, Finished};
 use flex_pmp::input::{JointInput, KnotInput, QuinticInput};
 use flex_pmp::min_time::rescale;
-use flex_pmp::optimize::Start;
 use flex_pmp::optimize::{Mode, Settings};
+use flex_pmp::optimize::{OptimizeResult, Start};
 use flex_pmp::problem::{Costs, Problem};
 use flex_pmp::robustness::{evaluate, variants, RobustnessTable};
 use flex_pmp::shaping::{ShaperKind, ShapingDesign, ShapingError, EI_TOLERANCE, SECOND_MODE_SHARE};
@@ -53,6 +55,12 @@ pub struct Args {
     /// the Optimal row's knots.
     #[arg(long, value_name = "KEY=±X%")]
     pub robust: Vec<String>,
+    /// Continue the interrupted comparison whose `--out` was DIR (usually this `--out`): its
+    /// finished optimised rows are taken as they are, the one that was running continues from
+    /// its checkpoint, the rest run; exit 2 if DIR holds another task's, model's or options'
+    /// rows.
+    #[arg(long, value_name = "DIR")]
+    pub resume: Option<PathBuf>,
     #[command(flatten)]
     pub overrides: SetArgs,
 }
@@ -110,8 +118,118 @@ fn baseline_row(
     })
 }
 
+/// Where a comparison keeps its optimised rows until its result is in place: `partial/<row>/`
+/// in the live `--out` (which the new result replaces as a whole), with the row's checkpoint
+/// while it runs and its [`Finished`] record once it has finished.
+const PARTIAL: &str = "partial";
+/// A finished row's record in its `partial/<row>/`.
+const FINISHED: &str = "finished.json";
+
+/// What an interrupted comparison left in `--out`, and where it goes on.
+struct Partial<'a> {
+    /// The result being written; `partial/` goes into its live `--out` when the first
+    /// optimised row starts (an interrupt before that leaves nothing).
+    out: &'a ResultDir,
+    /// `partial/` of the `--resume` directory.
+    from: Option<PathBuf>,
+}
+
+impl<'a> Partial<'a> {
+    fn new(out: &'a ResultDir, out_path: &Path, resume: Option<&Path>) -> CliResult<Partial<'a>> {
+        let from = match resume {
+            Some(dir) => {
+                let from = dir.join(PARTIAL);
+                if !from.is_dir() {
+                    return Err(CliError::Input(format!(
+                        "--resume {}: no interrupted comparison there (no {PARTIAL}/)",
+                        dir.display()
+                    )));
+                }
+                Some(from)
+            }
+            None => {
+                // A fresh comparison: an older one's rows are not this one's.
+                let old = out_path.join(PARTIAL);
+                if old.exists() {
+                    std::fs::remove_dir_all(&old).map_err(|e| {
+                        CliError::Failed(format!("{}: cannot remove: {e}", old.display()))
+                    })?;
+                }
+                None
+            }
+        };
+        Ok(Partial { out, from })
+    }
+
+    /// The optimised row `sub`: taken from the resumed comparison if it had finished there,
+    /// continued from its checkpoint if it was running, else run from `start`. The result and
+    /// the row's wall time (s, the earlier runs' included).
+    fn row(
+        &self,
+        sub: &str,
+        problem: &Problem,
+        s: &Settings,
+        start: Option<Start>,
+        label: &str,
+        cancel: &Cancel,
+    ) -> CliResult<(OptimizeResult, f64)> {
+        let here = self.out.live_dir()?.join(PARTIAL).join(sub);
+        ensure_dir(&here)?;
+        let mut resume = None;
+        if let Some(from) = &self.from {
+            let from = from.join(sub);
+            let done = from.join(FINISHED);
+            if done.is_file() {
+                let f = Finished::read_for(&done, problem, s)
+                    .map_err(|e| CliError::Input(format!("--resume: {e}")))?;
+                if from != here {
+                    f.write(&here.join(FINISHED))
+                        .map_err(|e| CliError::Failed(e.to_string()))?;
+                }
+                return Ok((f.result, f.elapsed_s));
+            }
+            let path = from.join(CHECKPOINT);
+            if path.is_file() {
+                let c = Checkpoint::read(&path)
+                    .map_err(|e| CliError::Input(format!("--resume: {e}")))?;
+                resume = Some((c, path));
+            }
+        }
+        let (r, wall) = run_optimizer(problem, s, start, resume, &here, label, cancel)?;
+        Finished::new(problem, s, r.clone(), wall)
+            .write(&here.join(FINISHED))
+            .map_err(|e| CliError::Failed(e.to_string()))?;
+        let _ = std::fs::remove_file(here.join(CHECKPOINT));
+        Ok((r, wall))
+    }
+}
+
+/// The interrupted comparison's message: how to continue it.
+fn interrupted(e: CliError, out: &Path) -> CliError {
+    match e {
+        CliError::Interrupted(_) if !out.join(PARTIAL).is_dir() => {
+            CliError::Interrupted("interrupted; nothing was written".into())
+        }
+        CliError::Interrupted(_) => CliError::Interrupted(format!(
+            "interrupted; the finished rows and the running row's checkpoint are in {} — continue with the same command and --resume {}",
+            out.join(PARTIAL).display(),
+            out.display()
+        )),
+        e => e,
+    }
+}
+
 /// Runs `flex compare`.
 pub fn run(args: Args, cancel: &Cancel) -> CliResult {
+    let out = args.out.clone();
+    compare(args, cancel).map_err(|e| match e {
+        // A computation stopped by the interrupt may fail in its own words.
+        _ if cancel.is_set() => interrupted(CliError::Interrupted(String::new()), &out),
+        e => interrupted(e, &out),
+    })
+}
+
+fn compare(args: Args, cancel: &Cancel) -> CliResult {
     let loaded = load_problem(&args.task, &args.overrides.set, args.knots, false)?;
     // The robust objective, if any, is the Robust row's; every other row is planned on the
     // nominal model.
@@ -142,6 +260,7 @@ pub fn run(args: Args, cancel: &Cancel) -> CliResult {
         })
         .collect::<CliResult<Vec<_>>>()?;
     let out = ResultDir::create(&args.out, args.force, "compare")?;
+    let partial = Partial::new(&out, &args.out, args.resume.as_deref())?;
     // Whether each optimised row converged, and why its last level stopped.
     let mut convergence: Vec<(&str, bool, String)> = Vec::new();
     let input = QuinticInput::new(&problem).map_err(|e| failed(&problem.task.path, e))?;
@@ -188,23 +307,14 @@ pub fn run(args: Args, cancel: &Cancel) -> CliResult {
         let dir = out.subdir(sub)?;
         // The same initial guesses as `flex optimize`'s default (`--init family`).
         let start = initial_start(&problem, &mut s, "family")?;
-        // The checkpoints go to the staging directory: `compare` has no --resume, and an
-        // interrupted comparison writes nothing.
-        let (r, _) = run_optimizer(
+        let (r, row_wall) = partial.row(
+            sub,
             &problem,
             &s,
             start,
-            None,
-            &dir,
             &format!("{} {}", problem.task.name, name),
             cancel,
-        )
-        .map_err(|e| match e {
-            CliError::Interrupted(_) => {
-                CliError::Interrupted("interrupted; nothing was written".into())
-            }
-            e => e,
-        })?;
+        )?;
         let sim = simulate_result(&problem, &r, cancel)?;
         write_one(&dir, &problem, &sim, Some((&problem, &r)))?;
         let stop = r
@@ -220,7 +330,7 @@ pub fn run(args: Args, cancel: &Cancel) -> CliResult {
             costs: r.cost,
             max_strain_energy: sim.analysis.max_strain_energy,
             iterations: r.iterations,
-            wall_s: t0.elapsed().as_secs_f64(),
+            wall_s: row_wall.max(t0.elapsed().as_secs_f64()),
             sim,
             input: Box::new(input),
             knots: Some((r.knots, r.values.clone())),
@@ -254,21 +364,14 @@ pub fn run(args: Args, cancel: &Cancel) -> CliResult {
                 .map_err(|e| failed(&rp.task.path, e))?,
         };
         let dir = out.subdir("robust")?;
-        let (r, _) = run_optimizer(
+        let (r, row_wall) = partial.row(
+            "robust",
             rp,
             &s,
             Some(start),
-            None,
-            &dir,
             &format!("{} Robust", rp.task.name),
             cancel,
-        )
-        .map_err(|e| match e {
-            CliError::Interrupted(_) => {
-                CliError::Interrupted("interrupted; nothing was written".into())
-            }
-            e => e,
-        })?;
+        )?;
         let sim = simulate_result(&problem, &r, cancel)?;
         write_one(&dir, &problem, &sim, Some((&problem, &r)))?;
         let input = SplineBasis::new(problem.task.duration, r.knots)
@@ -280,7 +383,7 @@ pub fn run(args: Args, cancel: &Cancel) -> CliResult {
             costs: sim.analysis.costs,
             max_strain_energy: sim.analysis.max_strain_energy,
             iterations: r.iterations,
-            wall_s: t0.elapsed().as_secs_f64(),
+            wall_s: row_wall.max(t0.elapsed().as_secs_f64()),
             sim,
             input: Box::new(input),
             knots: Some((r.knots, r.values.clone())),

@@ -115,7 +115,8 @@ pub struct Args {
     pub overrides: SetArgs,
 }
 
-const CHECKPOINT: &str = "checkpoint.json";
+/// The optimiser's checkpoint file in a result directory (`--resume DIR` reads it).
+pub const CHECKPOINT: &str = "checkpoint.json";
 /// Iterations between checkpoints.
 const CHECKPOINT_EVERY: usize = 5;
 
