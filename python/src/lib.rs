@@ -12,12 +12,14 @@
 
 use flex_coupling::{CouplingMap, MapSpec};
 use flex_experiment::gauges::GaugeEstimator;
-use flex_experiment::identify::{analyse_record, identify as identify_params, FreeParam};
-use flex_experiment::records::read_gauge_record;
+use flex_experiment::identify::{
+    analyse_record_file, apply_bounds, free_params, identify as identify_params,
+};
+
 use flex_experiment::ExperimentError;
 use flex_multibody::desc::{ChainDesc, LinkDesc};
 use flex_multibody::file::load_model;
-use flex_multibody::params::{with_measured_damping, Param};
+use flex_multibody::params::with_measured_damping;
 use flex_multibody::{GravityStiffness, Model as MbModel};
 use flex_pmp::driver::{Checkpoint, Control, Driver, DriverError};
 use flex_pmp::formats::knots::read_knots;
@@ -473,25 +475,6 @@ fn progress_dict<'py>(py: Python<'py>, p: &Progress) -> PyResult<Bound<'py, PyDi
     Ok(d)
 }
 
-/// The moving joints' knot accelerations (knot-major; the line mode's s̈_k (q_d − q₀)_j), as
-/// knots.csv holds them.
-fn joint_knot_values(problem: &Problem, r: &OptimizeResult) -> Vec<f64> {
-    match r.mode {
-        Mode::Free => r.values.clone(),
-        Mode::Line => {
-            let dir: Vec<f64> = problem
-                .moving
-                .iter()
-                .map(|&j| problem.task.goal[j] - problem.task.start[j])
-                .collect();
-            r.values
-                .iter()
-                .flat_map(|s| dir.iter().map(move |d| s * d))
-                .collect()
-        }
-    }
-}
-
 fn result_dict<'py>(
     py: Python<'py>,
     problem: &Problem,
@@ -506,7 +489,7 @@ fn result_dict<'py>(
     d.set_item("values", values.into_pyarray(py))?;
     let joints = Array2::from_shape_vec(
         (r.knots, problem.moving.len()),
-        joint_knot_values(problem, r),
+        r.joint_knot_values(problem),
     )
     .map_err(|e| ComputationError::new_err(e.to_string()))?;
     d.set_item("joint_values", joints.into_pyarray(py))?;
@@ -871,44 +854,28 @@ fn identify<'py>(
             model.path.display()
         )));
     }
-    let mut params = Vec::new();
-    for n in &free {
-        let p = Param::parse(desc, n.trim()).map_err(|e| input_err(e.0))?;
-        params.push(FreeParam::with_default_bounds(desc, p).map_err(experiment_err)?);
-    }
-    for (name, (lo, hi)) in bounds.unwrap_or_default() {
-        let p = Param::parse(desc, &name).map_err(|e| input_err(e.0))?;
-        let f = params
-            .iter_mut()
-            .find(|f| f.param == p)
-            .ok_or_else(|| input_err(format!("bounds: {name} is not among the free parameters")))?;
-        f.lo = lo;
-        f.hi = hi;
-    }
+    let names: Vec<&str> = free.iter().map(String::as_str).collect();
+    let mut params = free_params(desc, &names).map_err(|e| input_err(e.to_string()))?;
+    let bounds: Vec<(String, f64, f64)> = bounds
+        .unwrap_or_default()
+        .into_iter()
+        .map(|(name, (lo, hi))| (name, lo, hi))
+        .collect();
+    apply_bounds(desc, &mut params, &bounds).map_err(|e| input_err(format!("bounds: {e}")))?;
     let m = desc.joints.len();
     let q_r = at.unwrap_or_else(|| vec![0.0; m]);
     if q_r.len() != m || q_r.iter().any(|v| !v.is_finite()) {
         return Err(input_err(format!("at: need {m} finite angles (rad)")));
     }
-    let mb = MbModel::new(desc.clone());
-    let beam = mb
-        .beams()
-        .last()
-        .ok_or_else(|| {
-            input_err(format!(
-                "{}: the model has no flexible link",
-                model.path.display()
-            ))
-        })?
-        .fem;
-    let est = GaugeEstimator::new(beam, gauges.0 * beam.length, gauges.1 * beam.length)
+    let est = GaugeEstimator::on_last_beam(desc, [gauges.0, gauges.1]).map_err(|e| match e {
+        ExperimentError::Input(m) => input_err(format!("{}: {m}", model.path.display())),
+        e => experiment_err(e),
+    })?;
+    let analyses = records
+        .iter()
+        .map(|path| analyse_record_file(path, &est))
+        .collect::<Result<Vec<_>, _>>()
         .map_err(experiment_err)?;
-    let mut analyses = Vec::new();
-    for path in &records {
-        let rec = read_gauge_record(path).map_err(experiment_err)?;
-        let a = analyse_record(&rec, &est).map_err(|e| experiment_err(prefix(path, e)))?;
-        analyses.push(a);
-    }
     let (id, identified) = py
         .detach(|| -> flex_experiment::error::Result<_> {
             let id = identify_params(desc, &analyses, &params, &q_r)?;
@@ -950,13 +917,6 @@ fn identify<'py>(
         ),
     )?;
     Ok(d)
-}
-
-fn prefix(path: &std::path::Path, e: ExperimentError) -> ExperimentError {
-    match e {
-        ExperimentError::Input(m) => ExperimentError::Input(format!("{}: {m}", path.display())),
-        other => other,
-    }
 }
 
 #[pymodule]

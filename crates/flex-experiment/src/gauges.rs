@@ -29,6 +29,24 @@ pub struct GaugeEstimator {
 }
 
 impl GaugeEstimator {
+    /// The estimator of `desc`'s last flexible link (the one the thesis's gauges are on), with
+    /// gauges at the fractions `at` of its length (each in (0, 1], distinct; thesis: 1/3 and
+    /// 2/3).
+    pub fn on_last_beam(desc: &flex_multibody::desc::ChainDesc, at: [f64; 2]) -> Result<Self> {
+        if at.iter().any(|g| !(g.is_finite() && *g > 0.0 && *g <= 1.0)) {
+            return Err(input(format!(
+                "gauges: need two positions along the beam as fractions in (0, 1], got {at:?}"
+            )));
+        }
+        let model = flex_multibody::Model::new(desc.clone());
+        let beam = model
+            .beams()
+            .last()
+            .ok_or_else(|| input("the model has no flexible link"))?
+            .fem;
+        GaugeEstimator::new(beam, at[0] * beam.length, at[1] * beam.length)
+    }
+
     /// The estimator for `beam` (the planning model's, whose coordinates are estimated) with
     /// gauges at `x1` and `x2` (m from the clamped root; distinct, within (0, L]).
     pub fn new(beam: Beam, x1: f64, x2: f64) -> Result<Self> {

@@ -113,6 +113,49 @@ pub struct RecordAnalysis {
     pub fit: DampedSinusoid,
 }
 
+/// The free parameters `names` (as [`Param::parse`] reads them, e.g. `hinge.stiffness`) with
+/// their default bounds ([`FreeParam::with_default_bounds`]): what `flex identify --free` and
+/// the Python bindings' `identify` read.
+pub fn free_params(desc: &ChainDesc, names: &[&str]) -> Result<Vec<FreeParam>> {
+    names
+        .iter()
+        .map(|n| {
+            let p = Param::parse(desc, n.trim()).map_err(|e| input(e.0))?;
+            FreeParam::with_default_bounds(desc, p)
+        })
+        .collect()
+}
+
+/// Puts `bounds` (name, lo, hi) on the free parameters they name (`--bounds`); a bound on a
+/// parameter that is not free is an input error. The bounds themselves are checked by
+/// [`identify`].
+pub fn apply_bounds(
+    desc: &ChainDesc,
+    free: &mut [FreeParam],
+    bounds: &[(String, f64, f64)],
+) -> Result<()> {
+    for (name, lo, hi) in bounds {
+        let p = Param::parse(desc, name.trim()).map_err(|e| input(e.0))?;
+        let f = free
+            .iter_mut()
+            .find(|f| f.param == p)
+            .ok_or_else(|| input(format!("{name} is not among the free parameters")))?;
+        f.lo = *lo;
+        f.hi = *hi;
+    }
+    Ok(())
+}
+
+/// Reads the gauge record at `path` and analyses it ([`analyse_record`]); an input error
+/// names the file.
+pub fn analyse_record_file(path: &std::path::Path, est: &GaugeEstimator) -> Result<RecordAnalysis> {
+    let rec = crate::records::read_gauge_record(path)?;
+    analyse_record(&rec, est).map_err(|e| match e {
+        ExperimentError::Input(m) => ExperimentError::Input(format!("{}: {m}", path.display())),
+        other => other,
+    })
+}
+
 /// Analyses a record with the planning beam's estimator: the first two gauge columns are M₁
 /// and M₂ at the estimator's positions.
 pub fn analyse_record(rec: &GaugeRecord, est: &GaugeEstimator) -> Result<RecordAnalysis> {

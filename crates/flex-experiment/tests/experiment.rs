@@ -386,3 +386,28 @@ fn task_controller_table() {
         assert!(e.contains(key), "{tail:?}: {e}");
     }
 }
+
+/// What the front ends share for identification: the free parameters and their bounds, and
+/// the gauges on the last beam (the same estimator as one built by hand).
+#[test]
+fn free_params_bounds_and_the_last_beams_gauges() {
+    use flex_experiment::identify::{apply_bounds, free_params};
+    let desc = problem("testbed-task1.toml").task.model.clone();
+    let mut free = free_params(&desc, &["hinge.stiffness", " ei "]).unwrap();
+    assert_eq!(free.len(), 2);
+    let k = free[0].param.get(&desc);
+    assert_eq!((free[0].lo, free[0].hi), (k / 20.0, k * 20.0));
+    apply_bounds(&desc, &mut free, &[("hinge.stiffness".into(), 1.0, 2.0)]).unwrap();
+    assert_eq!((free[0].lo, free[0].hi), (1.0, 2.0));
+    let e = apply_bounds(&desc, &mut free, &[("mass_per_length".into(), 1.0, 2.0)]).unwrap_err();
+    assert!(
+        e.to_string().contains("not among the free parameters"),
+        "{e}"
+    );
+    assert!(free_params(&desc, &["no.such"]).is_err());
+    let est = GaugeEstimator::on_last_beam(&desc, [1.0 / 3.0, 2.0 / 3.0]).unwrap();
+    let beam = Model::new(desc.clone()).beams().last().unwrap().fem;
+    let by_hand = GaugeEstimator::new(beam, beam.length / 3.0, 2.0 * beam.length / 3.0).unwrap();
+    assert_eq!(format!("{est:?}"), format!("{by_hand:?}"));
+    assert!(GaugeEstimator::on_last_beam(&desc, [0.0, 0.5]).is_err());
+}

@@ -20,8 +20,9 @@ pub(crate) struct HyperScratch {
     tau: Vec<HyperDual64>,
 }
 
-/// τ = M_rr u + M_re q̈_e + h_r on any scalar type, into `tau` (length m).
-fn torques<S: RealField + Copy>(
+/// τ = M_rr u + M_re q̈_e + h_r on any scalar type, into `tau` (length m): the one formula
+/// of inverse dynamics ([`Model::inverse_dynamics`] on f64, the derivatives below on duals).
+pub(crate) fn torques<S: RealField + Copy>(
     model: &Model,
     d: &mut Data<S>,
     x: &[S],

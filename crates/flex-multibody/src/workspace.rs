@@ -638,19 +638,8 @@ impl Model {
     ) -> Result<(), DynamicsError> {
         self.check_state(x, u)?;
         check_len("τ", tau.len(), self.n_rigid())?;
-        let (m, n) = (self.n_rigid(), self.n_coords());
-        dynamics::state_derivative(self, &mut ws.f, x, u)?;
-        let d = &ws.f;
-        for i in 0..m {
-            let mut t = d.h[i];
-            for j in 0..m {
-                t += d.mass[(i, j)] * u[j];
-            }
-            for a in m..n {
-                t += d.mass[(i, a)] * d.xdot[n + a];
-            }
-            tau[i] = t;
-        }
+        // The one formula of τ (crate::torque), on f64 here, on dual numbers for its derivatives.
+        crate::torque::torques(self, &mut ws.f, x, u, tau)?;
         if !all_finite(tau) {
             return Err(DynamicsError::NonFinite("torque"));
         }

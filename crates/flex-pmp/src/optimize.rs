@@ -428,6 +428,28 @@ pub struct OptimizeResult {
     pub stop: LevelStop,
 }
 
+impl OptimizeResult {
+    /// The moving joints' knot accelerations (knot-major, N × moving joints, rad/s²), as
+    /// `knots.csv` holds them: the optimiser's values, or for the line mode s̈_k (q_d − q₀)_j,
+    /// which interpolate to the same joint splines.
+    pub fn joint_knot_values(&self, problem: &Problem) -> Vec<f64> {
+        match self.mode {
+            Mode::Free => self.values.clone(),
+            Mode::Line => {
+                let dir: Vec<f64> = problem
+                    .moving
+                    .iter()
+                    .map(|&j| problem.task.goal[j] - problem.task.start[j])
+                    .collect();
+                self.values
+                    .iter()
+                    .flat_map(|s| dir.iter().map(move |d| s * d))
+                    .collect()
+            }
+        }
+    }
+}
+
 /// Where to start [`optimize`]: a level's knot count and knot values (a checkpoint, or a
 /// user's initial guess).
 #[derive(Debug, Clone, PartialEq)]

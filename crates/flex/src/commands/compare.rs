@@ -5,8 +5,7 @@
 
 use crate::cancel::Cancel;
 use crate::commands::optimize::{
-    initial_start, joint_knot_values, load_problem, run_optimizer, simulate_result, with_robust,
-    CHECKPOINT,
+    initial_start, load_problem, run_optimizer, simulate_result, with_robust, CHECKPOINT,
 };
 use crate::commands::SetArgs;
 use crate::error::{CliError, CliResult};
@@ -89,7 +88,7 @@ fn write_one(
     if let Some((p, res)) = knots {
         let mut task = p.task.clone();
         task.knots = res.knots;
-        write_knots(&dir.join("knots.csv"), &task, &joint_knot_values(p, res))?;
+        write_knots(&dir.join("knots.csv"), &task, &res.joint_knot_values(p))?;
     }
     figures.place()
 }

@@ -10,12 +10,12 @@ use crate::output::{write_atomic, write_json, ResultDir};
 use crate::plot::experiment::slope_spectra;
 use crate::plot::Drawn;
 use flex_experiment::gauges::GaugeEstimator;
-use flex_experiment::identify::{analyse_record, identify, measure, model_frequencies, FreeParam};
+use flex_experiment::identify::{
+    analyse_record_file, apply_bounds, free_params, identify, measure, model_frequencies,
+};
 use flex_experiment::model_toml::to_model_toml;
-use flex_experiment::records::read_gauge_record;
 use flex_multibody::file::load_model_with;
-use flex_multibody::params::{with_measured_damping, Param};
-use flex_multibody::Model;
+use flex_multibody::params::with_measured_damping;
 use std::path::PathBuf;
 
 #[derive(clap::Args)]
@@ -74,28 +74,20 @@ pub fn run(args: Args, cancel: &Cancel) -> CliResult {
             "--bounds: only with --free (the parameters the bounds are for)".into(),
         ));
     }
-    let mut free = Vec::new();
-    for n in &names {
-        let p = Param::parse(&desc, n)?;
-        free.push(FreeParam::with_default_bounds(&desc, p)?);
-    }
+    let mut bounds = Vec::new();
     for b in args.bounds.iter().filter(|b| !b.trim().is_empty()) {
         let bad = || CliError::Input(format!("--bounds: `{b}` is not name=lo:hi"));
         let (name, range) = b.split_once('=').ok_or_else(bad)?;
         let (lo, hi) = range.split_once(':').ok_or_else(bad)?;
-        let (lo, hi): (f64, f64) = (
+        bounds.push((
+            name.to_string(),
             lo.trim().parse().map_err(|_| bad())?,
             hi.trim().parse().map_err(|_| bad())?,
-        );
-        let p = Param::parse(&desc, name)?;
-        let f = free.iter_mut().find(|f| f.param == p).ok_or_else(|| {
-            CliError::Input(format!(
-                "--bounds: {name} is not among the --free parameters"
-            ))
-        })?;
-        f.lo = lo;
-        f.hi = hi;
+        ));
     }
+    let mut free = free_params(&desc, &names)?;
+    apply_bounds(&desc, &mut free, &bounds)
+        .map_err(|e| CliError::Input(format!("--bounds: {e}")))?;
     let m = desc.joints.len();
     let q_r: Vec<f64> = match &args.at {
         Some(a) if a.len() == m && a.iter().all(|v| v.is_finite()) => {
@@ -109,32 +101,18 @@ pub fn run(args: Args, cancel: &Cancel) -> CliResult {
         }
         None => vec![0.0; m],
     };
-    let model = Model::new(desc.clone());
-    let beam = model
-        .beams()
-        .last()
-        .ok_or_else(|| {
-            CliError::Input(format!(
-                "{}: the model has no flexible link",
-                args.model.display()
-            ))
-        })?
-        .fem;
-    let est = GaugeEstimator::new(
-        beam,
-        args.gauges[0] * beam.length,
-        args.gauges[1] * beam.length,
+    let est = GaugeEstimator::on_last_beam(&desc, [args.gauges[0], args.gauges[1]]).map_err(
+        |e| match e {
+            flex_experiment::ExperimentError::Input(m) => {
+                CliError::Input(format!("{}: {m}", args.model.display()))
+            }
+            e => e.into(),
+        },
     )?;
-    let read = args
-        .data
-        .iter()
-        .map(|path| Ok((path, read_gauge_record(path)?)))
-        .collect::<CliResult<Vec<_>>>()?;
     let mut analyses = Vec::new();
-    for (path, rec) in &read {
+    for path in &args.data {
         cancel.check()?;
-        let a = analyse_record(rec, &est).map_err(|e| prefix(path, e))?;
-        analyses.push(a);
+        analyses.push(analyse_record_file(path, &est)?);
     }
     cancel.check()?;
     let records: Vec<serde_json::Value> = args
@@ -274,16 +252,4 @@ fn list_hz(v: &[f64]) -> String {
         .map(|f| format!("{f:.4}"))
         .collect::<Vec<_>>()
         .join(", ")
-}
-
-fn prefix(
-    path: &std::path::Path,
-    e: flex_experiment::ExperimentError,
-) -> flex_experiment::ExperimentError {
-    match e {
-        flex_experiment::ExperimentError::Input(m) => {
-            flex_experiment::ExperimentError::Input(format!("{}: {m}", path.display()))
-        }
-        other => other,
-    }
 }

@@ -660,25 +660,6 @@ pub fn simulate_result(
     }
 }
 
-/// Knot values of the moving joints' accelerations (knot-major): the optimiser's values, or for
-/// the line mode s̈_k (q_d − q₀)_j, which interpolate to the same joint splines.
-pub fn joint_knot_values(problem: &Problem, r: &OptimizeResult) -> Vec<f64> {
-    match r.mode {
-        Mode::Free => r.values.clone(),
-        Mode::Line => {
-            let dir: Vec<f64> = problem
-                .moving
-                .iter()
-                .map(|&j| problem.task.goal[j] - problem.task.start[j])
-                .collect();
-            r.values
-                .iter()
-                .flat_map(|s| dir.iter().map(move |d| s * d))
-                .collect()
-        }
-    }
-}
-
 #[allow(clippy::too_many_arguments)]
 fn write_results(
     dir: &Path,
@@ -745,11 +726,7 @@ fn write_results(
     }
     let figures = draw_figures(dir, problem, sim)?;
     table.write(&dir.join("trajectory.csv"))?;
-    write_knots(
-        &dir.join("knots.csv"),
-        &task,
-        &joint_knot_values(problem, r),
-    )?;
+    write_knots(&dir.join("knots.csv"), &task, &r.joint_knot_values(problem))?;
     write_json(&dir.join("summary.json"), &summary)?;
     figures.place()
 }
