@@ -327,3 +327,28 @@ pub fn apply_choice(
     )?;
     Ok(Some(crate::optimize::Start { knots, values }))
 }
+
+/// A warm start from a solution of the same move (`knots` interior knots, `values` in `mode`'s
+/// layout, e.g. the nominal optimum for the robust objective): the same splines resampled on
+/// the finest level that `settings` solves by Newton (the levels above it refine as usual), or
+/// at `knots` if no level is that small.
+pub fn warm_start(
+    problem: &crate::problem::Problem,
+    settings: &crate::optimize::Settings,
+    mode: crate::input::Mode,
+    knots: usize,
+    values: &[f64],
+) -> Result<crate::optimize::Start, crate::optimize::OptimizeError> {
+    let ch = crate::input::KnotInput::channels_of(problem, mode);
+    let warm = settings
+        .levels()
+        .into_iter()
+        .filter(|&n| n * ch <= settings.newton_max_unknowns)
+        .max()
+        .unwrap_or(knots);
+    let t_end = problem.task.duration;
+    Ok(crate::optimize::Start {
+        knots: warm,
+        values: crate::min_time::rescale(values, knots, ch, t_end, t_end, warm)?,
+    })
+}

@@ -16,13 +16,13 @@ use crate::trajectory_out::{compute, failed, trajectory_table, Computed};
 use flex_multibody::params::Sweep;
 use flex_pmp::driver::{Checkpoint, Finished};
 use flex_pmp::input::{JointInput, KnotInput, QuinticInput};
-use flex_pmp::min_time::rescale;
 use flex_pmp::optimize::{Mode, Settings};
 use flex_pmp::optimize::{OptimizeResult, Start};
 use flex_pmp::problem::{Costs, Problem};
 use flex_pmp::robustness::{evaluate, variants, RobustnessTable};
 use flex_pmp::shaping::{ShaperKind, ShapingDesign, ShapingError, EI_TOLERANCE, SECOND_MODE_SHARE};
 use flex_pmp::spline::SplineBasis;
+use flex_pmp::starts::warm_start;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -349,19 +349,8 @@ fn compare(args: Args, cancel: &Cancel) -> CliResult {
             s.newton.max_iters = n;
         }
         // From the nominal optimum, at the finest Newton level and up.
-        let ch = KnotInput::channels_of(rp, Mode::Free);
-        let warm = s
-            .levels()
-            .into_iter()
-            .filter(|&n| n * ch <= s.newton_max_unknowns)
-            .max()
-            .unwrap_or(optimal.0);
-        let t_end = rp.task.duration;
-        let start = Start {
-            knots: warm,
-            values: rescale(&optimal.1, optimal.0, ch, t_end, t_end, warm)
-                .map_err(|e| failed(&rp.task.path, e))?,
-        };
+        let start = warm_start(rp, &s, Mode::Free, optimal.0, &optimal.1)
+            .map_err(|e| failed(&rp.task.path, e))?;
         let dir = out.subdir("robust")?;
         let (r, row_wall) = partial.row(
             "robust",
