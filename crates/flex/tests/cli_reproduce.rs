@@ -269,3 +269,88 @@ fn reproduce_refuses_to_run_outside_the_repository() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A long reproduction that is interrupted keeps what it finished: `flex reproduce` sent
+/// SIGINT (itself only, not its process group) once its first comparison has finished passes
+/// the interrupt on to its runs, starts no more and exits 130 naming `--resume`; `--resume`
+/// then keeps every finished run (the same command line, `logs/<run>.done`), continues each
+/// interrupted `flex compare` from its `partial/` (`--resume DIR`), runs the rest and writes the
+/// report, which says how many runs it kept.
+#[test]
+fn an_interrupted_reproduction_resumes() {
+    use std::process::Stdio;
+    use std::time::{Duration, Instant};
+    let dir = temp_dir("reproduce-resume").join("out");
+    let out = dir.to_str().unwrap();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_flex"))
+        .args(["reproduce", "--quick", "--jobs", "2", "--out", out])
+        .current_dir(root())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let logs = dir.join("logs");
+    let done = || -> Vec<String> {
+        std::fs::read_dir(&logs)
+            .map(|d| {
+                d.filter_map(|e| {
+                    let n = e.ok()?.file_name().to_string_lossy().into_owned();
+                    n.strip_suffix(".done").map(str::to_owned)
+                })
+                .collect()
+            })
+            .unwrap_or_default()
+    };
+    let started = Instant::now();
+    while done().is_empty() {
+        assert!(child.try_wait().unwrap().is_none(), "reproduce ended first");
+        assert!(started.elapsed() < Duration::from_secs(600));
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let sent = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--resume"), "{}", stderr(&o));
+    assert!(!dir.join("report.md").exists());
+    let kept = done();
+    assert!(kept.iter().all(|n| n.starts_with("compare-")), "{kept:?}");
+    let o = flex(&[
+        "reproduce",
+        "--quick",
+        "--jobs",
+        "2",
+        "--out",
+        out,
+        "--resume",
+    ]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(0), "{err}");
+    for name in &kept {
+        let task = name.strip_prefix("compare-").unwrap();
+        assert!(
+            err.lines()
+                .any(|l| l.contains(&format!("tasks/{task}.toml"))
+                    && l.ends_with("(by the earlier run)")),
+            "{name} run again: {err}"
+        );
+    }
+    let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    assert!(
+        md.contains(&format!(
+            "{} of the runs were made by an earlier",
+            kept.len()
+        )),
+        "{md}"
+    );
+    assert!(
+        !std::fs::read_dir(&dir)
+            .unwrap()
+            .any(|e| e.unwrap().path().join("partial").exists()),
+        "a partial/ was left"
+    );
+    let _ = std::fs::remove_dir_all(dir.parent().unwrap());
+}

@@ -1,4 +1,4 @@
-//! `flex reproduce --out DIR [--quick] [--jobs N]`: every experiment of thesis chapters 3–4
+//! `flex reproduce --out DIR [--quick] [--jobs N] [--resume]`: every experiment of thesis chapters 3–4
 //! that flex covers, run as the `flex` commands a user would type (each a process of this
 //! binary, its output in `DIR/logs/`), and one report of them: `DIR/report.md` and
 //! `DIR/report.html`, with every figure, every table beside the thesis's numbers, and the
@@ -35,6 +35,11 @@ pub struct Args {
     /// Runs at a time (default: the machine's cores).
     #[arg(long)]
     pub jobs: Option<usize>,
+    /// Continue an interrupted reproduction into the same --out: the runs it finished (the
+    /// same command lines, recorded in `logs/<run>.done`) are kept, an interrupted `flex
+    /// compare` continues from its checkpoints (`--resume`), the rest run.
+    #[arg(long)]
+    pub resume: bool,
 }
 
 /// The six tasks, in the thesis's order.
@@ -313,9 +318,72 @@ fn steps(out: &Path, quick: bool) -> Vec<Step> {
 /// How a step ended: its wall time, s, or why it failed.
 type Outcome = Result<f64, String>;
 
+/// The record of a finished run, `logs/<name>.done`: its command line, then its wall time (s).
+fn done_path(logs: &Path, st: &Step) -> PathBuf {
+    logs.join(format!("{}.done", st.name))
+}
+
+/// The wall time of `st`'s earlier run, if it finished with the same command line.
+fn done_before(logs: &Path, st: &Step) -> Option<f64> {
+    let text = std::fs::read_to_string(done_path(logs, st)).ok()?;
+    let mut lines = text.lines();
+    (lines.next()? == command_line(&st.args)).then_some(())?;
+    lines.next()?.trim().parse().ok()
+}
+
+/// `st`'s arguments, with `--resume DIR` for a `flex compare` that an earlier run left
+/// interrupted (its `--out` holds `partial/`).
+fn resumed_args(st: &Step) -> Vec<String> {
+    let mut args = st.args.clone();
+    if args.first().is_some_and(|a| a == "compare") {
+        let out = args
+            .iter()
+            .position(|a| a == "--out")
+            .and_then(|i| args.get(i + 1));
+        if let Some(out) = out
+            .filter(|o| Path::new(o).join("partial").is_dir())
+            .cloned()
+        {
+            args.extend(["--resume".to_owned(), out]);
+        }
+    }
+    args
+}
+
+/// Waits for a run, passing an interrupt of this process on to it: a Ctrl-C at a terminal
+/// reaches the whole process group, but a SIGINT or SIGTERM sent to `flex reproduce` alone
+/// must stop its runs too (each then keeps what it can resume from).
+fn wait_passing_interrupt(
+    mut child: std::process::Child,
+    cancel: &Cancel,
+) -> std::io::Result<std::process::ExitStatus> {
+    let mut passed = false;
+    loop {
+        if let Some(status) = child.try_wait()? {
+            return Ok(status);
+        }
+        if cancel.is_set() && !passed {
+            // SAFETY: kill(2) on the pid of a child not yet reaped (try_wait above saw it
+            // running), so the pid cannot have been reused.
+            unsafe {
+                libc::kill(child.id() as libc::pid_t, libc::SIGINT);
+            }
+            passed = true;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+}
+
 /// Runs `steps` (one stage) with `jobs` at a time, each as a process of this binary writing
-/// its stdout and stderr to `logs/<name>.log`.
-fn run_stage(steps: &[&Step], jobs: usize, logs: &Path) -> CliResult<Vec<Outcome>> {
+/// its stdout and stderr to `logs/<name>.log`; with `resume`, a step that finished before
+/// ([`done_before`]) is not run again.
+fn run_stage(
+    steps: &[&Step],
+    jobs: usize,
+    logs: &Path,
+    resume: bool,
+    cancel: &Cancel,
+) -> CliResult<Vec<Outcome>> {
     let exe = std::env::current_exe()
         .map_err(|e| CliError::Failed(format!("cannot find the flex binary: {e}")))?;
     let next = AtomicUsize::new(0);
@@ -324,23 +392,48 @@ fn run_stage(steps: &[&Step], jobs: usize, logs: &Path) -> CliResult<Vec<Outcome
         for _ in 0..jobs.clamp(1, steps.len().max(1)) {
             scope.spawn(|| loop {
                 let k = next.fetch_add(1, Ordering::SeqCst);
-                let Some(st) = steps.get(k) else { break };
+                // An interrupt starts no more runs (those running have it too).
+                let Some(st) = steps.get(k).filter(|_| !cancel.is_set()) else {
+                    break;
+                };
+                if let Some(wall) = resume.then(|| done_before(logs, st)).flatten() {
+                    eprintln!(
+                        "{:>6.1} s  done   {} (by the earlier run)",
+                        wall,
+                        command_line(&st.args)
+                    );
+                    if let Ok(mut r) = results.lock() {
+                        r[k] = Some(Ok(wall));
+                    }
+                    continue;
+                }
+                let args = if resume {
+                    resumed_args(st)
+                } else {
+                    st.args.clone()
+                };
                 let started = Instant::now();
                 let log = logs.join(format!("{}.log", st.name));
                 let outcome = std::fs::File::create(&log)
                     .and_then(|f| {
                         let err = f.try_clone()?;
-                        Command::new(&exe)
-                            .args(&st.args)
+                        let child = Command::new(&exe)
+                            .args(&args)
                             .stdin(Stdio::null())
                             .stdout(f)
                             .stderr(err)
-                            .status()
+                            .spawn()?;
+                        wait_passing_interrupt(child, cancel)
                     })
                     .map_err(|e| format!("cannot run: {e}"))
                     .and_then(|status| {
                         if status.success() {
-                            Ok(started.elapsed().as_secs_f64())
+                            let wall = started.elapsed().as_secs_f64();
+                            // Recorded for a later --resume (a failure to write costs only
+                            // that: the run would be made again).
+                            let record = format!("{}\n{wall}\n", command_line(&st.args));
+                            let _ = write_atomic(&done_path(logs, st), record.as_bytes());
+                            Ok(wall)
                         } else {
                             Err(format!("{status}; see {}", log.display()))
                         }
@@ -349,7 +442,7 @@ fn run_stage(steps: &[&Step], jobs: usize, logs: &Path) -> CliResult<Vec<Outcome
                     "{:>6.1} s  {}  {}",
                     started.elapsed().as_secs_f64(),
                     if outcome.is_ok() { "ok    " } else { "FAILED" },
-                    command_line(&st.args)
+                    command_line(&args)
                 );
                 if let Ok(mut r) = results.lock() {
                     r[k] = Some(outcome);
@@ -385,18 +478,39 @@ pub fn run(args: Args, cancel: &Cancel) -> CliResult {
     let logs = out.join("logs");
     ensure_dir(&logs)?;
     let all = steps(out, args.quick);
+    if !args.resume {
+        // A fresh reproduction: an earlier one's records are not this one's.
+        for st in &all {
+            let _ = std::fs::remove_file(done_path(&logs, st));
+        }
+    }
+    let reused = if args.resume {
+        all.iter()
+            .filter(|st| done_before(&logs, st).is_some())
+            .count()
+    } else {
+        0
+    };
     let started = Instant::now();
     let mut outcomes: Vec<Option<Outcome>> = vec![None; all.len()];
     for stage in [1, 2] {
         let idx: Vec<usize> = (0..all.len()).filter(|&i| all[i].stage == stage).collect();
         let these: Vec<&Step> = idx.iter().map(|&i| &all[i]).collect();
-        for (i, o) in idx.iter().zip(run_stage(&these, jobs, &logs)?) {
+        for (i, o) in idx
+            .iter()
+            .zip(run_stage(&these, jobs, &logs, args.resume, cancel)?)
+        {
             outcomes[*i] = Some(o);
         }
     }
     let wall = started.elapsed().as_secs_f64();
     // Ctrl-C reached the runs too (one process group): no report of half the runs.
-    cancel.check()?;
+    if cancel.is_set() {
+        return Err(CliError::Interrupted(format!(
+            "interrupted; the finished runs are kept in {} — continue with the same command and --resume",
+            out.display()
+        )));
+    }
     let outcomes: Vec<Outcome> = outcomes
         .into_iter()
         .map(|o| o.unwrap_or_else(|| Err("not run".into())))
@@ -408,6 +522,7 @@ pub fn run(args: Args, cancel: &Cancel) -> CliResult {
         outcomes: &outcomes,
         wall,
         jobs,
+        reused,
     };
     let blocks = ctx.report();
     write_atomic(&out.join("report.md"), report::markdown(&blocks).as_bytes())?;
@@ -447,6 +562,8 @@ struct Context<'a> {
     outcomes: &'a [Outcome],
     wall: f64,
     jobs: usize,
+    /// Runs finished by an earlier, interrupted reproduction (`--resume`).
+    reused: usize,
 }
 
 fn read_json(path: &Path) -> Option<serde_json::Value> {
@@ -637,12 +754,20 @@ impl Context<'_> {
         let mut b = vec![
             Block::Heading(1, "flex: the thesis's results reproduced".into()),
             Block::Text(format!(
-                "Every experiment of Pond (1999), *Motion Planning for Flexible Manipulators*, chapters 3 and 4, that flex covers, run by `flex reproduce --out {}{}` ({} runs, {} at a time, {:.0} s). Each section lists the commands it ran (each writes its own directory under `{}`; their output is in `logs/`), its figures (click for the SVG) and its tables, ours beside the thesis's where the thesis gives numbers. Costs are the dimensionless terms of the objective J (docs/method.md §3); the models and tasks are defined in docs/benchmarks.md.",
+                "Every experiment of Pond (1999), *Motion Planning for Flexible Manipulators*, chapters 3 and 4, that flex covers, run by `flex reproduce --out {}{}` ({} runs, {} at a time, {:.0} s{}). Each section lists the commands it ran (each writes its own directory under `{}`; their output is in `logs/`), its figures (click for the SVG) and its tables, ours beside the thesis's where the thesis gives numbers. Costs are the dimensionless terms of the objective J (docs/method.md §3); the models and tasks are defined in docs/benchmarks.md.",
                 self.out.display(),
                 if self.quick { " --quick" } else { "" },
                 self.steps.len(),
                 self.jobs,
                 self.wall,
+                if self.reused > 0 {
+                    format!(
+                        "; {} of the runs were made by an earlier, interrupted reproduction and kept by `--resume`",
+                        self.reused
+                    )
+                } else {
+                    String::new()
+                },
                 self.out.display()
             )),
         ];
