@@ -4,8 +4,9 @@
 //! loads in a real headless browser (Debian's Chromium, installed by scripts/setup.sh) without
 //! errors, every image resolving, its screenshot not blank.
 //!
-//! The full run (`flex reproduce --out DIR`, about 10 minutes' budget) is a documented command,
-//! not part of the quick suite.
+//! The full run (`flex reproduce --out DIR`: its optimisations take well over the 10 minutes it
+//! was meant to stay under with the default optimiser, docs/commands.md) is a documented
+//! command, not part of the quick suite; an interrupted one resumes (tested below, quick).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
