@@ -57,6 +57,11 @@ pub const COARSE_DECREASE_TOL: f64 = 1e-6;
 /// Hessian there costs ~10 gradients; at 255 knots it would cost ~40).
 pub const NEWTON_MAX_UNKNOWNS: usize = 256;
 
+/// [`Settings::polish_iters`]'s default: each step at the task's knots costs the exact Hessian of
+/// 2N unknowns (about 5 s at N = 400); from where BFGS stopped, testbed task 1 converges in 11
+/// steps and task 2 in 23, each 1.3 % lower.
+pub const POLISH_ITERS: usize = 40;
+
 /// The default function tolerance of the coarse levels: stop when 50 iterations
 /// ([`COARSE_TOL_WINDOW`]) together lowered J by less than 1 % (50 · 2e-4). Measured on the
 /// three benchmark tasks with round-off-sized perturbations of the start, before the last
@@ -118,6 +123,10 @@ pub struct Settings {
     /// Levels with more unknowns than this use BFGS under [`Method::Newton`]: the exact
     /// Hessian's sensitivities cost one n-vector per unknown, its quadrature K² per node.
     pub newton_max_unknowns: usize,
+    /// Exact Newton steps at most that the last level takes after BFGS, at any size, when it
+    /// is a BFGS level under [`Method::Newton`]: the run ends on the exact Hessian's
+    /// first-order test (and takes the decrease BFGS's model missed). 0: off.
+    pub polish_iters: usize,
     /// The initial guesses of the first level (when no start is given).
     pub starts: StartSettings,
     /// Successive halving of the starts on the first level: every start runs the first
@@ -172,6 +181,7 @@ impl Settings {
             coarse_decrease_tol: COARSE_DECREASE_TOL,
             bfgs_decrease_tol: FINAL_BFGS_DECREASE_TOL,
             newton_max_unknowns: NEWTON_MAX_UNKNOWNS,
+            polish_iters: POLISH_ITERS,
             starts: StartSettings::default(),
             screening: SCREENING_ROUNDS.to_vec(),
             screening_keep: SCREENING_KEEP,
@@ -648,18 +658,65 @@ fn run_level(
         {
             stop = LevelStop::Converged;
         }
+        let (mut x, mut cost, mut gnorm, mut predicted_decrease) =
+            (out.x, cost, gnorm, predicted_decrease);
+        let mut iterations = out.iterations;
+        // Exact Newton steps at the task's knots decide where the run ends: on the first-order
+        // test of the exact Hessian (the Newton levels' own), not on BFGS's model, whose inverse
+        // Hessian in the directions the coarse level did not have is the transfer's guess — on
+        // the testbed tasks BFGS stopped 1.3 % above the minimum those steps reach, on task 2
+        // after its own test had passed.
+        if ctx.last
+            && stop != LevelStop::Interrupted
+            && settings.method == Method::Newton
+            && settings.gradient == GradientKind::Exact
+            && settings.polish_iters > 0
+            && !shared.stopped()
+        {
+            let mut ts = settings.newton.clone();
+            ts.max_iters = settings.polish_iters;
+            ts.decrease_tol = settings.bfgs_decrease_tol;
+            let (base_it, base_ev) = (out.iterations, out.evaluations);
+            let p = trust_region::minimize(&mut ev, &x, &ts, |r| {
+                report(
+                    base_it + r.iteration,
+                    base_ev + r.evaluations,
+                    r.value,
+                    r.gradient_norm,
+                    r.x,
+                )
+            })?;
+            let g = DVector::from_column_slice(&p.gradient);
+            let c = ev.costs_at(&p.x)?;
+            if c.total <= cost.total {
+                predicted_decrease =
+                    p.hessian.clone().cholesky().map(|ch| {
+                        0.5 * g.dot(&ch.solve(&g)) / c.total.abs().max(f64::MIN_POSITIVE)
+                    });
+                gnorm = g.norm();
+                cost = c;
+                x = p.x;
+            }
+            iterations += p.iterations;
+            stop = LevelStop::from(p.stop);
+            // As on the Newton levels: a region collapsed at the integration's noise where the
+            // Newton step would gain under 1e-7 of J is a minimum to J's accuracy.
+            if stop == LevelStop::RadiusCollapsed && predicted_decrease.is_some_and(|d| d <= 1e-7) {
+                stop = LevelStop::Converged;
+            }
+        }
         Ok(LevelOutcome {
             result: LevelResult {
                 knots,
                 method: Method::Bfgs,
                 cost,
-                iterations: out.iterations,
+                iterations,
                 evaluations: ev.evaluations,
                 stop,
                 gradient_norm: gnorm,
                 predicted_decrease,
             },
-            x: out.x,
+            x,
             initial_cost,
             inverse_hessian: out.inverse_hessian,
             stopped,
@@ -1373,6 +1430,7 @@ mod tests {
             coarse_decrease_tol: COARSE_DECREASE_TOL,
             bfgs_decrease_tol: 0.0,
             newton_max_unknowns: NEWTON_MAX_UNKNOWNS,
+            polish_iters: 0,
             starts: StartSettings::polynomial_only(),
             screening: Vec::new(),
             screening_keep: 1,

@@ -30,12 +30,11 @@ fn best_known(name: &str) -> f64 {
     BEST_KNOWN.iter().find(|(n, _)| *n == name).unwrap().1
 }
 
-/// Whether the default run of each task ends `converged`. Testbed task 1's last level (BFGS at
-/// 400 knots, 5 iterations) ends on a failed line search at J's integration noise (J changes
-/// by 6e-6 relative over the level) where BFGS's restarted model still predicts 0.3 % more, so
-/// it is reported as not converged (docs/results.md); the others end on their first-order test.
+/// Whether the default run of each task ends `converged`: on the exact Hessian's first-order
+/// test everywhere since the last level ends with exact Newton steps (before them, testbed task
+/// 1's BFGS level stopped on a failed line search, reported as not converged).
 const CONVERGES: [(&str, bool); 3] = [
-    ("testbed-task1", false),
+    ("testbed-task1", true),
     ("testbed-task2", true),
     ("remspatial", true),
 ];
