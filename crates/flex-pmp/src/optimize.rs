@@ -58,8 +58,8 @@ pub const COARSE_DECREASE_TOL: f64 = 1e-6;
 pub const NEWTON_MAX_UNKNOWNS: usize = 256;
 
 /// [`Settings::polish_iters`]'s default: each step at the task's knots costs the exact Hessian of
-/// 2N unknowns (about 5 s at N = 400); from where BFGS stopped, testbed task 1 converges in 11
-/// steps and task 2 in 23, each 1.3 % lower.
+/// 2N unknowns (about 5 s at N = 400); from where BFGS stops, the testbed tasks and REMSPATIAL
+/// converge within it, 1.3–1.5 % lower.
 pub const POLISH_ITERS: usize = 40;
 
 /// The default function tolerance of the coarse levels: stop when 50 iterations
