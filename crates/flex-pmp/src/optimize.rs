@@ -527,6 +527,31 @@ struct LevelContext {
     first_iteration: usize,
 }
 
+/// How a trust-region solve ended, judged as every Newton solve of the pipeline is: the
+/// predicted relative decrease ½gᵀH⁻¹g/J of a full Newton step at its exact Hessian (`None`
+/// where H is not positive definite), the level's stop — a region that collapsed at the
+/// integration's noise floor where that step would gain less than 1e-7 of J is a minimum to
+/// the accuracy J has — and H's Cholesky factor.
+fn newton_end(
+    out: &trust_region::Outcome,
+    cost_total: f64,
+) -> (
+    Option<f64>,
+    LevelStop,
+    Option<nalgebra::Cholesky<f64, nalgebra::Dyn>>,
+) {
+    let chol = out.hessian.clone().cholesky();
+    let g = DVector::from_column_slice(&out.gradient);
+    let predicted = chol
+        .as_ref()
+        .map(|c| 0.5 * g.dot(&c.solve(&g)) / cost_total.abs().max(f64::MIN_POSITIVE));
+    let mut stop = LevelStop::from(out.stop);
+    if stop == LevelStop::RadiusCollapsed && predicted.is_some_and(|d| d <= 1e-7) {
+        stop = LevelStop::Converged;
+    }
+    (predicted, stop, chol)
+}
+
 /// Runs one level from `x` with the level's local method.
 fn run_level(
     problem: &Problem,
@@ -587,18 +612,8 @@ fn run_level(
         let cost = ev.costs_at(&out.x)?;
         // The exact Hessian at the level's end, inverted for the next level when positive
         // definite; its Newton decrement is the level's first-order measure.
-        let chol = out.hessian.clone().cholesky();
         let g = DVector::from_column_slice(&out.gradient);
-        let predicted_decrease = chol
-            .as_ref()
-            .map(|c| 0.5 * g.dot(&c.solve(&g)) / cost.total.abs().max(f64::MIN_POSITIVE));
-        let mut stop = LevelStop::from(out.stop);
-        // A region that collapsed at the integration's noise floor, at a positive-definite
-        // Hessian whose Newton step would gain less than 1e-7 of J, is a minimum to the
-        // accuracy J has.
-        if stop == LevelStop::RadiusCollapsed && predicted_decrease.is_some_and(|d| d <= 1e-7) {
-            stop = LevelStop::Converged;
-        }
+        let (predicted_decrease, stop, chol) = newton_end(&out, cost.total);
         let inverse_hessian = chol.map(|c| {
             let inv = c.inverse();
             let n = inv.nrows();
@@ -686,24 +701,17 @@ fn run_level(
                     r.x,
                 )
             })?;
-            let g = DVector::from_column_slice(&p.gradient);
             let c = ev.costs_at(&p.x)?;
+            // Judged as the Newton levels are.
+            let (pd, st, _) = newton_end(&p, c.total);
             if c.total <= cost.total {
-                predicted_decrease =
-                    p.hessian.clone().cholesky().map(|ch| {
-                        0.5 * g.dot(&ch.solve(&g)) / c.total.abs().max(f64::MIN_POSITIVE)
-                    });
-                gnorm = g.norm();
+                predicted_decrease = pd;
+                gnorm = DVector::from_column_slice(&p.gradient).norm();
                 cost = c;
                 x = p.x;
             }
             iterations += p.iterations;
-            stop = LevelStop::from(p.stop);
-            // As on the Newton levels: a region collapsed at the integration's noise where the
-            // Newton step would gain under 1e-7 of J is a minimum to J's accuracy.
-            if stop == LevelStop::RadiusCollapsed && predicted_decrease.is_some_and(|d| d <= 1e-7) {
-                stop = LevelStop::Converged;
-            }
+            stop = st;
         }
         Ok(LevelOutcome {
             result: LevelResult {

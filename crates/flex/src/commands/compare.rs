@@ -5,7 +5,7 @@
 
 use crate::cancel::Cancel;
 use crate::commands::optimize::{
-    initial_start, load_problem, run_optimizer, simulate_result, with_robust, CHECKPOINT,
+    initial_start, load_problem, run_driver, simulate_result, with_robust, CHECKPOINT,
 };
 use crate::commands::SetArgs;
 use crate::error::{CliError, CliResult};
@@ -194,7 +194,8 @@ impl<'a> Partial<'a> {
                 resume = Some((c, path));
             }
         }
-        let (r, wall) = run_optimizer(problem, s, start, resume, &here, label, cancel)?;
+        let o = run_driver(problem, s, start, resume, &here, label, cancel)?;
+        let (r, wall) = (o.result, o.elapsed_s);
         Finished::new(problem, s, r.clone(), wall)
             .write(&here.join(FINISHED))
             .map_err(|e| CliError::Failed(e.to_string()))?;

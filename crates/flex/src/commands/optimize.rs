@@ -540,22 +540,8 @@ fn start_is_family(init: &str) -> bool {
 /// `dir`, and Ctrl-C handling through `cancel`: on an interrupt the checkpoint is written and
 /// the command fails ([`CliError::Interrupted`]) with a message saying how to resume. With
 /// `resume`, continues the run that wrote that checkpoint (exit 2 if it was another task,
-/// model or set of options). Returns the result and the run's wall time (s, the resumed run's
-/// included).
-pub fn run_optimizer(
-    problem: &Problem,
-    s: &Settings,
-    start: Option<Start>,
-    resume: Option<(Checkpoint, PathBuf)>,
-    dir: &Path,
-    label: &str,
-    cancel: &Cancel,
-) -> CliResult<(OptimizeResult, f64)> {
-    let o = run_driver(problem, s, start, resume, dir, label, cancel)?;
-    Ok((o.result, o.elapsed_s))
-}
-
-/// [`run_optimizer`]'s whole outcome: the result, the limits on it and the stages' weights.
+/// model or set of options). Returns the whole outcome: the result, the limits on it, the
+/// stages' weights and the run's wall time (s, the resumed run's included).
 pub fn run_driver(
     problem: &Problem,
     s: &Settings,
