@@ -20,6 +20,21 @@ use nalgebra::DMatrix;
 /// Gauss points per panel of the exact gradient's quadrature.
 const GAUSS_POINTS: usize = 4;
 
+/// Periods of the highest natural frequency per 4-point panel of the coarser Hessian
+/// quadrature a level tries at its first Hessian (at least one panel per knot interval, which
+/// the Inputs term's piecewise-cubic products need). The sensitivities that the Hessian's
+/// integrands contract are driven by the smooth inputs and hardly excite the highest modes:
+/// on testbed task 2 from the quintic, 15 to 127 knots, the Hessian on these nodes agreed with
+/// the one-panel-per-period quadrature to 5e-9–1.5e-8 of its largest entry, at a third less
+/// cost per Hessian on the coarse levels (docs/performance.md).
+pub const HESSIAN_COARSE_PERIODS: f64 = 4.0;
+
+/// The agreement (of the largest entry) the two quadratures must reach at a level's first
+/// Hessian for the coarser one to be kept: 1e-7, well below the sensitivities' own integration
+/// error at the task's tolerances (~1e-6 of the largest entry), so that no Newton step can
+/// tell them apart.
+pub const HESSIAN_NODE_TOL: f64 = 1e-7;
+
 /// How ∂J/∂U is computed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum GradientKind {
@@ -85,10 +100,16 @@ struct Single<'a> {
     panels: usize,
     nodes: Vec<(f64, f64)>,
     /// The Hessian's quadrature nodes: one panel of 4 Gauss points per period of the highest
-    /// frequency (within the knot intervals). Measured against six panels per period on the
-    /// testbed at 15 and 63 knots: the Hessian agrees to 2e-11 of its largest entry — its
-    /// integrands are smoother than the gradient's ∂H/∂u, which keeps three.
+    /// frequency (within the knot intervals) — measured against six panels per period on the
+    /// testbed at 15 and 63 knots, the Hessian agrees to 2e-11 of its largest entry: its
+    /// integrands are smoother than the gradient's ∂H/∂u, which keeps three — or, once the
+    /// first Hessian has shown them equivalent, `coarse_candidate`'s.
     hessian_nodes: Vec<(f64, f64)>,
+    /// The coarser Hessian quadrature ([`HESSIAN_COARSE_PERIODS`]) that the first Hessian
+    /// compares with `hessian_nodes` (then `None`); `None` from the start when it would not
+    /// be coarser, or when running costs (the limits' penalties, which need not be smooth) are
+    /// part of J.
+    coarse_candidate: Option<Vec<(f64, f64)>>,
     samples: Vec<f64>,
     cached: Option<(Vec<f64>, Solution, Costs)>,
     /// The forward sensitivities' integrator, unit directions and the Inputs term's (constant)
@@ -123,6 +144,12 @@ impl<'a> Single<'a> {
         let nodes = basis.composite_nodes(panels, GAUSS_POINTS)?;
         let hessian_panels = (basis.spacing() * f_max).ceil().max(1.0) as usize;
         let hessian_nodes = basis.composite_nodes(hessian_panels, GAUSS_POINTS)?;
+        let coarse_panels = (basis.spacing() * f_max / HESSIAN_COARSE_PERIODS)
+            .ceil()
+            .max(1.0) as usize;
+        let coarse_candidate = (coarse_panels < hessian_panels && problem.path_terms().is_empty())
+            .then(|| basis.composite_nodes(coarse_panels, GAUSS_POINTS))
+            .transpose()?;
         let integrator = Integrator::new(problem.model.n_state(), integrator_options(problem))
             .map_err(SimError::from)?;
         let costate_integrator = Integrator::new(problem.model.n_state(), costate_options(problem))
@@ -132,6 +159,7 @@ impl<'a> Single<'a> {
             samples: vec![0.0; nodes.len() * channels],
             nodes,
             hessian_nodes,
+            coarse_candidate,
             basis,
             gradient,
             param,
@@ -286,6 +314,27 @@ impl<'a> Single<'a> {
             x,
             dirs,
         )?;
+        // The first Hessian decides the quadrature of the later ones: the coarser nodes if
+        // they give this Hessian to HESSIAN_NODE_TOL (this evaluation keeps the finer one's).
+        if let Some(coarse) = self.coarse_candidate.take() {
+            let coarse_inputs = crate::sensitivity::inputs_hessian(self.problem, dirs, &coarse);
+            let dc = derivatives(
+                self.problem,
+                &self.param,
+                fwd,
+                &sens,
+                bwd.as_ref(),
+                &coarse,
+                &self.nodes,
+                &coarse_inputs,
+                x,
+                dirs,
+            )?;
+            if (&d.hessian - &dc.hessian).amax() <= HESSIAN_NODE_TOL * d.hessian.amax() {
+                self.hessian_nodes = coarse;
+                *inputs = coarse_inputs;
+            }
+        }
         self.last_derivatives = Some((x.to_vec(), sens, d.clone()));
         Ok((c, d))
     }
@@ -373,6 +422,13 @@ impl<'a> Evaluator<'a> {
             evaluations: 0,
             gradients: 0,
         })
+    }
+
+    /// The Hessian quadrature's node count (of the first member): one panel per period of the
+    /// highest frequency, or fewer once the first Hessian has shown the coarser quadrature
+    /// equivalent ([`HESSIAN_COARSE_PERIODS`]).
+    pub fn hessian_node_count(&self) -> usize {
+        self.members.first().map_or(0, |m| m.hessian_nodes.len())
     }
 
     /// Integrates the costate at `factor` times the state's tolerances instead of the default
