@@ -110,6 +110,11 @@ pub struct SensitivityOde<'a, I: JointInput> {
     fu: DMatrix<f64>,
     du: Vec<f64>,
     phi: Vec<f64>,
+    /// The time `fx`, `fu` were linearised at, and the time of `du`: the Newton iterations of
+    /// one step call the right-hand side again at the same t (1.2–1.3 calls per step on the
+    /// testbed), where A(t), B(t) and δu(t), which depend on t alone, are those of the last call.
+    linearised_at: Option<f64>,
+    directions_at: Option<f64>,
 }
 
 impl<'a, I: JointInput> SensitivityOde<'a, I> {
@@ -135,10 +140,16 @@ impl<'a, I: JointInput> SensitivityOde<'a, I> {
             fu: DMatrix::zeros(n, m),
             du: vec![0.0; m * directions.count()],
             phi: vec![0.0; directions.knots()],
+            linearised_at: None,
+            directions_at: None,
         }
     }
 
     fn linearise(&mut self, t: f64) -> Result<(), CallbackError> {
+        if self.linearised_at == Some(t) {
+            return Ok(());
+        }
+        self.linearised_at = None;
         self.forward.eval(t, &mut self.x);
         self.input.accel(t, &mut self.u);
         self.problem
@@ -151,7 +162,9 @@ impl<'a, I: JointInput> SensitivityOde<'a, I> {
                 &mut self.fx,
                 &mut self.fu,
             )
-            .map_err(|e| CallbackError::Fatal(e.to_string()))
+            .map_err(|e| CallbackError::Fatal(e.to_string()))?;
+        self.linearised_at = Some(t);
+        Ok(())
     }
 }
 
@@ -162,7 +175,10 @@ impl<I: JointInput> OdeSystem for SensitivityOde<'_, I> {
 
     fn rhs(&mut self, t: f64, y: &[f64], ydot: &mut [f64]) -> Result<(), CallbackError> {
         self.linearise(t)?;
-        self.directions.eval(t, &mut self.phi, &mut self.du);
+        if self.directions_at != Some(t) {
+            self.directions.eval(t, &mut self.phi, &mut self.du);
+            self.directions_at = Some(t);
+        }
         let (n, m) = (self.fx.nrows(), self.fu.ncols());
         let nc = n / 2;
         for (k, (s, sd)) in y.chunks_exact(n).zip(ydot.chunks_exact_mut(n)).enumerate() {
