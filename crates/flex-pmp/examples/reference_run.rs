@@ -1,9 +1,9 @@
 //! The long, many-start reference run of a task: what "the best J we find" means when no
-//! independent optimum is known (docs/results.md). Against the default `flex optimize`:
-//! twice the swing amplitudes of the family (±45°, ±90°, ±135°, ±180°, ±270°, ±360° on every
-//! joint the bumps apply to, with the quintic and the Coupling Map's path), the four best
-//! starts (not two) kept through the screening, five times the Newton levels' iteration limit
-//! and five times the last level's exact Newton steps.
+//! independent optimum is known (docs/results.md). Against the default `flex optimize`: six
+//! swing amplitudes instead of two (±45°, ±90°, ±135°, ±180°, ±270°, ±360° on every joint the
+//! bumps apply to, with the quintic and the Coupling Map's path: 14 starts on a two-joint
+//! arm), the four best starts (not two) kept through the screening, five times the Newton
+//! levels' iteration limit and five times the last level's exact Newton steps.
 //! `cargo run --release -p flex-pmp --example reference_run -- TASK [OUT.json]` writes the
 //! whole result (J and its parts, per level and per start, the knot values) to OUT.json if
 //! given.
