@@ -167,16 +167,21 @@ def test_an_exception_in_the_callback_stops_the_run_and_is_raised():
 
 
 def test_ctrl_c_cancels_the_run_with_keyboard_interrupt(tmp_path):
-    # Ctrl-C as the interpreter sees it: SIGINT's KeyboardInterrupt on the main thread, 0.5 s
-    # into a run of several seconds that holds no interpreter lock.
+    # Ctrl-C as the interpreter sees it: SIGINT's KeyboardInterrupt on the main thread, sent
+    # (from the optimiser's thread, as a signal arrives from outside) once the run, which holds
+    # no interpreter lock, has reported its second iteration. Not after a fixed time: on a
+    # loaded machine 0.5 s could pass before the first iteration, leaving nothing to resume.
     options = {"init": "polynomial", "checkpoint": tmp_path / "checkpoint.json"}
-    timer = threading.Timer(0.5, _thread.interrupt_main)
-    timer.start()
-    try:
-        with pytest.raises(KeyboardInterrupt):
-            flex.optimize(TASK1, **options)
-    finally:
-        timer.cancel()
+    sent = threading.Event()
+
+    def press_ctrl_c(progress):
+        if progress["total_iterations"] >= 2 and not sent.is_set():
+            sent.set()
+            _thread.interrupt_main()
+
+    with pytest.raises(KeyboardInterrupt):
+        flex.optimize(TASK1, callback=press_ctrl_c, **options)
+    assert sent.is_set()
     # The interrupted run left its checkpoint, and a run with the same options resumes it (here
     # stopped again at its first report: the checkpoint's point, J and counters).
     checkpoint = json.loads(options["checkpoint"].read_text())
