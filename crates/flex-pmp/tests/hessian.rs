@@ -2,18 +2,11 @@
 //! against central differences of the gradient, and the coarser Hessian quadrature an
 //! evaluator adopts at its first Hessian (flex_pmp::evaluator::HESSIAN_COARSE_PERIODS).
 
+mod common;
+
+use common::{assert_hessian_matches_differences, problem};
 use flex_pmp::evaluator::HESSIAN_NODE_TOL;
 use flex_pmp::optimize::{initial_guess, Evaluator, GradientKind, Mode};
-use flex_pmp::problem::Problem;
-use flex_pmp::task::load_task;
-use std::path::PathBuf;
-
-fn problem(name: &str) -> Problem {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../tasks")
-        .join(format!("{name}.toml"));
-    Problem::new(load_task(&path).unwrap()).unwrap()
-}
 
 /// Every column of the exact Hessian at 5 knots (10 unknowns) of testbed task 2, from the
 /// quintic's knots, against central differences of the sensitivities' gradient. The step,
@@ -29,24 +22,7 @@ fn exact_hessian_matches_finite_differences_of_the_gradient() {
     let (_, d) = ev.derivatives_at(&x, true).unwrap();
     let hmax = d.hessian.amax();
     assert!(hmax > 0.0 && hmax.is_finite());
-    let n = x.len();
-    for k in 0..n {
-        let h = 1e-3;
-        let (mut xp, mut xm) = (x.clone(), x.clone());
-        xp[k] += h;
-        xm[k] -= h;
-        let gp = ev.derivatives_at(&xp, false).unwrap().1.gradient;
-        let gm = ev.derivatives_at(&xm, false).unwrap().1.gradient;
-        for r in 0..n {
-            let fd = (gp[r] - gm[r]) / (2.0 * h);
-            let err = (d.hessian[(r, k)] - fd).abs() / hmax;
-            assert!(
-                err <= 1e-5,
-                "H[{r},{k}]: {} vs FD {fd} (rel {err:.2e})",
-                d.hessian[(r, k)]
-            );
-        }
-    }
+    assert_hessian_matches_differences(&mut ev, &x, &d.hessian, 1e-3, 1e-5);
 }
 
 /// The first Hessian of an evaluator compares the coarser quadrature with the finer one and

@@ -1,6 +1,9 @@
 //! The limits' penalty (flex_pmp::limits): its gradients and Hessians against finite
 //! differences, the task file's `[limits]` table, the feasibility checks and the report.
 
+mod common;
+
+use common::assert_hessian_matches_differences;
 use flex_cvode::Integrator;
 use flex_pmp::input::{Mode, QuinticInput};
 use flex_pmp::limits::{self, check_feasible, knot_terms, Limit, LimitKind};
@@ -119,25 +122,7 @@ fn limit_penalty_hessian_matches_finite_differences() {
         d.others.amax() > 0.0,
         "no penalty curvature at the test point"
     );
-    let hmax = d.hessian.amax();
-    let n = x.len();
-    for k in 0..n {
-        let h = 1e-5;
-        let (mut xp, mut xm) = (x.clone(), x.clone());
-        xp[k] += h;
-        xm[k] -= h;
-        let gp = ev.derivatives_at(&xp, false).unwrap().1.gradient;
-        let gm = ev.derivatives_at(&xm, false).unwrap().1.gradient;
-        for r in 0..n {
-            let fd = (gp[r] - gm[r]) / (2.0 * h);
-            let err = (d.hessian[(r, k)] - fd).abs() / hmax;
-            assert!(
-                err <= 1e-4,
-                "H[{r},{k}]: {} vs FD {fd} (rel {err:.2e})",
-                d.hessian[(r, k)]
-            );
-        }
-    }
+    assert_hessian_matches_differences(&mut ev, &x, &d.hessian, 1e-5, 1e-4);
 }
 
 /// A knot term's value, gradient and Hessian are those of a piecewise quadratic in U: central
