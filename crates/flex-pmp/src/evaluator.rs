@@ -651,9 +651,6 @@ impl crate::trust_region::SecondOrderObjective for Evaluator<'_> {
         Ok((c.total, d.gradient, d.hessian))
     }
     fn correction(&mut self, x: &[f64], s: &[f64]) -> Option<Vec<f64>> {
-        if std::env::var("NO_SOC").is_ok() {
-            return None;
-        }
         self.correction_at(x, s)
     }
 }
