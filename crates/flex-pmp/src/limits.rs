@@ -419,6 +419,33 @@ struct TorqueLimits {
     joints: Vec<(usize, (f64, f64), f64)>,
 }
 
+/// The torque limits' working arrays: τ, the residuals r_j, and τ's Jacobian in (x, u), sized
+/// for the model at first use. The cost and derivative quadratures call the integrand at every
+/// node, from several threads (the starts, the robust variants), so each thread keeps its own
+/// and nothing is allocated per node.
+#[derive(Default)]
+struct TorqueScratch {
+    tau: Vec<f64>,
+    r: Vec<f64>,
+    jac: DMatrix<f64>,
+}
+
+impl TorqueScratch {
+    fn sized(&mut self, n: usize, m: usize) -> &mut Self {
+        if self.tau.len() != m || self.jac.ncols() != n + m {
+            self.tau = vec![0.0; m];
+            self.r = vec![0.0; m];
+            self.jac = DMatrix::zeros(m, n + m);
+        }
+        self
+    }
+}
+
+thread_local! {
+    static TORQUE_SCRATCH: std::cell::RefCell<TorqueScratch> =
+        std::cell::RefCell::new(TorqueScratch::default());
+}
+
 impl TorqueLimits {
     fn excess(band: (f64, f64), tau: f64) -> f64 {
         if tau > band.1 {
@@ -430,22 +457,26 @@ impl TorqueLimits {
         }
     }
 
-    /// The torques and the penalty's residuals r_j = coef·excess (zero where within).
-    fn residuals(
+    /// Runs `f` on this thread's scratch after filling its torques and the penalty's
+    /// residuals r_j = coef·excess (zero where within) at (x, u).
+    fn with_residuals<T>(
         &self,
         model: &Model,
         ws: &mut Workspace,
         x: &[f64],
         u: &[f64],
-    ) -> Result<(Vec<f64>, Vec<f64>), DynamicsError> {
-        let m = model.n_rigid();
-        let mut tau = vec![0.0; m];
-        model.inverse_dynamics(ws, x, u, &mut tau)?;
-        let mut r = vec![0.0; m];
-        for &(j, band, coef) in &self.joints {
-            r[j] = coef * Self::excess(band, tau[j]);
-        }
-        Ok((tau, r))
+        f: impl FnOnce(&mut TorqueScratch, &mut Workspace) -> Result<T, DynamicsError>,
+    ) -> Result<T, DynamicsError> {
+        TORQUE_SCRATCH.with(|cell| {
+            let mut guard = cell.borrow_mut();
+            let sc = guard.sized(model.n_state(), model.n_rigid());
+            model.inverse_dynamics(ws, x, u, &mut sc.tau)?;
+            sc.r.iter_mut().for_each(|v| *v = 0.0);
+            for &(j, band, coef) in &self.joints {
+                sc.r[j] = coef * Self::excess(band, sc.tau[j]);
+            }
+            f(sc, ws)
+        })
     }
 }
 
@@ -461,12 +492,13 @@ impl PathTerm for TorqueLimits {
         x: &[f64],
         u: &[f64],
     ) -> Result<f64, DynamicsError> {
-        let (tau, _) = self.residuals(model, ws, x, u)?;
-        Ok(self
-            .joints
-            .iter()
-            .map(|&(j, band, coef)| 0.5 * coef * Self::excess(band, tau[j]).powi(2))
-            .sum())
+        self.with_residuals(model, ws, x, u, |sc, _| {
+            Ok(self
+                .joints
+                .iter()
+                .map(|&(j, band, coef)| 0.5 * coef * Self::excess(band, sc.tau[j]).powi(2))
+                .sum())
+        })
     }
 
     fn gradient(
@@ -478,26 +510,26 @@ impl PathTerm for TorqueLimits {
         gx: &mut [f64],
         gu: &mut [f64],
     ) -> Result<bool, DynamicsError> {
-        let (_, r) = self.residuals(model, ws, x, u)?;
-        if r.iter().all(|&v| v == 0.0) {
-            return Ok(false);
-        }
-        let (n, m) = (model.n_state(), model.n_rigid());
-        let mut tau = vec![0.0; m];
-        let mut jac = DMatrix::zeros(m, n + m);
-        model.inverse_dynamics_jacobian(ws, x, u, &mut tau, &mut jac)?;
-        for j in 0..m {
-            if r[j] == 0.0 {
-                continue;
+        self.with_residuals(model, ws, x, u, |sc, ws| {
+            if sc.r.iter().all(|&v| v == 0.0) {
+                return Ok(false);
             }
-            for c in 0..n {
-                gx[c] += r[j] * jac[(j, c)];
+            let (n, m) = (model.n_state(), model.n_rigid());
+            model.inverse_dynamics_jacobian(ws, x, u, &mut sc.tau, &mut sc.jac)?;
+            for j in 0..m {
+                let rj = sc.r[j];
+                if rj == 0.0 {
+                    continue;
+                }
+                for c in 0..n {
+                    gx[c] += rj * sc.jac[(j, c)];
+                }
+                for c in 0..m {
+                    gu[c] += rj * sc.jac[(j, n + c)];
+                }
             }
-            for c in 0..m {
-                gu[c] += r[j] * jac[(j, n + c)];
-            }
-        }
-        Ok(true)
+            Ok(true)
+        })
     }
 
     fn hessian(
@@ -508,27 +540,26 @@ impl PathTerm for TorqueLimits {
         u: &[f64],
         w: &mut DMatrix<f64>,
     ) -> Result<bool, DynamicsError> {
-        let (_, r) = self.residuals(model, ws, x, u)?;
-        if r.iter().all(|&v| v == 0.0) {
-            return Ok(false);
-        }
-        let (n, m) = (model.n_state(), model.n_rigid());
-        let mut tau = vec![0.0; m];
-        let mut jac = DMatrix::zeros(m, n + m);
-        model.inverse_dynamics_jacobian(ws, x, u, &mut tau, &mut jac)?;
-        // Gauss–Newton part coef ∇τ_j ∇τ_jᵀ on the active joints, and r_j ∇²τ_j.
-        for &(j, _, coef) in &self.joints {
-            if r[j] == 0.0 {
-                continue;
+        self.with_residuals(model, ws, x, u, |sc, ws| {
+            if sc.r.iter().all(|&v| v == 0.0) {
+                return Ok(false);
             }
-            for a in 0..n + m {
-                for b in 0..n + m {
-                    w[(a, b)] += coef * jac[(j, a)] * jac[(j, b)];
+            let (n, m) = (model.n_state(), model.n_rigid());
+            model.inverse_dynamics_jacobian(ws, x, u, &mut sc.tau, &mut sc.jac)?;
+            // Gauss–Newton part coef ∇τ_j ∇τ_jᵀ on the active joints, and r_j ∇²τ_j.
+            for &(j, _, coef) in &self.joints {
+                if sc.r[j] == 0.0 {
+                    continue;
+                }
+                for a in 0..n + m {
+                    for b in 0..n + m {
+                        w[(a, b)] += coef * sc.jac[(j, a)] * sc.jac[(j, b)];
+                    }
                 }
             }
-        }
-        model.inverse_dynamics_hessian(ws, x, u, &r, w)?;
-        Ok(true)
+            model.inverse_dynamics_hessian(ws, x, u, &sc.r, w)?;
+            Ok(true)
+        })
     }
 }
 
