@@ -42,5 +42,33 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     })?;
     let xn = out.x.iter().map(|v| v * v).sum::<f64>().sqrt();
     println!("stop {:?}, |x| {xn:.3e}", out.stop);
+    // Where the Newton decrement ½gᵀH⁻¹g of the last point comes from: the eigen-directions
+    // of the exact Hessian that contribute most, with their curvature and gradient component.
+    let e = out.hessian.clone().symmetric_eigen();
+    let g = nalgebra::DVector::from_column_slice(&out.gradient);
+    let gt = e.eigenvectors.transpose() * &g;
+    let lmax = e.eigenvalues.amax();
+    let mut parts: Vec<(f64, f64, f64)> = (0..gt.len())
+        .map(|i| {
+            (
+                0.5 * gt[i] * gt[i] / e.eigenvalues[i],
+                e.eigenvalues[i],
+                gt[i],
+            )
+        })
+        .collect();
+    parts.sort_by(|a, b| b.0.abs().total_cmp(&a.0.abs()));
+    let dec: f64 = parts.iter().map(|p| p.0).sum();
+    println!(
+        "J {:.6e}: decrement {dec:.3e} ({:.2e} of J), |λ|max {lmax:.3e}",
+        out.value,
+        dec / out.value.abs()
+    );
+    for (d, l, gi) in parts.iter().take(5) {
+        println!(
+            "  λ {l:.3e} ({:.1e} of |λ|max) g {gi:.3e} → {d:.3e}",
+            l / lmax
+        );
+    }
     Ok(())
 }
