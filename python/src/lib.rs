@@ -416,6 +416,7 @@ fn options_from(
     method: &str,
     max_iters: Option<usize>,
     decrease_tol: Option<f64>,
+    polish_iters: Option<usize>,
     threads: Option<usize>,
     tol: Option<f64>,
     tol_window: Option<usize>,
@@ -442,6 +443,7 @@ fn options_from(
         },
         max_iters,
         decrease_tol: decrease_tol.unwrap_or(d.decrease_tol),
+        polish_iters: polish_iters.unwrap_or(d.polish_iters),
         threads,
         tol: tol.unwrap_or(d.tol),
         tol_window: tol_window.unwrap_or(d.tol_window),
@@ -559,7 +561,8 @@ fn result_dict<'py>(
 /// checkpoint to continue (it must come from the same task, model and options).
 #[pyfunction]
 #[pyo3(signature = (task, *, knots=None, constrained=false, gradient="exact", method="newton",
-    max_iters=None, decrease_tol=None, threads=None, tol=None, tol_window=None, gtol=None,
+    max_iters=None, decrease_tol=None, polish_iters=None, threads=None, tol=None, tol_window=None,
+    gtol=None,
     lbfgs=None, precondition=true, transfer_hessian=false, refine=true, init="family",
     callback=None, checkpoint=None, checkpoint_every=5, resume=None))]
 #[allow(clippy::too_many_arguments)]
@@ -572,6 +575,7 @@ fn optimize<'py>(
     method: &str,
     max_iters: Option<usize>,
     decrease_tol: Option<f64>,
+    polish_iters: Option<usize>,
     threads: Option<usize>,
     tol: Option<f64>,
     tol_window: Option<usize>,
@@ -593,6 +597,7 @@ fn optimize<'py>(
         method,
         max_iters,
         decrease_tol,
+        polish_iters,
         threads,
         tol,
         tol_window,

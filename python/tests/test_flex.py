@@ -64,6 +64,8 @@ def test_broken_files_and_options_raise_input_errors_naming_them():
         flex.optimize(task, tol_window=0)
     with pytest.raises(flex.InputError, match="init"):
         flex.optimize(task, init="nonsense")
+    with pytest.raises((OverflowError, TypeError), match="polish_iters"):
+        flex.optimize(task, polish_iters=-1)
     assert issubclass(flex.InputError, flex.FlexError)
 
 

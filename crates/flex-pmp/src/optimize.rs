@@ -58,9 +58,12 @@ pub const COARSE_DECREASE_TOL: f64 = 1e-6;
 pub const NEWTON_MAX_UNKNOWNS: usize = 256;
 
 /// [`Settings::polish_iters`]'s default: each step at the task's knots costs the exact Hessian of
-/// 2N unknowns (about 5 s at N = 400); from where BFGS stops, the testbed tasks and REMSPATIAL
-/// converge within it, 1.3–1.5 % lower.
-pub const POLISH_ITERS: usize = 40;
+/// 2N unknowns (3–4 s at N = 400, ~1 s for REMGRAVITY fast at N = 250); from where BFGS stops,
+/// the testbed tasks and REMSPATIAL converge within 20–35 steps, 1.3–1.5 % lower, and
+/// REMGRAVITY fast, whose valley is long, within ~170 (docs/results.md). A limit only costs
+/// time on a run that has not converged by then; 40, the earlier default, left REMGRAVITY fast
+/// 0.57 % above its minimum and not `converged`.
+pub const POLISH_ITERS: usize = 300;
 
 /// The default function tolerance of the coarse levels: stop when 50 iterations
 /// ([`COARSE_TOL_WINDOW`]) together lowered J by less than 1 % (50 · 2e-4). Measured on the

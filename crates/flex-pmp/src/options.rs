@@ -5,7 +5,9 @@
 
 use crate::bfgs;
 use crate::optimize::FINAL_TOL_WINDOW;
-use crate::optimize::{GradientKind, Method, Mode, Settings, FINAL_DECREASE_TOL, FINAL_TOL};
+use crate::optimize::{
+    GradientKind, Method, Mode, Settings, FINAL_DECREASE_TOL, FINAL_TOL, POLISH_ITERS,
+};
 use crate::problem::Problem;
 use crate::starts::{StartChoice, StartSettings};
 
@@ -26,6 +28,9 @@ pub struct OptimizeOptions {
     pub max_iters: Option<usize>,
     /// The last Newton level's predicted relative decrease of J at which it stops.
     pub decrease_tol: f64,
+    /// Exact Newton steps at most after BFGS on a last level too large for Newton
+    /// ([`Settings::polish_iters`]; 0: none, the run then ends on BFGS's own test).
+    pub polish_iters: usize,
     /// Threads for the first level's starts; `None`: one per core (the result does not
     /// depend on it).
     pub threads: Option<usize>,
@@ -56,6 +61,7 @@ impl Default for OptimizeOptions {
             method: Method::Newton,
             max_iters: None,
             decrease_tol: FINAL_DECREASE_TOL,
+            polish_iters: POLISH_ITERS,
             threads: None,
             tol: FINAL_TOL,
             tol_window: FINAL_TOL_WINDOW,
@@ -146,6 +152,7 @@ impl OptimizeOptions {
             s.newton.max_iters = n;
         }
         s.newton.decrease_tol = self.decrease_tol;
+        s.polish_iters = self.polish_iters;
         s.threads = self.threads;
         if self.init != StartChoice::Family {
             // The narrowing `apply_choice` makes, here too, so that the settings a checkpoint

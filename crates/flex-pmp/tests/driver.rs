@@ -185,3 +185,28 @@ fn a_checkpoint_refuses_another_run() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// A last level with more unknowns than the Newton levels take runs BFGS and then at most
+/// `polish_iters` exact Newton steps (0: none): the same BFGS iterations either way (the run is
+/// deterministic), the exact steps only added after them, and J never above BFGS's.
+#[test]
+fn the_exact_last_steps_follow_bfgs_up_to_their_limit() {
+    let p = problem(15);
+    let with = |polish: usize| {
+        let mut s = settings(&p, 1);
+        s.starts = flex_pmp::starts::StartSettings::polynomial_only();
+        s.newton_max_unknowns = 10; // the 15-knot level (30 unknowns) is a BFGS level
+        s.polish_iters = polish;
+        run(&p, s)
+    };
+    let (none, three) = (with(0), with(3));
+    let (l0, l3) = (none.levels.last().unwrap(), three.levels.last().unwrap());
+    assert!(l0.iterations <= STEPS, "{l0:?}");
+    assert!(
+        l3.iterations > l0.iterations && l3.iterations <= l0.iterations + 3,
+        "BFGS's {} iterations, then at most 3 exact steps: {}",
+        l0.iterations,
+        l3.iterations
+    );
+    assert!(three.cost.total <= none.cost.total);
+}

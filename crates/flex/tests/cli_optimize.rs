@@ -112,6 +112,7 @@ fn bad_options_exit_2_and_write_nothing() {
         (vec!["--tol", "NaN"], "--tol"),
         (vec!["--tol-window", "0"], "--tol-window"),
         (vec!["--max-iters", "0"], "--max-iters"),
+        (vec!["--polish-iters", "many"], "--polish-iters"),
         (vec!["--lbfgs", "0"], "--lbfgs"),
         (vec!["--resume", s(&missing)], "checkpoint"),
         (

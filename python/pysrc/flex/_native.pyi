@@ -71,6 +71,7 @@ def optimize(
     method: str = "newton",
     max_iters: Optional[int] = None,
     decrease_tol: Optional[float] = None,
+    polish_iters: Optional[int] = None,
     threads: Optional[int] = None,
     tol: Optional[float] = None,
     tol_window: Optional[int] = None,

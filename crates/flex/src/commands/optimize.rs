@@ -58,6 +58,10 @@ pub struct Args {
     /// of J (at a positive-definite exact Hessian).
     #[arg(long, default_value_t = flex_pmp::optimize::FINAL_DECREASE_TOL)]
     pub decrease_tol: f64,
+    /// Exact Newton steps at most after BFGS on a last level with more unknowns than the
+    /// Newton levels take (the run then ends on the exact Hessian's test); 0: none.
+    #[arg(long, default_value_t = flex_pmp::optimize::POLISH_ITERS)]
+    pub polish_iters: usize,
     /// Threads for the first level's starts (default: one per core; the result does not depend
     /// on it).
     #[arg(long)]
@@ -143,6 +147,7 @@ pub fn options(args: &Args) -> CliResult<OptimizeOptions> {
         },
         max_iters: args.max_iters,
         decrease_tol: args.decrease_tol,
+        polish_iters: args.polish_iters,
         threads: args.threads,
         tol: args.tol,
         tol_window: args.tol_window,
